@@ -1,0 +1,44 @@
+// Declarations every ray-tracing stage shares: extensions, bindings, payloads.
+#extension GL_EXT_ray_tracing : require
+#extension GL_EXT_scalar_block_layout : require
+#extension GL_EXT_buffer_reference : require
+#extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+
+#include "shared_layout.glsl"
+
+layout(set = 0, binding = BINDING_TLAS) uniform accelerationStructureEXT tlas;
+layout(set = 0, binding = BINDING_FRAME_PARAMS, scalar) readonly buffer FrameParamsBlock { GpuFrameParams frame; };
+layout(set = 0, binding = BINDING_ACCUMULATION, scalar) buffer AccumulationBlock { vec4 accumulation[]; };
+layout(set = 0, binding = BINDING_INSTANCES, scalar) readonly buffer InstancesBlock { GpuInstance instances[]; };
+layout(set = 0, binding = BINDING_MATERIALS, scalar) readonly buffer MaterialsBlock { GpuMaterial materials[]; };
+layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer EnvironmentBlock { vec3 environment_texels[]; };
+layout(set = 0, binding = BINDING_COUNTERS, scalar) buffer CountersBlock { GpuCounters counters; };
+
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer NormalBuffer { vec3 v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer MaterialIdBuffer { uint v[]; };
+
+// Miss shader indices (order of `misses` in the pipeline).
+#define MISS_PATH 0
+#define MISS_SHADOW 1
+// Payload locations.
+#define PAYLOAD_PATH 0
+#define PAYLOAD_SHADOW 1
+
+// What the closest-hit and miss shaders report to raygen, which runs the integrator.
+struct PathPayload {
+    vec3 position;       // world-space hit point (interpolated from the vertices)
+    uint hit;            // 0: the ray escaped
+    vec3 geo_normal;     // unit geometric normal on the front (counter-clockwise) side
+    uint material;
+    vec3 shading_normal; // unit interpolated vertex normal (= geo_normal without normals)
+    uint primitive;
+    vec3 env_radiance;   // for escaped rays: environment radiance along the ray
+    uint instance;
+};
+
+const float PI = 3.14159265358979323846;
+const float INV_PI = 0.31830988618379067154;
+const float INV_TWO_PI = 0.15915494309189533577;
+const float RAY_TMAX = 1.0e30;

@@ -1,0 +1,287 @@
+//! Host ↔ shader shared layouts: the one definition of every struct and binding index that
+//! both Rust and GLSL see.
+//!
+//! Each struct is declared once with [`gpu_struct!`]; the macro emits the `#[repr(C)]`
+//! `bytemuck::Pod` Rust type *and* its GLSL declaration, which [`glsl_header`] collects
+//! into the virtual include `shared_layout.glsl`. GLSL blocks use `scalar` layout, so a
+//! member's GLSL offset is the running sum of scalar-aligned member sizes; `Pod` forbids
+//! implicit Rust padding, so the two agree by construction — and `tests/layout.rs` checks the
+//! offsets and array strides glslang actually emits into SPIR-V against `offset_of!`.
+#![forbid(unsafe_code)]
+
+use bytemuck::{Pod, Zeroable};
+
+/// A Rust field type with a GLSL spelling under `scalar` layout.
+pub trait GlslType {
+    const GLSL: &'static str;
+}
+
+macro_rules! glsl_type {
+    ($($t:ty => $s:literal),* $(,)?) => { $(impl GlslType for $t { const GLSL: &'static str = $s; })* };
+}
+glsl_type! {
+    f32 => "float", u32 => "uint", i32 => "int", u64 => "uint64_t",
+    [f32; 2] => "vec2", [f32; 3] => "vec3", [f32; 4] => "vec4",
+    [u32; 2] => "uvec2", [u32; 3] => "uvec3", [u32; 4] => "uvec4",
+}
+
+/// One member of a shared struct as Rust lays it out.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct GlslField {
+    pub name: &'static str,
+    pub glsl_type: &'static str,
+    pub offset: usize,
+}
+
+/// A struct shared with the shaders.
+pub trait GlslStruct: Pod {
+    const NAME: &'static str;
+    fn fields() -> Vec<GlslField>;
+
+    /// The GLSL `struct` declaration of this type.
+    fn glsl_definition() -> String {
+        let mut s = format!("struct {} {{\n", Self::NAME);
+        for f in Self::fields() {
+            s.push_str(&format!("    {} {};\n", f.glsl_type, f.name));
+        }
+        s.push_str("};\n");
+        s
+    }
+}
+
+/// Declares a struct shared with GLSL (see the module docs).
+macro_rules! gpu_struct {
+    ($(#[$meta:meta])* pub struct $name:ident { $($(#[$fmeta:meta])* pub $field:ident : $ty:ty,)* }) => {
+        $(#[$meta])*
+        #[repr(C)]
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Pod, Zeroable)]
+        pub struct $name { $($(#[$fmeta])* pub $field: $ty,)* }
+
+        impl GlslStruct for $name {
+            const NAME: &'static str = stringify!($name);
+            fn fields() -> Vec<GlslField> {
+                vec![$(GlslField {
+                    name: stringify!($field),
+                    glsl_type: <$ty as GlslType>::GLSL,
+                    offset: std::mem::offset_of!($name, $field),
+                },)*]
+            }
+        }
+    };
+}
+
+gpu_struct! {
+    /// Per-frame constants: camera and run-time integrator settings. Changing any of these
+    /// resets accumulation (see `render::Renderer::set_settings`).
+    pub struct GpuFrameParams {
+        pub camera_origin: [f32; 3],
+        /// tan(vfov / 2)
+        pub tan_half_vfov: f32,
+        /// Unit vectors of the camera frame: right (+x of the image), up (−y of the image: row 0 is the top).
+        pub camera_right: [f32; 3],
+        /// width / height
+        pub aspect: f32,
+        pub camera_up: [f32; 3],
+        /// At most this many scattering events per path (0 = emitters seen directly only).
+        pub max_bounces: u32,
+        pub camera_forward: [f32; 3],
+        pub seed: u32,
+        pub width: u32,
+        pub height: u32,
+        /// Russian roulette starts after this many scattering events.
+        pub rr_start_bounce: u32,
+        /// Ray offset along the geometric normal, in world units (already scaled by the scene extent).
+        pub ray_offset: f32,
+        /// Constant environment radiance × scale (used when there is no environment map).
+        pub env_color: [f32; 3],
+        /// Environment map scale.
+        pub env_scale: f32,
+        pub env_width: u32,
+        pub env_height: u32,
+        /// Shadow rays stop at distance × (1 − tmax_epsilon).
+        pub tmax_epsilon: f32,
+        pub _reserved: u32,
+    }
+}
+
+gpu_struct! {
+    /// Push constants of one progressive pass.
+    pub struct GpuPassConstants {
+        /// Global index of the first sample this pass takes in every pixel.
+        pub first_sample: u32,
+        /// Samples per pixel this pass takes.
+        pub sample_count: u32,
+    }
+}
+
+gpu_struct! {
+    /// One TLAS instance's mesh data (indexed by `gl_InstanceCustomIndexEXT`). Addresses are
+    /// buffer device addresses of tightly packed `vec3` positions/normals, `uvec3` indices and
+    /// `uint` per-triangle material ids.
+    pub struct GpuInstance {
+        pub positions: u64,
+        pub indices: u64,
+        /// 0 when the mesh has no vertex normals (flat shading).
+        pub normals: u64,
+        pub material_ids: u64,
+        pub triangle_count: u32,
+        pub _reserved: u32,
+    }
+}
+
+gpu_struct! {
+    /// A material (see `materials::Material`, the CPU twin, for meanings).
+    pub struct GpuMaterial {
+        /// Lambert albedo, metal/rough base colour.
+        pub base_color: [f32; 3],
+        /// One of the `MATERIAL_*` constants.
+        pub kind: u32,
+        /// Emitted radiance (front side only).
+        pub emission: [f32; 3],
+        /// GGX α = roughness², already clamped.
+        pub alpha: f32,
+        /// Mirror reflectance.
+        pub specular: [f32; 3],
+        pub metallic: f32,
+    }
+}
+
+gpu_struct! {
+    /// Counters every pass adds to (read back for statistics and tests).
+    pub struct GpuCounters {
+        /// Samples whose radiance was NaN or ±Inf: dropped from the average and counted.
+        pub nonfinite_samples: u32,
+        /// Rays traced, in units of 1 (wraps are avoided by reading back every pass).
+        pub rays_traced: u32,
+        pub _reserved0: u32,
+        pub _reserved1: u32,
+    }
+}
+
+/// Material kinds (`GpuMaterial::kind`).
+pub const MATERIAL_LAMBERT: u32 = 0;
+pub const MATERIAL_MIRROR: u32 = 1;
+pub const MATERIAL_METAL_ROUGH: u32 = 2;
+
+/// Descriptor binding indices of the one descriptor set (set 0).
+pub mod binding {
+    pub const TLAS: u32 = 0;
+    pub const FRAME_PARAMS: u32 = 1;
+    pub const ACCUMULATION: u32 = 2;
+    pub const INSTANCES: u32 = 3;
+    pub const MATERIALS: u32 = 4;
+    pub const ENVIRONMENT: u32 = 5;
+    pub const COUNTERS: u32 = 6;
+}
+
+/// What kind of descriptor a binding is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum BindingKind {
+    AccelerationStructure,
+    StorageBuffer,
+}
+
+/// Every binding of set 0, with its kind: the Vulkan descriptor set layout and the GLSL
+/// `#define`s are both made from this list.
+pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
+    (
+        "BINDING_TLAS",
+        binding::TLAS,
+        BindingKind::AccelerationStructure,
+    ),
+    (
+        "BINDING_FRAME_PARAMS",
+        binding::FRAME_PARAMS,
+        BindingKind::StorageBuffer,
+    ),
+    (
+        "BINDING_ACCUMULATION",
+        binding::ACCUMULATION,
+        BindingKind::StorageBuffer,
+    ),
+    (
+        "BINDING_INSTANCES",
+        binding::INSTANCES,
+        BindingKind::StorageBuffer,
+    ),
+    (
+        "BINDING_MATERIALS",
+        binding::MATERIALS,
+        BindingKind::StorageBuffer,
+    ),
+    (
+        "BINDING_ENVIRONMENT",
+        binding::ENVIRONMENT,
+        BindingKind::StorageBuffer,
+    ),
+    (
+        "BINDING_COUNTERS",
+        binding::COUNTERS,
+        BindingKind::StorageBuffer,
+    ),
+];
+
+/// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
+pub fn glsl_header() -> String {
+    let mut s = String::from("// Generated from src/gpu_types.rs — do not edit.\n");
+    s.push_str("#ifndef NEELAB_SHARED_LAYOUT\n#define NEELAB_SHARED_LAYOUT\n");
+    for (name, index, _) in BINDINGS {
+        s.push_str(&format!("#define {name} {index}\n"));
+    }
+    for (name, value) in [
+        ("MATERIAL_LAMBERT", MATERIAL_LAMBERT),
+        ("MATERIAL_MIRROR", MATERIAL_MIRROR),
+        ("MATERIAL_METAL_ROUGH", MATERIAL_METAL_ROUGH),
+    ] {
+        s.push_str(&format!("#define {name} {value}u\n"));
+    }
+    for def in [
+        GpuFrameParams::glsl_definition(),
+        GpuPassConstants::glsl_definition(),
+        GpuInstance::glsl_definition(),
+        GpuMaterial::glsl_definition(),
+        GpuCounters::glsl_definition(),
+    ] {
+        s.push_str(&def);
+    }
+    s.push_str("#endif\n");
+    s
+}
+
+/// The shared structs by name with their Rust layout and size, for the layout test.
+pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
+    fn entry<T: GlslStruct>() -> (&'static str, Vec<GlslField>, usize) {
+        (T::NAME, T::fields(), std::mem::size_of::<T>())
+    }
+    vec![
+        entry::<GpuFrameParams>(),
+        entry::<GpuPassConstants>(),
+        entry::<GpuInstance>(),
+        entry::<GpuMaterial>(),
+        entry::<GpuCounters>(),
+    ]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_declares_every_struct_and_binding() {
+        let h = glsl_header();
+        for (name, _, _) in all_structs() {
+            assert!(h.contains(&format!("struct {name} {{")), "{name} missing");
+        }
+        for (name, index, _) in BINDINGS {
+            assert!(h.contains(&format!("#define {name} {index}\n")));
+        }
+    }
+
+    #[test]
+    fn binding_indices_are_unique() {
+        let mut seen: Vec<u32> = BINDINGS.iter().map(|b| b.1).collect();
+        seen.sort_unstable();
+        seen.dedup();
+        assert_eq!(seen.len(), BINDINGS.len());
+    }
+}

@@ -1,0 +1,17 @@
+//! neelab: a Vulkan ray-tracing path tracer built to get next event estimation right.
+//!
+//! Layers (each its own module; only `vk` contains `unsafe`):
+//! - [`vk`]: the thin Vulkan layer (device, memory, acceleration structures, pipelines).
+//! - [`gpu_types`]: host ↔ shader shared structs and binding indices (one definition).
+//! - [`shaders`]: GLSL sources and their compilation to SPIR-V (glslang) with feature defines.
+//! - [`scene`]: OBJ / glTF / TOML loading; [`materials`]: materials and BSDF twins;
+//!   [`sampling`]: sampling routines (CPU twins of the shader library).
+//! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
+pub mod gpu_types;
+pub mod materials;
+pub mod output;
+pub mod render;
+pub mod sampling;
+pub mod scene;
+pub mod shaders;
+pub mod vk;

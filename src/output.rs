@@ -1,0 +1,222 @@
+//! Images and what `neelab render` writes: linear EXR, tonemapped PNG, stats JSON. Every file
+//! is written to a temporary file beside the target and renamed, so a failure never leaves a
+//! half-written output behind.
+#![forbid(unsafe_code)]
+
+use std::path::{Path, PathBuf};
+
+/// A linear Rec.709 RGB float image; row 0 is the top.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Image {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Vec<[f32; 3]>,
+}
+
+impl Image {
+    pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
+        self.pixels[(y * self.width + x) as usize]
+    }
+
+    /// Mean of each channel.
+    pub fn mean(&self) -> [f64; 3] {
+        let mut m = [0.0f64; 3];
+        for p in &self.pixels {
+            for c in 0..3 {
+                m[c] += p[c] as f64;
+            }
+        }
+        m.map(|v| v / self.pixels.len().max(1) as f64)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+#[error("{}: {message}", path.display())]
+pub struct OutputError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+fn temp_path_for(path: &Path) -> PathBuf {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "output".into());
+    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+}
+
+/// Writes through `write(temp_path)`, then renames onto `path`; removes the temp on failure.
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), String>,
+) -> Result<(), OutputError> {
+    let err = |message: String| OutputError {
+        path: path.to_path_buf(),
+        message,
+    };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if !dir.is_dir() {
+            return Err(err(format!("folder {} does not exist", dir.display())));
+        }
+    }
+    let tmp = temp_path_for(path);
+    if let Err(e) = write(&tmp) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(err(e));
+    }
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(format!("cannot rename temporary file: {e}"))
+    })
+}
+
+/// Linear float32 EXR with channels R, G, B.
+pub fn write_exr(path: &Path, image: &Image) -> Result<(), OutputError> {
+    write_atomically(path, |tmp| {
+        exr::prelude::write_rgb_file(tmp, image.width as usize, image.height as usize, |x, y| {
+            let p = image.pixels[y * image.width as usize + x];
+            (p[0], p[1], p[2])
+        })
+        .map_err(|e| format!("cannot write EXR: {e}"))
+    })
+}
+
+/// Reads the R, G, B channels of an EXR's first layer (for tests and comparisons).
+pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
+    use exr::prelude::read_first_rgba_layer_from_file;
+    let image = read_first_rgba_layer_from_file(
+        path,
+        |res, _| (res.width(), vec![[0.0f32; 3]; res.width() * res.height()]),
+        |(w, px): &mut (usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+            px[pos.y() * *w + pos.x()] = [r, g, b]
+        },
+    )
+    .map_err(|e| OutputError {
+        path: path.to_path_buf(),
+        message: format!("cannot read EXR: {e}"),
+    })?;
+    let size = image.layer_data.size;
+    Ok(Image {
+        width: size.width() as u32,
+        height: size.height() as u32,
+        pixels: image.layer_data.channel_data.pixels.1,
+    })
+}
+
+/// The sRGB transfer function of a linear value in [0, 1].
+pub fn linear_to_srgb(x: f32) -> f32 {
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// 8-bit sRGB PNG: linear values clamped to [0, 1] (no exposure, no tone curve), so the PNG
+/// shows exactly what the EXR holds where it is in range. NaN shows as black.
+pub fn write_png(path: &Path, image: &Image) -> Result<(), OutputError> {
+    let bytes: Vec<u8> = image
+        .pixels
+        .iter()
+        .flat_map(|p| {
+            p.map(|c| {
+                (linear_to_srgb(if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) }) * 255.0 + 0.5)
+                    as u8
+            })
+        })
+        .collect();
+    write_atomically(path, |tmp| {
+        image::save_buffer_with_format(
+            tmp,
+            &bytes,
+            image.width,
+            image.height,
+            image::ColorType::Rgb8,
+            image::ImageFormat::Png,
+        )
+        .map_err(|e| format!("cannot write PNG: {e}"))
+    })
+}
+
+/// What `--stats-json` writes and the last line of every render prints.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize, PartialEq)]
+pub struct RenderStats {
+    pub device: String,
+    pub scene: String,
+    pub integrator: String,
+    pub width: u32,
+    pub height: u32,
+    pub spp: u32,
+    /// Device creation, scene load, upload + BVH builds, shader compilation and pipelines.
+    pub setup_seconds: f64,
+    /// The sample passes only.
+    pub render_seconds: f64,
+    /// Camera samples (paths) per second: width × height × spp / render_seconds.
+    pub samples_per_second: f64,
+    /// Rays of every kind traced per second (counted in the shader).
+    pub rays_per_second: f64,
+    pub rays_traced: u64,
+    pub nonfinite_samples: u64,
+    pub shader_features: Vec<String>,
+}
+
+impl RenderStats {
+    pub fn summary_line(&self) -> String {
+        format!(
+            "{} | {}×{} × {} spp | {} | setup {:.2} s, render {:.2} s | {:.3} M samples/s, {:.3} M rays/s | non-finite samples: {}",
+            self.device,
+            self.width,
+            self.height,
+            self.spp,
+            self.integrator,
+            self.setup_seconds,
+            self.render_seconds,
+            self.samples_per_second / 1e6,
+            self.rays_per_second / 1e6,
+            self.nonfinite_samples
+        )
+    }
+
+    pub fn write_json(&self, path: &Path) -> Result<(), OutputError> {
+        let text = serde_json::to_string_pretty(self).map_err(|e| OutputError {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+        write_atomically(path, |tmp| {
+            std::fs::write(tmp, text + "\n").map_err(|e| e.to_string())
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exr_round_trip_and_no_temp_left() {
+        let dir = std::env::temp_dir().join(format!("neelab-out-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let img = Image {
+            width: 3,
+            height: 2,
+            pixels: (0..6).map(|i| [i as f32, 0.5, -1.0]).collect(),
+        };
+        let p = dir.join("a.exr");
+        write_exr(&p, &img).unwrap();
+        assert_eq!(read_exr(&p).unwrap(), img);
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            1,
+            "only the output, no temp file"
+        );
+        assert!(write_exr(&dir.join("missing/x.exr"), &img).is_err());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn srgb_curve_endpoints() {
+        assert_eq!(linear_to_srgb(0.0), 0.0);
+        assert!((linear_to_srgb(1.0) - 1.0).abs() < 1e-6);
+        assert!((linear_to_srgb(0.18) - 0.4613).abs() < 1e-3);
+    }
+}

@@ -1,0 +1,328 @@
+use super::gpu_scene::GpuScene;
+use super::settings::{RenderSettings, ShaderFeatures};
+use crate::gpu_types::{binding, GpuCounters, GpuFrameParams, GpuPassConstants, BINDINGS};
+use crate::output::Image;
+use crate::scene::{Camera, Environment, Scene};
+use crate::shaders::{ShaderError, ShaderSources, Stage};
+use crate::vk::{
+    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation,
+    RayTracingPipeline, RayTracingShaders, VkError,
+};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    Vulkan(#[from] VkError),
+    #[error(transparent)]
+    Shader(#[from] ShaderError),
+    #[error("invalid render settings: {0}")]
+    Settings(String),
+}
+
+/// Totals since the last reset.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RenderTotals {
+    /// Samples per pixel accumulated.
+    pub spp: u32,
+    /// Samples dropped because their radiance was NaN or ±Inf.
+    pub nonfinite_samples: u64,
+    pub rays_traced: u64,
+    /// Time in sample passes (submission to completion).
+    pub render_time: Duration,
+}
+
+/// The shader defines a pipeline variant is compiled with.
+type VariantKey = Vec<(String, String)>;
+
+/// A scene on the device plus accumulation state; see the module docs.
+pub struct Renderer {
+    device: Arc<Device>,
+    scene: GpuScene,
+    features: ShaderFeatures,
+    camera: Camera,
+    scene_extent: f32,
+    environment: Environment,
+    settings: RenderSettings,
+    sources: ShaderSources,
+    layout: Arc<DescriptorLayout>,
+    descriptors: DescriptorSet,
+    pipelines: HashMap<VariantKey, RayTracingPipeline>,
+    frame_params: Buffer,
+    accumulation: Buffer,
+    counters: Buffer,
+    totals: RenderTotals,
+    /// Time spent compiling shaders and building pipelines (part of setup).
+    pub pipeline_time: Duration,
+}
+
+impl Renderer {
+    pub fn new(
+        device: &Arc<Device>,
+        scene: &Scene,
+        settings: RenderSettings,
+        sources: ShaderSources,
+    ) -> Result<Renderer, RenderError> {
+        settings.validate().map_err(RenderError::Settings)?;
+        let gpu_scene = GpuScene::upload(device, scene)?;
+        let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
+        let layout = DescriptorLayout::new(
+            device,
+            &bindings,
+            std::mem::size_of::<GpuPassConstants>() as u32,
+        )?;
+        let descriptors = DescriptorSet::new(&layout)?;
+        let frame_params = Buffer::new(
+            device,
+            std::mem::size_of::<GpuFrameParams>() as u64,
+            BufferUsage::STORAGE_BUFFER,
+            MemoryLocation::CpuToGpu,
+            "frame params",
+        )?;
+        let counters = Buffer::new(
+            device,
+            std::mem::size_of::<GpuCounters>() as u64,
+            BufferUsage::STORAGE_BUFFER,
+            MemoryLocation::CpuToGpu,
+            "counters",
+        )?;
+        let accumulation = Self::make_accumulation(device, &settings)?;
+        let mut renderer = Renderer {
+            device: device.clone(),
+            scene: gpu_scene,
+            features: scene.features(),
+            camera: scene.camera_or_default(),
+            scene_extent: scene.extent(),
+            environment: scene.environment.clone(),
+            settings,
+            sources,
+            layout,
+            descriptors,
+            pipelines: HashMap::new(),
+            frame_params,
+            accumulation,
+            counters,
+            totals: RenderTotals::default(),
+            pipeline_time: Duration::ZERO,
+        };
+        renderer.bind_all()?;
+        renderer.apply_settings()?;
+        Ok(renderer)
+    }
+
+    fn make_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
+        let size = s.width as u64 * s.height as u64 * 16;
+        Buffer::new(
+            device,
+            size,
+            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+            "accumulation",
+        )
+    }
+
+    fn bind_all(&mut self) -> Result<(), VkError> {
+        let d = &mut self.descriptors;
+        d.write_acceleration_structure(binding::TLAS, &self.scene.tlas)?;
+        d.write_buffer(binding::FRAME_PARAMS, &self.frame_params)?;
+        d.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
+        d.write_buffer(binding::INSTANCES, &self.scene.instances)?;
+        d.write_buffer(binding::MATERIALS, &self.scene.materials)?;
+        d.write_buffer(binding::ENVIRONMENT, &self.scene.environment)?;
+        d.write_buffer(binding::COUNTERS, &self.counters)?;
+        Ok(())
+    }
+
+    pub fn device(&self) -> &Arc<Device> {
+        &self.device
+    }
+
+    pub fn settings(&self) -> &RenderSettings {
+        &self.settings
+    }
+
+    pub fn features(&self) -> ShaderFeatures {
+        self.features
+    }
+
+    pub fn totals(&self) -> RenderTotals {
+        self.totals
+    }
+
+    /// Whether `settings.spp` samples are accumulated.
+    pub fn is_complete(&self) -> bool {
+        self.totals.spp >= self.settings.spp
+    }
+
+    /// Changes settings between passes. Any change resets accumulation; a new resolution
+    /// reallocates it; a new shader variant is compiled on first use and cached.
+    pub fn set_settings(&mut self, settings: RenderSettings) -> Result<(), RenderError> {
+        if settings == self.settings {
+            return Ok(());
+        }
+        settings.validate().map_err(RenderError::Settings)?;
+        let resized =
+            (settings.width, settings.height) != (self.settings.width, self.settings.height);
+        self.settings = settings;
+        if resized {
+            self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
+            self.descriptors
+                .write_buffer(binding::ACCUMULATION, &self.accumulation)?;
+        }
+        self.apply_settings()
+    }
+
+    /// The shader defines of the current settings.
+    fn variant_key(&self) -> VariantKey {
+        let mut defines: VariantKey = self
+            .features
+            .enabled_defines()
+            .into_iter()
+            .map(|d| (d.to_string(), "1".to_string()))
+            .collect();
+        defines.push((
+            self.settings.integrator.define().to_string(),
+            "1".to_string(),
+        ));
+        defines
+    }
+
+    fn apply_settings(&mut self) -> Result<(), RenderError> {
+        let key = self.variant_key();
+        if !self.pipelines.contains_key(&key) {
+            let start = Instant::now();
+            let pipeline = self.build_pipeline(&key)?;
+            self.pipelines.insert(key, pipeline);
+            self.pipeline_time += start.elapsed();
+        }
+        let params = self.frame_params();
+        self.frame_params.write(&[params])?;
+        self.reset()?;
+        Ok(())
+    }
+
+    fn build_pipeline(&self, defines: &VariantKey) -> Result<RayTracingPipeline, RenderError> {
+        let raygen = self
+            .sources
+            .compile("raygen.rgen.glsl", Stage::RayGen, defines)?;
+        let miss_path = self
+            .sources
+            .compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
+        let miss_shadow = self
+            .sources
+            .compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
+        let closest_hit =
+            self.sources
+                .compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
+        let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
+        Ok(RayTracingPipeline::new(
+            &self.layout,
+            &RayTracingShaders {
+                raygen: &raygen,
+                misses: &misses,
+                closest_hit: &closest_hit,
+            },
+        )?)
+    }
+
+    /// Recompiles every cached shader variant from the sources (after editing them).
+    pub fn reload_shaders(&mut self, sources: ShaderSources) -> Result<(), RenderError> {
+        self.sources = sources;
+        let key = self.variant_key();
+        let pipeline = self.build_pipeline(&key)?;
+        self.pipelines.clear();
+        self.pipelines.insert(key, pipeline);
+        self.reset()
+    }
+
+    fn frame_params(&self) -> GpuFrameParams {
+        let s = &self.settings;
+        let (forward, right, up) =
+            self.camera
+                .basis()
+                .unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
+        let (env_color, env_scale, env_width, env_height) = match &self.environment {
+            Environment::Color(c) => (*c, 1.0, 1, 1),
+            Environment::Map { map, scale } => (glam::Vec3::ZERO, *scale, map.width, map.height),
+        };
+        GpuFrameParams {
+            camera_origin: self.camera.from.to_array(),
+            tan_half_vfov: (0.5 * self.camera.vfov.to_radians()).tan(),
+            camera_right: right.to_array(),
+            aspect: s.width as f32 / s.height as f32,
+            camera_up: up.to_array(),
+            max_bounces: s.max_bounces,
+            camera_forward: forward.to_array(),
+            seed: s.seed,
+            width: s.width,
+            height: s.height,
+            rr_start_bounce: s.rr_start_bounce,
+            ray_offset: s.ray_offset * self.scene_extent,
+            env_color: env_color.to_array(),
+            env_scale,
+            env_width,
+            env_height,
+            tmax_epsilon: s.tmax_epsilon,
+            _reserved: 0,
+        }
+    }
+
+    /// Clears accumulation and totals.
+    pub fn reset(&mut self) -> Result<(), RenderError> {
+        let accumulation = &self.accumulation;
+        self.device
+            .submit_and_wait(|rec| rec.fill_buffer(accumulation, 0))?;
+        self.totals = RenderTotals::default();
+        Ok(())
+    }
+
+    /// Takes one pass of up to `samples_per_pass` samples per pixel (fewer at the end).
+    /// Returns the samples taken (0 once complete).
+    pub fn render_pass(&mut self) -> Result<u32, RenderError> {
+        let remaining = self.settings.spp.saturating_sub(self.totals.spp);
+        let count = remaining.min(self.settings.samples_per_pass);
+        if count == 0 {
+            return Ok(0);
+        }
+        self.counters.write(&[GpuCounters::default()])?;
+        let push = GpuPassConstants {
+            first_sample: self.totals.spp,
+            sample_count: count,
+        };
+        let pipeline = &self.pipelines[&self.variant_key()];
+        let (w, h) = (self.settings.width, self.settings.height);
+        let descriptors = &self.descriptors;
+        let start = Instant::now();
+        self.device.submit_and_wait(|rec| {
+            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h)
+        })?;
+        self.totals.render_time += start.elapsed();
+        let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
+        self.totals.spp += count;
+        self.totals.nonfinite_samples += counters.nonfinite_samples as u64;
+        self.totals.rays_traced += counters.rays_traced as u64;
+        Ok(count)
+    }
+
+    /// The current estimate: the mean of the finite samples of each pixel.
+    pub fn image(&self) -> Result<Image, RenderError> {
+        let sums: Vec<[f32; 4]> = self.accumulation.read()?;
+        let pixels = sums
+            .iter()
+            .map(|s| {
+                if s[3] > 0.0 {
+                    [s[0] / s[3], s[1] / s[3], s[2] / s[3]]
+                } else {
+                    [0.0; 3]
+                }
+            })
+            .collect();
+        Ok(Image {
+            width: self.settings.width,
+            height: self.settings.height,
+            pixels,
+        })
+    }
+}

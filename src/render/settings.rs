@@ -1,0 +1,183 @@
+use crate::scene::RenderConfig;
+
+/// Which estimator the shaders run (`--integrator`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Integrator {
+    /// Pure path tracing: emission counts only when a path hits an emitter or escapes.
+    Bsdf,
+}
+
+impl Integrator {
+    pub fn define(self) -> &'static str {
+        match self {
+            Integrator::Bsdf => "INTEGRATOR_BSDF",
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Integrator::Bsdf => "bsdf",
+        }
+    }
+}
+
+/// The shader features a scene needs; what is false is compiled out (`#define FEATURE_*`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize)]
+pub struct ShaderFeatures {
+    pub mirror: bool,
+    pub metal_rough: bool,
+    pub vertex_normals: bool,
+    pub environment_map: bool,
+    pub emissive_triangles: bool,
+    pub point_lights: bool,
+    pub spot_lights: bool,
+    pub directional_lights: bool,
+}
+
+impl ShaderFeatures {
+    /// (define, enabled) for every feature.
+    pub fn all(&self) -> [(&'static str, bool); 8] {
+        [
+            ("FEATURE_MIRROR", self.mirror),
+            ("FEATURE_METAL_ROUGH", self.metal_rough),
+            ("FEATURE_VERTEX_NORMALS", self.vertex_normals),
+            ("FEATURE_ENV_MAP", self.environment_map),
+            ("FEATURE_EMISSIVE_TRIANGLES", self.emissive_triangles),
+            ("FEATURE_POINT_LIGHTS", self.point_lights),
+            ("FEATURE_SPOT_LIGHTS", self.spot_lights),
+            ("FEATURE_DIRECTIONAL_LIGHTS", self.directional_lights),
+        ]
+    }
+
+    pub fn enabled_defines(&self) -> Vec<&'static str> {
+        self.all().iter().filter(|f| f.1).map(|f| f.0).collect()
+    }
+}
+
+/// CLI overrides of the scene file's `[render]` (None = keep the file's value).
+#[derive(Debug, Clone, Default)]
+pub struct RenderOverrides {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub spp: Option<u32>,
+    pub max_bounces: Option<u32>,
+    pub seed: Option<u32>,
+}
+
+/// Everything that decides the image besides the scene.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct RenderSettings {
+    pub width: u32,
+    pub height: u32,
+    /// Samples per pixel in total.
+    pub spp: u32,
+    /// At most this many scattering events per path.
+    pub max_bounces: u32,
+    pub seed: u32,
+    pub integrator: Integrator,
+    /// Samples per pixel taken by one pass (one launch).
+    pub samples_per_pass: u32,
+    /// Russian roulette applies after this many scattering events.
+    pub rr_start_bounce: u32,
+    /// Ray origin offset along the geometric normal, relative to the scene extent (the
+    /// bounding-box diagonal): world offset = ray_offset × extent.
+    pub ray_offset: f32,
+    /// Shadow rays end at distance × (1 − tmax_epsilon).
+    pub tmax_epsilon: f32,
+}
+
+impl RenderSettings {
+    pub const DEFAULT_WIDTH: u32 = 256;
+    pub const DEFAULT_HEIGHT: u32 = 256;
+    pub const DEFAULT_SPP: u32 = 64;
+    pub const DEFAULT_MAX_BOUNCES: u32 = 8;
+    pub const DEFAULT_SEED: u32 = 0;
+
+    /// The file's `[render]` values with CLI overrides applied, defaults for the rest.
+    pub fn resolve(file: &RenderConfig, cli: &RenderOverrides) -> RenderSettings {
+        RenderSettings {
+            width: cli.width.or(file.width).unwrap_or(Self::DEFAULT_WIDTH),
+            height: cli.height.or(file.height).unwrap_or(Self::DEFAULT_HEIGHT),
+            spp: cli.spp.or(file.spp).unwrap_or(Self::DEFAULT_SPP),
+            max_bounces: cli
+                .max_bounces
+                .or(file.max_bounces)
+                .unwrap_or(Self::DEFAULT_MAX_BOUNCES),
+            seed: cli.seed.or(file.seed).unwrap_or(Self::DEFAULT_SEED),
+            ..RenderSettings::default()
+        }
+    }
+
+    /// Checks ranges; returns what is wrong.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
+            return Err(format!(
+                "resolution {}×{} must be within 1..=16384",
+                self.width, self.height
+            ));
+        }
+        if self.spp == 0 {
+            return Err("spp must be at least 1".into());
+        }
+        if self.samples_per_pass == 0 {
+            return Err("samples per pass must be at least 1".into());
+        }
+        if !(self.ray_offset.is_finite() && self.ray_offset >= 0.0) {
+            return Err(format!(
+                "ray offset must be finite and >= 0, got {}",
+                self.ray_offset
+            ));
+        }
+        if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
+            return Err(format!(
+                "t_max epsilon must be in [0, 1), got {}",
+                self.tmax_epsilon
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for RenderSettings {
+    fn default() -> Self {
+        RenderSettings {
+            width: Self::DEFAULT_WIDTH,
+            height: Self::DEFAULT_HEIGHT,
+            spp: Self::DEFAULT_SPP,
+            max_bounces: Self::DEFAULT_MAX_BOUNCES,
+            seed: Self::DEFAULT_SEED,
+            integrator: Integrator::Bsdf,
+            samples_per_pass: 1,
+            rr_start_bounce: 3,
+            ray_offset: 1e-4,
+            tmax_epsilon: 1e-3,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cli_overrides_file_overrides_defaults() {
+        let file = RenderConfig {
+            width: Some(64),
+            spp: Some(8),
+            ..Default::default()
+        };
+        let cli = RenderOverrides {
+            spp: Some(2),
+            seed: Some(9),
+            ..Default::default()
+        };
+        let s = RenderSettings::resolve(&file, &cli);
+        assert_eq!(
+            (s.width, s.height, s.spp, s.seed),
+            (64, RenderSettings::DEFAULT_HEIGHT, 2, 9)
+        );
+        assert!(s.validate().is_ok());
+        assert!(RenderSettings { spp: 0, ..s }.validate().is_err());
+    }
+}

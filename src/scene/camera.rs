@@ -1,0 +1,35 @@
+use glam::Vec3;
+
+/// A pinhole camera: `vfov` is the full vertical field of view in degrees.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Camera {
+    pub from: Vec3,
+    pub to: Vec3,
+    pub up: Vec3,
+    pub vfov: f32,
+}
+
+impl Camera {
+    /// Looks at the centre of `bounds` from +Z, far enough back that a 40° view holds them.
+    pub fn framing((lo, hi): (Vec3, Vec3)) -> Camera {
+        let center = 0.5 * (lo + hi);
+        let radius = 0.5 * (hi - lo).length().max(1e-3);
+        let vfov = 40.0f32;
+        let distance = radius / (0.5 * vfov.to_radians()).sin();
+        Camera {
+            from: center + Vec3::new(0.0, 0.0, distance),
+            to: center,
+            up: Vec3::Y,
+            vfov,
+        }
+    }
+
+    /// Orthonormal (forward, right, up) of the camera, or `None` if `from == to` or `up` is
+    /// parallel to the view direction.
+    pub fn basis(&self) -> Option<(Vec3, Vec3, Vec3)> {
+        let forward = (self.to - self.from).try_normalize()?;
+        let right = forward.cross(self.up).try_normalize()?;
+        let up = right.cross(forward);
+        Some((forward, right, up))
+    }
+}

@@ -1,0 +1,290 @@
+//! Scenes: what the renderer draws, loaded from OBJ + MTL, glTF 2.0 (.gltf/.glb) or a TOML
+//! scene file that composes them (conventions in README, "Scene files"). No Vulkan here.
+#![forbid(unsafe_code)]
+
+mod camera;
+mod environment;
+mod error;
+mod gltf_loader;
+mod mesh;
+mod obj;
+mod scene_file;
+
+pub use camera::Camera;
+pub use environment::{load_environment_exr, EnvironmentMap};
+pub use error::SceneError;
+pub use mesh::{Mesh, TriangleFilter};
+
+use crate::materials::Material;
+use glam::{Mat4, Vec3};
+use std::path::{Path, PathBuf};
+
+/// Where the built-in default scene lives (made by `cargo xtask gen-assets`).
+pub const DEFAULT_SCENE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/assets/scenes/cornell/cornell.toml"
+);
+
+/// One placement of a mesh in the world.
+#[derive(Debug, Clone)]
+pub struct Instance {
+    pub mesh: usize,
+    pub transform: Mat4,
+}
+
+/// An isotropic point light with radiant intensity `intensity` (W/sr per RGB channel).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PointLight {
+    pub position: Vec3,
+    pub intensity: Vec3,
+}
+
+/// A glTF spot light: intensity (W/sr) along `direction`, smooth falloff between the inner
+/// and outer cone angles (radians) as KHR_lights_punctual defines.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SpotLight {
+    pub position: Vec3,
+    pub direction: Vec3,
+    pub intensity: Vec3,
+    pub inner_cone_angle: f32,
+    pub outer_cone_angle: f32,
+}
+
+/// A directional light: irradiance (W/m²) arriving along `direction` (the way light travels).
+#[derive(Debug, Clone, PartialEq)]
+pub struct DirectionalLight {
+    pub direction: Vec3,
+    pub irradiance: Vec3,
+}
+
+/// What surrounds the scene: radiance for rays that escape.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Environment {
+    /// Uniform radiance (black = no environment).
+    Color(Vec3),
+    /// Lat-long map × scale.
+    Map { map: EnvironmentMap, scale: f32 },
+}
+
+/// Render settings a scene file may set; the CLI overrides them (`render::RenderSettings`).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RenderConfig {
+    pub width: Option<u32>,
+    pub height: Option<u32>,
+    pub spp: Option<u32>,
+    pub max_bounces: Option<u32>,
+    pub seed: Option<u32>,
+}
+
+/// What loading found and left out, for `neelab info` and the logs.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LoadStats {
+    /// Zero-area (or numerically degenerate) triangles dropped at load.
+    pub dropped_degenerate_triangles: usize,
+    /// Non-triangle glTF primitives (points, lines) skipped.
+    pub skipped_primitives: usize,
+    /// Things that were read but do not affect the image, in words.
+    pub warnings: Vec<String>,
+}
+
+#[derive(Debug, Clone)]
+pub struct Scene {
+    pub name: String,
+    pub source: PathBuf,
+    pub meshes: Vec<Mesh>,
+    pub instances: Vec<Instance>,
+    pub materials: Vec<Material>,
+    /// The camera of the file; `None` = frame the scene bounds automatically.
+    pub camera: Option<Camera>,
+    pub render: RenderConfig,
+    pub point_lights: Vec<PointLight>,
+    pub spot_lights: Vec<SpotLight>,
+    pub directional_lights: Vec<DirectionalLight>,
+    pub environment: Environment,
+    pub stats: LoadStats,
+}
+
+impl Scene {
+    fn empty(source: &Path) -> Scene {
+        Scene {
+            name: source
+                .file_stem()
+                .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned()),
+            source: source.to_path_buf(),
+            meshes: Vec::new(),
+            instances: Vec::new(),
+            materials: Vec::new(),
+            camera: None,
+            render: RenderConfig::default(),
+            point_lights: Vec::new(),
+            spot_lights: Vec::new(),
+            directional_lights: Vec::new(),
+            environment: Environment::Color(Vec3::ZERO),
+            stats: LoadStats::default(),
+        }
+    }
+
+    /// Loads a scene by extension: `.toml`, `.obj`, `.gltf`, `.glb`.
+    pub fn load(path: &Path) -> Result<Scene, SceneError> {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        if !path.exists() {
+            return Err(SceneError::new(path, "file not found"));
+        }
+        let mut scene = match ext.as_str() {
+            "toml" => scene_file::load(path)?,
+            "obj" | "gltf" | "glb" => {
+                let mut scene = Scene::empty(path);
+                scene.add_model_file(path)?;
+                scene
+            }
+            _ => {
+                return Err(SceneError::new(
+                    path,
+                    "unsupported scene format (expected .toml, .obj, .gltf or .glb)",
+                ))
+            }
+        };
+        scene.finish(path)?;
+        Ok(scene)
+    }
+
+    /// Loads the built-in default scene.
+    pub fn load_default() -> Result<Scene, SceneError> {
+        Scene::load(Path::new(DEFAULT_SCENE))
+    }
+
+    /// Appends the meshes, materials and (glTF) instances, cameras and lights of a model file.
+    /// Returns the range of material indices it added.
+    fn add_model_file(&mut self, path: &Path) -> Result<std::ops::Range<usize>, SceneError> {
+        let first_material = self.materials.len();
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase())
+            .unwrap_or_default();
+        match ext.as_str() {
+            "obj" => obj::load_into(self, path)?,
+            "gltf" | "glb" => gltf_loader::load_into(self, path)?,
+            _ => {
+                return Err(SceneError::new(
+                    path,
+                    "unsupported mesh format (expected .obj, .gltf or .glb)",
+                ))
+            }
+        }
+        Ok(first_material..self.materials.len())
+    }
+
+    /// Checks and completes a freshly loaded scene: drops degenerate triangles, empty meshes.
+    fn finish(&mut self, path: &Path) -> Result<(), SceneError> {
+        for mesh in &mut self.meshes {
+            self.stats.dropped_degenerate_triangles += mesh.drop_degenerate_triangles();
+        }
+        // Keep instance → mesh indices valid while removing empty meshes.
+        let mut remap = vec![usize::MAX; self.meshes.len()];
+        let mut kept = Vec::new();
+        for (i, mesh) in std::mem::take(&mut self.meshes).into_iter().enumerate() {
+            if !mesh.indices.is_empty() {
+                remap[i] = kept.len();
+                kept.push(mesh);
+            }
+        }
+        self.meshes = kept;
+        self.instances.retain_mut(|inst| {
+            inst.mesh = remap[inst.mesh];
+            inst.mesh != usize::MAX
+        });
+        for inst in &self.instances {
+            if !inst.transform.is_finite() {
+                return Err(SceneError::new(
+                    path,
+                    format!(
+                        "instance of mesh '{}' has a non-finite transform",
+                        self.meshes[inst.mesh].name
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.instances
+            .iter()
+            .map(|i| self.meshes[i.mesh].indices.len())
+            .sum()
+    }
+
+    /// Triangles (over all instances) whose material emits.
+    pub fn emissive_triangle_count(&self) -> usize {
+        self.instances
+            .iter()
+            .map(|i| {
+                let m = &self.meshes[i.mesh];
+                m.material_ids
+                    .iter()
+                    .filter(|&&id| self.materials[id as usize].is_emissive())
+                    .count()
+            })
+            .sum()
+    }
+
+    /// World-space axis-aligned bounds of all instances (a unit box around the origin when empty).
+    pub fn bounds(&self) -> (Vec3, Vec3) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for inst in &self.instances {
+            for p in &self.meshes[inst.mesh].positions {
+                let w = inst.transform.transform_point3(*p);
+                lo = lo.min(w);
+                hi = hi.max(w);
+            }
+        }
+        if lo.x > hi.x {
+            (Vec3::splat(-1.0), Vec3::splat(1.0))
+        } else {
+            (lo, hi)
+        }
+    }
+
+    /// Length of the bounds' diagonal: the scene scale that relative epsilons multiply.
+    pub fn extent(&self) -> f32 {
+        let (lo, hi) = self.bounds();
+        (hi - lo).length().max(1e-6)
+    }
+
+    /// The camera to render with: the file's, or one that frames the bounds from +Z.
+    pub fn camera_or_default(&self) -> Camera {
+        self.camera
+            .clone()
+            .unwrap_or_else(|| Camera::framing(self.bounds()))
+    }
+
+    /// The shader features this scene needs (the rest is compiled out).
+    pub fn features(&self) -> crate::render::ShaderFeatures {
+        use crate::materials::MaterialKind;
+        let used = |kind: MaterialKind| {
+            self.instances.iter().any(|i| {
+                self.meshes[i.mesh]
+                    .material_ids
+                    .iter()
+                    .any(|&m| self.materials[m as usize].kind == kind)
+            })
+        };
+        crate::render::ShaderFeatures {
+            mirror: used(MaterialKind::Mirror),
+            metal_rough: used(MaterialKind::MetalRough),
+            vertex_normals: self
+                .instances
+                .iter()
+                .any(|i| self.meshes[i.mesh].normals.is_some()),
+            environment_map: matches!(self.environment, Environment::Map { .. }),
+            emissive_triangles: self.emissive_triangle_count() > 0,
+            point_lights: !self.point_lights.is_empty(),
+            spot_lights: !self.spot_lights.is_empty(),
+            directional_lights: !self.directional_lights.is_empty(),
+        }
+    }
+}

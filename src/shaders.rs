@@ -1,0 +1,225 @@
+//! GLSL sources (`shaders/`) and their compilation to SPIR-V with glslang at run time.
+//!
+//! Sources are embedded in the binary; `NEELAB_SHADER_DIR` (or `--shader-dir`) reads them
+//! from a folder instead, so shaders can be edited and reloaded without rebuilding.
+//! `#include "x.glsl"` is expanded here (once per file, with `#line` directives so glslang's
+//! messages name the real file and line); `shared_layout.glsl` is generated from
+//! `gpu_types`. Feature and integrator choices are `#define`s, so each scene gets SPIR-V
+//! with only the code it needs.
+#![forbid(unsafe_code)]
+
+use glslang::{
+    Compiler, CompilerOptions, ShaderInput, ShaderSource, SourceLanguage, SpirvVersion, Target,
+    VulkanVersion,
+};
+use std::collections::HashSet;
+use std::path::PathBuf;
+
+/// The shader library, embedded at build time.
+const EMBEDDED: &[(&str, &str)] = &[
+    ("common.glsl", include_str!("../shaders/common.glsl")),
+    ("lib/rng.glsl", include_str!("../shaders/lib/rng.glsl")),
+    (
+        "lib/sampling.glsl",
+        include_str!("../shaders/lib/sampling.glsl"),
+    ),
+    ("lib/bsdf.glsl", include_str!("../shaders/lib/bsdf.glsl")),
+    (
+        "lib/environment.glsl",
+        include_str!("../shaders/lib/environment.glsl"),
+    ),
+    (
+        "raygen.rgen.glsl",
+        include_str!("../shaders/raygen.rgen.glsl"),
+    ),
+    (
+        "miss_path.rmiss.glsl",
+        include_str!("../shaders/miss_path.rmiss.glsl"),
+    ),
+    (
+        "miss_shadow.rmiss.glsl",
+        include_str!("../shaders/miss_shadow.rmiss.glsl"),
+    ),
+    (
+        "closest_hit.rchit.glsl",
+        include_str!("../shaders/closest_hit.rchit.glsl"),
+    ),
+];
+
+/// The generated include with every shared struct and binding index.
+pub const SHARED_LAYOUT_INCLUDE: &str = "shared_layout.glsl";
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Stage {
+    RayGen,
+    Miss,
+    ClosestHit,
+    Compute,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ShaderError {
+    #[error("shader source '{0}' not found")]
+    NotFound(String),
+    #[error("cannot read shader '{path}': {message}")]
+    Io { path: String, message: String },
+    #[error("glslang could not start")]
+    CompilerUnavailable,
+    #[error("compiling {file}:\n{log}")]
+    Compile { file: String, log: String },
+}
+
+/// Where shader sources come from.
+#[derive(Debug, Clone, Default)]
+pub struct ShaderSources {
+    dir: Option<PathBuf>,
+}
+
+impl ShaderSources {
+    /// Embedded sources, or the folder named by `NEELAB_SHADER_DIR`.
+    pub fn from_env() -> Self {
+        ShaderSources {
+            dir: std::env::var_os("NEELAB_SHADER_DIR").map(PathBuf::from),
+        }
+    }
+
+    pub fn from_dir(dir: impl Into<PathBuf>) -> Self {
+        ShaderSources {
+            dir: Some(dir.into()),
+        }
+    }
+
+    pub fn read(&self, name: &str) -> Result<String, ShaderError> {
+        if name == SHARED_LAYOUT_INCLUDE {
+            return Ok(crate::gpu_types::glsl_header());
+        }
+        match &self.dir {
+            Some(dir) => {
+                let path = dir.join(name);
+                std::fs::read_to_string(&path).map_err(|e| ShaderError::Io {
+                    path: path.display().to_string(),
+                    message: e.to_string(),
+                })
+            }
+            None => EMBEDDED
+                .iter()
+                .find(|(n, _)| *n == name)
+                .map(|(_, s)| s.to_string())
+                .ok_or_else(|| ShaderError::NotFound(name.into())),
+        }
+    }
+
+    /// `name` with every `#include` expanded (each file once).
+    pub fn expand(&self, name: &str) -> Result<String, ShaderError> {
+        let mut seen = HashSet::new();
+        let mut out = String::new();
+        self.expand_into(name, &mut seen, &mut out, true)?;
+        Ok(out)
+    }
+
+    fn expand_into(
+        &self,
+        name: &str,
+        seen: &mut HashSet<String>,
+        out: &mut String,
+        top: bool,
+    ) -> Result<(), ShaderError> {
+        if !seen.insert(name.to_string()) {
+            return Ok(());
+        }
+        let text = self.read(name)?;
+        for (i, line) in text.lines().enumerate() {
+            let trimmed = line.trim_start();
+            if let Some(rest) = trimmed.strip_prefix("#include") {
+                let inc = rest
+                    .trim()
+                    .trim_matches(|c| c == '"' || c == '<' || c == '>');
+                out.push_str(&format!("#line 1 \"{inc}\"\n"));
+                self.expand_into(inc, seen, out, false)?;
+                out.push_str(&format!("#line {} \"{name}\"\n", i + 2));
+            } else {
+                out.push_str(line);
+                out.push('\n');
+                // After `#version` (which must come first) name the top-level file.
+                if top && trimmed.starts_with("#version") {
+                    out.push_str("#extension GL_GOOGLE_cpp_style_line_directive : require\n");
+                    out.push_str(&format!("#line {} \"{name}\"\n", i + 2));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Compiles `name` for `stage` with `defines` (name, value) to SPIR-V 1.4 for Vulkan 1.2.
+    pub fn compile(
+        &self,
+        name: &str,
+        stage: Stage,
+        defines: &[(String, String)],
+    ) -> Result<Vec<u32>, ShaderError> {
+        let text = self.expand(name)?;
+        compile_glsl(name, &text, stage, defines)
+    }
+}
+
+/// Compiles already-expanded GLSL text.
+pub fn compile_glsl(
+    name: &str,
+    text: &str,
+    stage: Stage,
+    defines: &[(String, String)],
+) -> Result<Vec<u32>, ShaderError> {
+    let compiler = Compiler::acquire().ok_or(ShaderError::CompilerUnavailable)?;
+    let source = ShaderSource::from(text.to_string());
+    let options = CompilerOptions {
+        source_language: SourceLanguage::GLSL,
+        target: Target::Vulkan {
+            version: VulkanVersion::Vulkan1_2,
+            spirv_version: SpirvVersion::SPIRV1_4,
+        },
+        ..Default::default()
+    };
+    let defs: Vec<(&str, Option<&str>)> = defines
+        .iter()
+        .map(|(k, v)| (k.as_str(), Some(v.as_str())))
+        .collect();
+    let gl_stage = match stage {
+        Stage::RayGen => glslang::ShaderStage::RayGeneration,
+        Stage::Miss => glslang::ShaderStage::Miss,
+        Stage::ClosestHit => glslang::ShaderStage::ClosestHit,
+        Stage::Compute => glslang::ShaderStage::Compute,
+    };
+    let err = |e: glslang::error::GlslangError| ShaderError::Compile {
+        file: name.into(),
+        log: e.to_string(),
+    };
+    let input =
+        ShaderInput::new(&source, gl_stage, &options, Some(&defs[..]), None).map_err(err)?;
+    let shader = compiler.create_shader(input).map_err(err)?;
+    shader.compile().map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn includes_expand_once_with_line_directives() {
+        let s = ShaderSources::default().expand("raygen.rgen.glsl").unwrap();
+        assert!(s.contains("struct GpuFrameParams"));
+        assert_eq!(s.matches("struct GpuFrameParams").count(), 1);
+        assert!(s.contains("#line 1 \"common.glsl\""));
+    }
+
+    #[test]
+    fn a_syntax_error_names_the_file() {
+        let e = compile_glsl(
+            "broken.glsl",
+            "#version 460\nvoid main() { nope }\n",
+            Stage::Compute,
+            &[],
+        )
+        .unwrap_err();
+        assert!(e.to_string().contains("broken.glsl"));
+    }
+}

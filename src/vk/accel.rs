@@ -1,0 +1,264 @@
+//! Bottom- and top-level acceleration structures.
+use super::{Buffer, Device, VkError};
+use ash::vk;
+use gpu_allocator::MemoryLocation;
+use std::sync::Arc;
+
+/// An acceleration structure and the buffer holding it; freed on drop.
+pub struct AccelerationStructure {
+    device: Arc<Device>,
+    pub(crate) raw: vk::AccelerationStructureKHR,
+    _storage: Buffer,
+    address: u64,
+}
+
+impl AccelerationStructure {
+    pub fn device_address(&self) -> u64 {
+        self.address
+    }
+}
+
+impl Drop for AccelerationStructure {
+    fn drop(&mut self) {
+        // SAFETY: builds and traces using it were waited for; the storage buffer is freed
+        // after the handle (field order).
+        unsafe {
+            self.device
+                .accel
+                .destroy_acceleration_structure(self.raw, None)
+        };
+    }
+}
+
+/// One triangle mesh for a BLAS: tightly packed `vec3` positions and `uvec3` indices, both
+/// created with `ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR` usage.
+pub struct BlasGeometry<'a> {
+    pub positions: &'a Buffer,
+    pub vertex_count: u32,
+    pub indices: &'a Buffer,
+    pub triangle_count: u32,
+}
+
+/// One instance in the TLAS.
+pub struct TlasInstance<'a> {
+    pub blas: &'a AccelerationStructure,
+    /// Row-major 3×4 object-to-world matrix.
+    pub transform: [f32; 12],
+    /// `gl_InstanceCustomIndexEXT` (24 bits).
+    pub custom_index: u32,
+}
+
+fn create(
+    device: &Arc<Device>,
+    ty: vk::AccelerationStructureTypeKHR,
+    size: u64,
+    name: &str,
+) -> Result<AccelerationStructure, VkError> {
+    let storage = Buffer::new(
+        device,
+        size,
+        vk::BufferUsageFlags::ACCELERATION_STRUCTURE_STORAGE_KHR,
+        MemoryLocation::GpuOnly,
+        name,
+    )?;
+    let info = vk::AccelerationStructureCreateInfoKHR::default()
+        .buffer(storage.raw)
+        .size(size)
+        .ty(ty);
+    // SAFETY: the storage buffer has AS storage usage and at least `size` bytes.
+    let raw = unsafe { device.accel.create_acceleration_structure(&info, None) }?;
+    // SAFETY: `raw` is a live AS of this device.
+    let address = unsafe {
+        device.accel.get_acceleration_structure_device_address(
+            &vk::AccelerationStructureDeviceAddressInfoKHR::default().acceleration_structure(raw),
+        )
+    };
+    Ok(AccelerationStructure {
+        device: device.clone(),
+        raw,
+        _storage: storage,
+        address,
+    })
+}
+
+fn scratch(device: &Arc<Device>, size: u64) -> Result<Buffer, VkError> {
+    let align = device.info.min_scratch_offset_alignment.max(1) as u64;
+    Buffer::with_alignment(
+        device,
+        size,
+        vk::BufferUsageFlags::STORAGE_BUFFER,
+        MemoryLocation::GpuOnly,
+        "AS scratch",
+        align,
+    )
+}
+
+fn triangle_geometry(g: &BlasGeometry) -> vk::AccelerationStructureGeometryKHR<'static> {
+    let triangles = vk::AccelerationStructureGeometryTrianglesDataKHR::default()
+        .vertex_format(vk::Format::R32G32B32_SFLOAT)
+        .vertex_data(vk::DeviceOrHostAddressConstKHR {
+            device_address: g.positions.address(),
+        })
+        .vertex_stride(12)
+        .max_vertex(g.vertex_count.saturating_sub(1))
+        .index_type(vk::IndexType::UINT32)
+        .index_data(vk::DeviceOrHostAddressConstKHR {
+            device_address: g.indices.address(),
+        });
+    vk::AccelerationStructureGeometryKHR::default()
+        .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
+        .geometry(vk::AccelerationStructureGeometryDataKHR { triangles })
+        .flags(vk::GeometryFlagsKHR::OPAQUE)
+}
+
+/// Builds one BLAS per geometry, all in one submission (fast trace, no compaction).
+pub fn build_blases(
+    device: &Arc<Device>,
+    geometries: &[BlasGeometry],
+) -> Result<Vec<AccelerationStructure>, VkError> {
+    let geoms: Vec<[vk::AccelerationStructureGeometryKHR; 1]> =
+        geometries.iter().map(|g| [triangle_geometry(g)]).collect();
+    let mut structures = Vec::new();
+    let mut scratches = Vec::new();
+    let mut infos = Vec::new();
+    for (g, geom) in geometries.iter().zip(&geoms) {
+        let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
+            .ty(vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL)
+            .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+            .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
+            .geometries(geom);
+        let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
+        // SAFETY: `info` describes valid geometry; `sizes` is an output.
+        unsafe {
+            device.accel.get_acceleration_structure_build_sizes(
+                vk::AccelerationStructureBuildTypeKHR::DEVICE,
+                &info,
+                &[g.triangle_count],
+                &mut sizes,
+            )
+        };
+        let blas = create(
+            device,
+            vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
+            sizes.acceleration_structure_size,
+            "BLAS",
+        )?;
+        let scratch = scratch(device, sizes.build_scratch_size)?;
+        infos.push(info.dst_acceleration_structure(blas.raw).scratch_data(
+            vk::DeviceOrHostAddressKHR {
+                device_address: scratch.address(),
+            },
+        ));
+        structures.push(blas);
+        scratches.push(scratch);
+    }
+    let ranges: Vec<[vk::AccelerationStructureBuildRangeInfoKHR; 1]> = geometries
+        .iter()
+        .map(|g| {
+            [vk::AccelerationStructureBuildRangeInfoKHR::default()
+                .primitive_count(g.triangle_count)]
+        })
+        .collect();
+    let range_refs: Vec<&[vk::AccelerationStructureBuildRangeInfoKHR]> =
+        ranges.iter().map(|r| &r[..]).collect();
+    if !infos.is_empty() {
+        device.submit_and_wait(|rec| {
+            // SAFETY: every input buffer, scratch buffer and destination AS is alive until
+            // the submission completes; each build has its own scratch memory.
+            unsafe {
+                device
+                    .accel
+                    .cmd_build_acceleration_structures(rec.cmd, &infos, &range_refs)
+            };
+            rec.barrier_all();
+        })?;
+    }
+    drop(scratches);
+    Ok(structures)
+}
+
+/// Builds the TLAS over `instances` (all opaque, no face culling: materials are two-sided).
+pub fn build_tlas(
+    device: &Arc<Device>,
+    instances: &[TlasInstance],
+) -> Result<AccelerationStructure, VkError> {
+    let raw_instances: Vec<vk::AccelerationStructureInstanceKHR> = instances
+        .iter()
+        .map(|i| vk::AccelerationStructureInstanceKHR {
+            transform: vk::TransformMatrixKHR {
+                matrix: i.transform,
+            },
+            instance_custom_index_and_mask: vk::Packed24_8::new(i.custom_index, 0xFF),
+            instance_shader_binding_table_record_offset_and_flags: vk::Packed24_8::new(
+                0,
+                vk::GeometryInstanceFlagsKHR::TRIANGLE_FACING_CULL_DISABLE.as_raw() as u8,
+            ),
+            acceleration_structure_reference: vk::AccelerationStructureReferenceKHR {
+                device_handle: i.blas.device_address(),
+            },
+        })
+        .collect();
+    // SAFETY: AccelerationStructureInstanceKHR is a plain #[repr(C)] struct of 64 bytes
+    // without padding (the union member is a u64); reading it as bytes is sound.
+    let bytes: &[u8] = unsafe {
+        std::slice::from_raw_parts(
+            raw_instances.as_ptr() as *const u8,
+            std::mem::size_of_val(raw_instances.as_slice()),
+        )
+    };
+    let instance_buffer = Buffer::from_slice(
+        device,
+        bytes,
+        vk::BufferUsageFlags::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR,
+        "TLAS instances",
+    )?;
+    let geom = [vk::AccelerationStructureGeometryKHR::default()
+        .geometry_type(vk::GeometryTypeKHR::INSTANCES)
+        .geometry(vk::AccelerationStructureGeometryDataKHR {
+            instances: vk::AccelerationStructureGeometryInstancesDataKHR::default()
+                .array_of_pointers(false)
+                .data(vk::DeviceOrHostAddressConstKHR {
+                    device_address: instance_buffer.address(),
+                }),
+        })];
+    let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
+        .ty(vk::AccelerationStructureTypeKHR::TOP_LEVEL)
+        .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+        .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
+        .geometries(&geom);
+    let count = instances.len() as u32;
+    let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();
+    // SAFETY: valid build info; `sizes` is an output.
+    unsafe {
+        device.accel.get_acceleration_structure_build_sizes(
+            vk::AccelerationStructureBuildTypeKHR::DEVICE,
+            &info,
+            &[count],
+            &mut sizes,
+        )
+    };
+    let tlas = create(
+        device,
+        vk::AccelerationStructureTypeKHR::TOP_LEVEL,
+        sizes.acceleration_structure_size,
+        "TLAS",
+    )?;
+    let scratch = scratch(device, sizes.build_scratch_size)?;
+    let info = info
+        .dst_acceleration_structure(tlas.raw)
+        .scratch_data(vk::DeviceOrHostAddressKHR {
+            device_address: scratch.address(),
+        });
+    let range = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
+    device.submit_and_wait(|rec| {
+        // SAFETY: instance buffer, scratch and destination are alive until completion; the
+        // referenced BLASes are borrowed by `instances` for this call and outlive it.
+        unsafe {
+            device
+                .accel
+                .cmd_build_acceleration_structures(rec.cmd, &[info], &[&range])
+        };
+        rec.barrier_all();
+    })?;
+    Ok(tlas)
+}

@@ -1,0 +1,568 @@
+//! Instance, validation messenger, physical-device choice and the logical device.
+use super::error::VkError;
+use ash::vk;
+use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use std::ffi::{c_void, CStr};
+use std::mem::ManuallyDrop;
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::sync::{Arc, Mutex};
+
+const VALIDATION_LAYER: &CStr = c"VK_LAYER_KHRONOS_validation";
+
+/// Device extensions neelab cannot run without.
+const REQUIRED_EXTENSIONS: [&CStr; 3] = [
+    ash::khr::acceleration_structure::NAME,
+    ash::khr::ray_tracing_pipeline::NAME,
+    ash::khr::deferred_host_operations::NAME,
+];
+
+/// How to open the device.
+#[derive(Debug, Clone, Default)]
+pub struct DeviceOptions {
+    /// Enable VK_LAYER_KHRONOS_validation and count its messages.
+    pub validation: bool,
+    /// Fail when the validation layer is not installed (tests); otherwise warn and go on.
+    pub require_validation: bool,
+    /// Case-insensitive substring of the device name to use instead of the automatic choice.
+    pub device_name: Option<String>,
+}
+
+impl DeviceOptions {
+    /// Validation on in debug builds and whenever `NEELAB_VALIDATION=1`;
+    /// `NEELAB_REQUIRE_VALIDATION=1` makes a missing layer an error (the test command sets both).
+    pub fn from_env(device_name: Option<String>) -> Self {
+        let env_on = |k: &str| std::env::var(k).is_ok_and(|v| v == "1");
+        DeviceOptions {
+            validation: cfg!(debug_assertions) || env_on("NEELAB_VALIDATION"),
+            require_validation: env_on("NEELAB_REQUIRE_VALIDATION"),
+            device_name,
+        }
+    }
+}
+
+/// What the ray-tracing pipeline and acceleration structures need to know of the device.
+#[derive(Debug, Clone)]
+pub struct DeviceInfo {
+    pub name: String,
+    pub kind: String,
+    pub driver: String,
+    pub api_version: String,
+    pub shader_group_handle_size: u32,
+    pub shader_group_handle_alignment: u32,
+    pub shader_group_base_alignment: u32,
+    pub max_ray_recursion_depth: u32,
+    pub min_scratch_offset_alignment: u32,
+}
+
+/// One physical device and whether it can run neelab (for `neelab devices`).
+#[derive(Debug, Clone)]
+pub struct DeviceSummary {
+    pub name: String,
+    pub kind: String,
+    /// `None` when usable, otherwise what is missing.
+    pub missing: Option<String>,
+}
+
+/// Messages of the validation layer. Tests assert `error_count() == 0`.
+#[derive(Debug, Default)]
+pub struct ValidationLog {
+    errors: AtomicU32,
+    warnings: AtomicU32,
+    messages: Mutex<Vec<String>>,
+}
+
+impl ValidationLog {
+    /// Validation errors and warnings so far (any of them fails a test).
+    pub fn error_count(&self) -> u32 {
+        self.errors.load(Ordering::SeqCst) + self.warnings.load(Ordering::SeqCst)
+    }
+
+    pub fn messages(&self) -> Vec<String> {
+        self.messages.lock().map(|m| m.clone()).unwrap_or_default()
+    }
+
+    fn record(&self, severity: vk::DebugUtilsMessageSeverityFlagsEXT, message: String) {
+        if severity.contains(vk::DebugUtilsMessageSeverityFlagsEXT::ERROR) {
+            self.errors.fetch_add(1, Ordering::SeqCst);
+        } else {
+            self.warnings.fetch_add(1, Ordering::SeqCst);
+        }
+        eprintln!("[vulkan validation] {message}");
+        if let Ok(mut m) = self.messages.lock() {
+            m.push(message);
+        }
+    }
+}
+
+/// Called by the validation layer.
+///
+/// # Safety
+/// The loader passes a valid `data` for the duration of the call; `user` is the
+/// `ValidationLog` pointer we registered, kept alive by `Device::validation` until the
+/// messenger is destroyed.
+unsafe extern "system" fn debug_callback(
+    severity: vk::DebugUtilsMessageSeverityFlagsEXT,
+    _types: vk::DebugUtilsMessageTypeFlagsEXT,
+    data: *const vk::DebugUtilsMessengerCallbackDataEXT<'_>,
+    user: *mut c_void,
+) -> vk::Bool32 {
+    // SAFETY: see the function's contract above.
+    let (log, message) = unsafe {
+        let log = &*(user as *const ValidationLog);
+        let message = if data.is_null() || (*data).p_message.is_null() {
+            String::from("(no message)")
+        } else {
+            CStr::from_ptr((*data).p_message)
+                .to_string_lossy()
+                .into_owned()
+        };
+        (log, message)
+    };
+    log.record(severity, message);
+    vk::FALSE
+}
+
+/// The Vulkan instance, chosen device, its queue, the memory allocator and the extension
+/// function tables. Shared by every resource through `Arc<Device>`.
+pub struct Device {
+    /// Keeps libvulkan loaded for as long as the device lives.
+    _entry: ash::Entry,
+    pub(crate) instance: ash::Instance,
+    debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+    pub(crate) raw: ash::Device,
+    pub(crate) queue: Mutex<vk::Queue>,
+    pub(crate) command_pool: Mutex<vk::CommandPool>,
+    pub(crate) accel: ash::khr::acceleration_structure::Device,
+    pub(crate) rt: ash::khr::ray_tracing_pipeline::Device,
+    pub(crate) allocator: ManuallyDrop<Mutex<Allocator>>,
+    validation: Option<Arc<ValidationLog>>,
+    pub info: DeviceInfo,
+}
+
+fn load_entry() -> Result<ash::Entry, VkError> {
+    // SAFETY: loading libvulkan runs its initialisers; it is the system's Vulkan loader, and
+    // nothing else in this process is unloading it concurrently.
+    unsafe { ash::Entry::load() }.map_err(|e| VkError::Loader(e.to_string()))
+}
+
+fn device_kind(t: vk::PhysicalDeviceType) -> (&'static str, u32) {
+    match t {
+        vk::PhysicalDeviceType::DISCRETE_GPU => ("discrete GPU", 0),
+        vk::PhysicalDeviceType::INTEGRATED_GPU => ("integrated GPU", 1),
+        vk::PhysicalDeviceType::VIRTUAL_GPU => ("virtual GPU", 2),
+        vk::PhysicalDeviceType::CPU => ("CPU", 3),
+        _ => ("other", 4),
+    }
+}
+
+/// Why `pd` cannot run neelab, or `None` if it can.
+fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Option<String> {
+    // SAFETY: `pd` was returned by `enumerate_physical_devices` of this live instance; the
+    // queried structs are plain outputs with a correctly chained `p_next`.
+    unsafe {
+        let props = instance.get_physical_device_properties(pd);
+        if props.api_version < vk::API_VERSION_1_2 {
+            return Some(format!(
+                "Vulkan {}.{} < 1.2",
+                vk::api_version_major(props.api_version),
+                vk::api_version_minor(props.api_version)
+            ));
+        }
+        let exts = instance
+            .enumerate_device_extension_properties(pd)
+            .unwrap_or_default();
+        let has = |name: &CStr| {
+            exts.iter()
+                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name))
+        };
+        let missing: Vec<String> = REQUIRED_EXTENSIONS
+            .iter()
+            .filter(|n| !has(n))
+            .map(|n| n.to_string_lossy().into_owned())
+            .collect();
+        if !missing.is_empty() {
+            return Some(format!("missing extensions {}", missing.join(", ")));
+        }
+        let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
+        let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default();
+        let mut frt = vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default();
+        let mut f2 = vk::PhysicalDeviceFeatures2::default()
+            .push_next(&mut f12)
+            .push_next(&mut fas)
+            .push_next(&mut frt);
+        instance.get_physical_device_features2(pd, &mut f2);
+        let int64 = f2.features.shader_int64;
+        let checks = [
+            (f12.buffer_device_address, "bufferDeviceAddress"),
+            (f12.scalar_block_layout, "scalarBlockLayout"),
+            (f12.descriptor_indexing, "descriptorIndexing"),
+            (f12.runtime_descriptor_array, "runtimeDescriptorArray"),
+            (int64, "shaderInt64"),
+            (fas.acceleration_structure, "accelerationStructure"),
+            (frt.ray_tracing_pipeline, "rayTracingPipeline"),
+        ];
+        let missing: Vec<&str> = checks
+            .iter()
+            .filter(|c| c.0 == vk::FALSE)
+            .map(|c| c.1)
+            .collect();
+        if !missing.is_empty() {
+            return Some(format!("missing features {}", missing.join(", ")));
+        }
+        let families = instance.get_physical_device_queue_family_properties(pd);
+        if !families
+            .iter()
+            .any(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
+        {
+            return Some("no compute queue".into());
+        }
+        None
+    }
+}
+
+fn device_name(
+    instance: &ash::Instance,
+    pd: vk::PhysicalDevice,
+) -> (String, vk::PhysicalDeviceType) {
+    // SAFETY: `pd` belongs to this live instance.
+    let props = unsafe { instance.get_physical_device_properties(pd) };
+    let name = props
+        .device_name_as_c_str()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    (name, props.device_type)
+}
+
+fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance, VkError> {
+    let app = vk::ApplicationInfo::default()
+        .application_name(c"neelab")
+        .engine_name(c"neelab")
+        .api_version(vk::API_VERSION_1_2);
+    let layers: Vec<*const i8> = if validation {
+        vec![VALIDATION_LAYER.as_ptr()]
+    } else {
+        vec![]
+    };
+    let extensions: Vec<*const i8> = if validation {
+        vec![ash::ext::debug_utils::NAME.as_ptr()]
+    } else {
+        vec![]
+    };
+    let info = vk::InstanceCreateInfo::default()
+        .application_info(&app)
+        .enabled_layer_names(&layers)
+        .enabled_extension_names(&extensions);
+    // SAFETY: every pointer in `info` points into locals that outlive the call.
+    Ok(unsafe { entry.create_instance(&info, None) }?)
+}
+
+/// Every physical device with whether it can run neelab.
+pub fn list_devices() -> Result<Vec<DeviceSummary>, VkError> {
+    let entry = load_entry()?;
+    let instance = create_instance(&entry, false)?;
+    // SAFETY: the instance is live until destroyed at the end of this function, and no
+    // object created from it survives.
+    unsafe {
+        let pds = instance.enumerate_physical_devices().unwrap_or_default();
+        let out = pds
+            .iter()
+            .map(|&pd| {
+                let (name, t) = device_name(&instance, pd);
+                DeviceSummary {
+                    name,
+                    kind: device_kind(t).0.into(),
+                    missing: missing_requirements(&instance, pd),
+                }
+            })
+            .collect();
+        instance.destroy_instance(None);
+        Ok(out)
+    }
+}
+
+impl Device {
+    /// Opens the best ray-tracing device: a discrete GPU, then an integrated one, then any
+    /// other (llvmpipe last); `options.device_name` overrides the order.
+    pub fn new(options: &DeviceOptions) -> Result<Arc<Device>, VkError> {
+        let entry = load_entry()?;
+        let mut validation = options.validation;
+        if validation {
+            // SAFETY: plain query of the loader.
+            let layers = unsafe { entry.enumerate_instance_layer_properties() }?;
+            let present = layers
+                .iter()
+                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+            if !present {
+                if options.require_validation {
+                    return Err(VkError::ValidationLayerMissing);
+                }
+                eprintln!("warning: Vulkan validation requested but VK_LAYER_KHRONOS_validation is not installed; running without it");
+                validation = false;
+            }
+        }
+        let instance = create_instance(&entry, validation)?;
+        let log = validation.then(|| Arc::new(ValidationLog::default()));
+        let debug = match &log {
+            Some(log) => {
+                let loader = ash::ext::debug_utils::Instance::new(&entry, &instance);
+                let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
+                    .message_severity(
+                        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
+                            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                    )
+                    .message_type(
+                        vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
+                            | vk::DebugUtilsMessageTypeFlagsEXT::GENERAL,
+                    )
+                    .pfn_user_callback(Some(debug_callback))
+                    .user_data(Arc::as_ptr(log) as *mut c_void);
+                // SAFETY: the user-data pointer stays valid while `log` (moved into the
+                // Device) lives; the messenger is destroyed in Drop before it is released.
+                let messenger = unsafe { loader.create_debug_utils_messenger(&info, None) }?;
+                Some((loader, messenger))
+            }
+            None => None,
+        };
+        // From here on, a failure must destroy what exists: a guard does it.
+        struct Partial {
+            instance: ash::Instance,
+            debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+        }
+        impl Drop for Partial {
+            fn drop(&mut self) {
+                // SAFETY: nothing created from the instance is alive when a `Partial` drops.
+                unsafe {
+                    if let Some((l, m)) = self.debug.take() {
+                        l.destroy_debug_utils_messenger(m, None);
+                    }
+                    self.instance.destroy_instance(None);
+                }
+            }
+        }
+        let partial = Partial { instance, debug };
+        let instance = &partial.instance;
+
+        // SAFETY: enumeration on a live instance.
+        let pds = unsafe { instance.enumerate_physical_devices() }?;
+        let mut candidates = Vec::new();
+        let mut report = Vec::new();
+        for &pd in &pds {
+            let (name, t) = device_name(instance, pd);
+            match missing_requirements(instance, pd) {
+                None => {
+                    report.push(format!("  {name} ({}): ray tracing OK", device_kind(t).0));
+                    candidates.push((device_kind(t).1, name, pd));
+                }
+                Some(why) => report.push(format!("  {name} ({}): {why}", device_kind(t).0)),
+            }
+        }
+        if pds.is_empty() {
+            report.push("  (the Vulkan loader lists no devices)".into());
+        }
+        candidates.sort_by_key(|c| c.0);
+        let chosen = match &options.device_name {
+            Some(wanted) => candidates
+                .iter()
+                .find(|c| c.1.to_lowercase().contains(&wanted.to_lowercase())),
+            None => candidates.first(),
+        };
+        let Some(&(_, ref name, physical)) = chosen else {
+            return Err(match &options.device_name {
+                Some(wanted) if !candidates.is_empty() => VkError::DeviceNotFound {
+                    wanted: wanted.clone(),
+                    available: report.join("\n"),
+                },
+                _ => VkError::NoRayTracingDevice(format!("Devices found:\n{}", report.join("\n"))),
+            });
+        };
+        let name = name.clone();
+
+        // SAFETY: `physical` is a device of this instance; all structs are outputs.
+        let (props, rt_props, as_props, driver, families) = unsafe {
+            let mut rt_props = vk::PhysicalDeviceRayTracingPipelinePropertiesKHR::default();
+            let mut as_props = vk::PhysicalDeviceAccelerationStructurePropertiesKHR::default();
+            let mut driver = vk::PhysicalDeviceDriverProperties::default();
+            let mut p2 = vk::PhysicalDeviceProperties2::default()
+                .push_next(&mut rt_props)
+                .push_next(&mut as_props)
+                .push_next(&mut driver);
+            instance.get_physical_device_properties2(physical, &mut p2);
+            let props = p2.properties;
+            let driver_info = format!(
+                "{} {}",
+                driver
+                    .driver_name_as_c_str()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default(),
+                driver
+                    .driver_info_as_c_str()
+                    .map(|s| s.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+            );
+            (
+                props,
+                rt_props,
+                as_props,
+                driver_info,
+                instance.get_physical_device_queue_family_properties(physical),
+            )
+        };
+        let queue_family = families
+            .iter()
+            .position(|f| {
+                f.queue_flags
+                    .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
+            })
+            .or_else(|| {
+                families
+                    .iter()
+                    .position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
+            })
+            .expect("missing_requirements checked for a compute queue")
+            as u32;
+
+        let priorities = [1.0f32];
+        let queue_info = [vk::DeviceQueueCreateInfo::default()
+            .queue_family_index(queue_family)
+            .queue_priorities(&priorities)];
+        let ext_ptrs: Vec<*const i8> = REQUIRED_EXTENSIONS.iter().map(|n| n.as_ptr()).collect();
+        let features = vk::PhysicalDeviceFeatures::default().shader_int64(true);
+        let mut f12 = vk::PhysicalDeviceVulkan12Features::default()
+            .buffer_device_address(true)
+            .scalar_block_layout(true)
+            .descriptor_indexing(true)
+            .runtime_descriptor_array(true);
+        let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default()
+            .acceleration_structure(true);
+        let mut frt =
+            vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default().ray_tracing_pipeline(true);
+        let device_info = vk::DeviceCreateInfo::default()
+            .queue_create_infos(&queue_info)
+            .enabled_extension_names(&ext_ptrs)
+            .enabled_features(&features)
+            .push_next(&mut f12)
+            .push_next(&mut fas)
+            .push_next(&mut frt);
+        // SAFETY: every requested extension and feature was checked as supported; pointers
+        // in `device_info` point into locals alive for the call.
+        let raw = unsafe { instance.create_device(physical, &device_info, None) }?;
+        // SAFETY: queue index 0 of a family we created one queue for.
+        let queue = unsafe { raw.get_device_queue(queue_family, 0) };
+        let pool_info = vk::CommandPoolCreateInfo::default()
+            .queue_family_index(queue_family)
+            .flags(vk::CommandPoolCreateFlags::RESET_COMMAND_BUFFER);
+        // SAFETY: valid device and create info.
+        let command_pool = match unsafe { raw.create_command_pool(&pool_info, None) } {
+            Ok(p) => p,
+            Err(e) => {
+                // SAFETY: nothing was created from `raw` yet.
+                unsafe { raw.destroy_device(None) };
+                return Err(e.into());
+            }
+        };
+        let allocator = Allocator::new(&AllocatorCreateDesc {
+            instance: instance.clone(),
+            device: raw.clone(),
+            physical_device: physical,
+            debug_settings: Default::default(),
+            buffer_device_address: true,
+            allocation_sizes: Default::default(),
+        });
+        let allocator = match allocator {
+            Ok(a) => a,
+            Err(e) => {
+                // SAFETY: only the pool was created from `raw`.
+                unsafe {
+                    raw.destroy_command_pool(command_pool, None);
+                    raw.destroy_device(None);
+                }
+                return Err(e.into());
+            }
+        };
+        let accel = ash::khr::acceleration_structure::Device::new(instance, &raw);
+        let rt = ash::khr::ray_tracing_pipeline::Device::new(instance, &raw);
+
+        let info = DeviceInfo {
+            name,
+            kind: device_kind(props.device_type).0.into(),
+            driver: driver.trim().to_string(),
+            api_version: format!(
+                "{}.{}.{}",
+                vk::api_version_major(props.api_version),
+                vk::api_version_minor(props.api_version),
+                vk::api_version_patch(props.api_version)
+            ),
+            shader_group_handle_size: rt_props.shader_group_handle_size,
+            shader_group_handle_alignment: rt_props.shader_group_handle_alignment,
+            shader_group_base_alignment: rt_props.shader_group_base_alignment,
+            max_ray_recursion_depth: rt_props.max_ray_recursion_depth,
+            min_scratch_offset_alignment: as_props
+                .min_acceleration_structure_scratch_offset_alignment,
+        };
+        // Disarm the guard: the Device owns instance and messenger now.
+        let partial = ManuallyDrop::new(partial);
+        // SAFETY: `partial` is never dropped, so each field is moved out exactly once.
+        let (instance, debug) = unsafe {
+            (
+                std::ptr::read(&partial.instance),
+                std::ptr::read(&partial.debug),
+            )
+        };
+        Ok(Arc::new(Device {
+            _entry: entry,
+            instance,
+            debug,
+            raw,
+            queue: Mutex::new(queue),
+            command_pool: Mutex::new(command_pool),
+            accel,
+            rt,
+            allocator: ManuallyDrop::new(Mutex::new(allocator)),
+            validation: log,
+            info,
+        }))
+    }
+
+    /// Validation messages (None when validation is off).
+    pub fn validation(&self) -> Option<&ValidationLog> {
+        self.validation.as_deref()
+    }
+
+    /// Validation errors + warnings so far (0 when validation is off).
+    pub fn validation_error_count(&self) -> u32 {
+        self.validation.as_ref().map_or(0, |v| v.error_count())
+    }
+
+    pub fn validation_enabled(&self) -> bool {
+        self.validation.is_some()
+    }
+
+    /// Waits until the device has finished all submitted work.
+    pub fn wait_idle(&self) -> Result<(), VkError> {
+        // SAFETY: the device is live; the queue lock serialises against submissions.
+        let _q = self.queue.lock().expect("queue lock poisoned");
+        unsafe { self.raw.device_wait_idle() }?;
+        Ok(())
+    }
+}
+
+impl Drop for Device {
+    fn drop(&mut self) {
+        // SAFETY: every resource holds an Arc<Device>, so none is alive now; waiting for idle
+        // makes sure no submitted work still uses the pool. Destruction order: allocator
+        // (frees its memory blocks), pool, device, messenger, instance.
+        unsafe {
+            let _ = self.raw.device_wait_idle();
+            ManuallyDrop::drop(&mut self.allocator);
+            self.raw.destroy_command_pool(
+                *self.command_pool.get_mut().expect("pool lock poisoned"),
+                None,
+            );
+            self.raw.destroy_device(None);
+            if let Some((loader, messenger)) = self.debug.take() {
+                loader.destroy_debug_utils_messenger(messenger, None);
+            }
+            self.instance.destroy_instance(None);
+        }
+    }
+}

@@ -1,0 +1,60 @@
+//! Project tasks: `cargo xtask <task>`.
+//!
+//! - `test [ARGS…]`: the whole test suite with Vulkan validation on and required
+//!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`).
+//! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
+//!   `xtask/src/assets.rs` (`--check`: fails if the committed files differ).
+mod assets;
+
+use anyhow::{bail, Context, Result};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn workspace_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("xtask lives in the workspace")
+        .to_path_buf()
+}
+
+fn cargo() -> Command {
+    Command::new(std::env::var("CARGO").unwrap_or_else(|_| "cargo".into()))
+}
+
+fn run(mut cmd: Command) -> Result<()> {
+    let status = cmd
+        .status()
+        .with_context(|| format!("cannot run {cmd:?}"))?;
+    if !status.success() {
+        bail!("{cmd:?} failed with {status}");
+    }
+    Ok(())
+}
+
+fn main() -> Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let root = workspace_root();
+    match args.first().map(String::as_str) {
+        Some("test") => {
+            let mut cmd = cargo();
+            cmd.current_dir(&root)
+                .args(["test", "--workspace"])
+                .args(&args[1..]);
+            cmd.env("NEELAB_VALIDATION", "1")
+                .env("NEELAB_REQUIRE_VALIDATION", "1");
+            run(cmd)
+        }
+        Some("gen-assets") => {
+            let check = args.iter().any(|a| a == "--check");
+            let differing = assets::write_all(&root.join("assets"), check)?;
+            if check && !differing.is_empty() {
+                bail!("assets differ from their generators: {differing:?} (run `cargo xtask gen-assets`)");
+            }
+            Ok(())
+        }
+        _ => {
+            eprintln!("usage: cargo xtask <test [cargo test args…] | gen-assets [--check]>");
+            std::process::exit(2);
+        }
+    }
+}
