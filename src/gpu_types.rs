@@ -184,41 +184,13 @@ pub enum BindingKind {
 /// Every binding of set 0, with its kind: the Vulkan descriptor set layout and the GLSL
 /// `#define`s are both made from this list.
 pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
-    (
-        "BINDING_TLAS",
-        binding::TLAS,
-        BindingKind::AccelerationStructure,
-    ),
-    (
-        "BINDING_FRAME_PARAMS",
-        binding::FRAME_PARAMS,
-        BindingKind::StorageBuffer,
-    ),
-    (
-        "BINDING_ACCUMULATION",
-        binding::ACCUMULATION,
-        BindingKind::StorageBuffer,
-    ),
-    (
-        "BINDING_INSTANCES",
-        binding::INSTANCES,
-        BindingKind::StorageBuffer,
-    ),
-    (
-        "BINDING_MATERIALS",
-        binding::MATERIALS,
-        BindingKind::StorageBuffer,
-    ),
-    (
-        "BINDING_ENVIRONMENT",
-        binding::ENVIRONMENT,
-        BindingKind::StorageBuffer,
-    ),
-    (
-        "BINDING_COUNTERS",
-        binding::COUNTERS,
-        BindingKind::StorageBuffer,
-    ),
+    ("BINDING_TLAS", binding::TLAS, BindingKind::AccelerationStructure),
+    ("BINDING_FRAME_PARAMS", binding::FRAME_PARAMS, BindingKind::StorageBuffer),
+    ("BINDING_ACCUMULATION", binding::ACCUMULATION, BindingKind::StorageBuffer),
+    ("BINDING_INSTANCES", binding::INSTANCES, BindingKind::StorageBuffer),
+    ("BINDING_MATERIALS", binding::MATERIALS, BindingKind::StorageBuffer),
+    ("BINDING_ENVIRONMENT", binding::ENVIRONMENT, BindingKind::StorageBuffer),
+    ("BINDING_COUNTERS", binding::COUNTERS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).

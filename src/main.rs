@@ -12,11 +12,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(
-    name = "neelab",
-    version,
-    about = "A Vulkan ray-tracing path tracer for getting next event estimation right"
-)]
+#[command(name = "neelab", version, about = "A Vulkan ray-tracing path tracer for getting next event estimation right")]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -92,19 +88,13 @@ struct Failure {
 
 impl<E: std::fmt::Display> From<E> for Failure {
     fn from(e: E) -> Self {
-        Failure {
-            message: e.to_string(),
-            code: 1,
-        }
+        Failure { message: e.to_string(), code: 1 }
     }
 }
 
 fn device_failure(e: neelab::vk::VkError) -> Failure {
     let code = if e.is_no_device() { 2 } else { 1 };
-    Failure {
-        message: e.to_string(),
-        code,
-    }
+    Failure { message: e.to_string(), code }
 }
 
 fn load_scene(path: Option<&Path>) -> Result<Scene, Failure> {
@@ -135,16 +125,9 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         tmax_epsilon: args.tmax_epsilon,
         ..RenderSettings::resolve(&scene.render, &overrides)
     };
-    settings.validate().map_err(|m| Failure {
-        message: format!("invalid settings: {m}"),
-        code: 1,
-    })?;
-    let output = args
-        .output
-        .clone()
-        .unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
-    let device =
-        Device::new(&DeviceOptions::from_env(args.device.clone())).map_err(device_failure)?;
+    settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
+    let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
+    let device = Device::new(&DeviceOptions::from_env(args.device.clone())).map_err(device_failure)?;
     let sources = match &args.shader_dir {
         Some(dir) => ShaderSources::from_dir(dir),
         None => ShaderSources::from_env(),
@@ -152,11 +135,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     let mut renderer = Renderer::new(&device, &scene, settings.clone(), sources)?;
     let setup_seconds = setup_start.elapsed().as_secs_f64();
 
-    let progress = if args.quiet {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(settings.spp as u64)
-    };
+    let progress = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(settings.spp as u64) };
     progress.set_style(
         ProgressStyle::with_template("{bar:40} {pos}/{len} spp  {elapsed_precise} (eta {eta})")
             .expect("static template"),
@@ -170,10 +149,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     let totals = renderer.totals();
     if device.validation_error_count() > 0 {
         return Err(Failure {
-            message: format!(
-                "{} Vulkan validation messages (see above)",
-                device.validation_error_count()
-            ),
+            message: format!("{} Vulkan validation messages (see above)", device.validation_error_count()),
             code: 1,
         });
     }
@@ -191,17 +167,11 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         spp: totals.spp,
         setup_seconds,
         render_seconds,
-        samples_per_second: settings.width as f64 * settings.height as f64 * totals.spp as f64
-            / render_seconds,
+        samples_per_second: settings.width as f64 * settings.height as f64 * totals.spp as f64 / render_seconds,
         rays_per_second: totals.rays_traced as f64 / render_seconds,
         rays_traced: totals.rays_traced,
         nonfinite_samples: totals.nonfinite_samples,
-        shader_features: renderer
-            .features()
-            .enabled_defines()
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
+        shader_features: renderer.features().enabled_defines().iter().map(|s| s.to_string()).collect(),
     };
     if let Some(path) = &args.stats_json {
         stats.write_json(path)?;
@@ -215,22 +185,12 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
     let scene = load_scene(scene_path.as_deref())?;
     let (lo, hi) = scene.bounds();
     println!("scene: {} ({})", scene.name, scene.source.display());
-    println!(
-        "meshes: {}, instances: {}",
-        scene.meshes.len(),
-        scene.instances.len()
-    );
+    println!("meshes: {}, instances: {}", scene.meshes.len(), scene.instances.len());
     println!("triangles: {}", scene.triangle_count());
     println!("emissive triangles: {}", scene.emissive_triangle_count());
-    println!(
-        "dropped degenerate triangles: {}",
-        scene.stats.dropped_degenerate_triangles
-    );
+    println!("dropped degenerate triangles: {}", scene.stats.dropped_degenerate_triangles);
     if scene.stats.skipped_primitives > 0 {
-        println!(
-            "skipped non-triangle primitives: {}",
-            scene.stats.skipped_primitives
-        );
+        println!("skipped non-triangle primitives: {}", scene.stats.skipped_primitives);
     }
     println!(
         "lights: point {}, spot {}, directional {}, environment {}",
@@ -240,12 +200,8 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
         match &scene.environment {
             Environment::Color(c) if *c == glam::Vec3::ZERO => "none".to_string(),
             Environment::Color(c) => format!("constant {:?}", c.to_array()),
-            Environment::Map { map, scale } => format!(
-                "map {}×{} ({}) × {scale}",
-                map.width,
-                map.height,
-                map.path.display()
-            ),
+            Environment::Map { map, scale } =>
+                format!("map {}×{} ({}) × {scale}", map.width, map.height, map.path.display()),
         }
     );
     println!("materials: {}", scene.materials.len());
@@ -266,16 +222,9 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
         cam.to.to_array(),
         cam.up.to_array(),
         cam.vfov,
-        if scene.camera.is_none() {
-            " (framed automatically)"
-        } else {
-            ""
-        }
+        if scene.camera.is_none() { " (framed automatically)" } else { "" }
     );
-    println!(
-        "shader features: {}",
-        scene.features().enabled_defines().join(" ")
-    );
+    println!("shader features: {}", scene.features().enabled_defines().join(" "));
     for w in &scene.stats.warnings {
         println!("warning: {w}");
     }
@@ -288,12 +237,7 @@ fn devices() -> Result<(), Failure> {
         println!("no Vulkan devices");
     }
     for d in &list {
-        println!(
-            "{} ({}): {}",
-            d.name,
-            d.kind,
-            d.missing.as_deref().unwrap_or("ray tracing OK")
-        );
+        println!("{} ({}): {}", d.name, d.kind, d.missing.as_deref().unwrap_or("ray tracing OK"));
     }
     Ok(())
 }

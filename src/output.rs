@@ -38,22 +38,13 @@ pub struct OutputError {
 }
 
 fn temp_path_for(path: &Path) -> PathBuf {
-    let name = path
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "output".into());
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "output".into());
     path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
 }
 
 /// Writes through `write(temp_path)`, then renames onto `path`; removes the temp on failure.
-pub fn write_atomically(
-    path: &Path,
-    write: impl FnOnce(&Path) -> Result<(), String>,
-) -> Result<(), OutputError> {
-    let err = |message: String| OutputError {
-        path: path.to_path_buf(),
-        message,
-    };
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), OutputError> {
+    let err = |message: String| OutputError { path: path.to_path_buf(), message };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
             return Err(err(format!("folder {} does not exist", dir.display())));
@@ -91,10 +82,7 @@ pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
             px[pos.y() * *w + pos.x()] = [r, g, b]
         },
     )
-    .map_err(|e| OutputError {
-        path: path.to_path_buf(),
-        message: format!("cannot read EXR: {e}"),
-    })?;
+    .map_err(|e| OutputError { path: path.to_path_buf(), message: format!("cannot read EXR: {e}") })?;
     let size = image.layer_data.size;
     Ok(Image {
         width: size.width() as u32,
@@ -118,12 +106,7 @@ pub fn write_png(path: &Path, image: &Image) -> Result<(), OutputError> {
     let bytes: Vec<u8> = image
         .pixels
         .iter()
-        .flat_map(|p| {
-            p.map(|c| {
-                (linear_to_srgb(if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) }) * 255.0 + 0.5)
-                    as u8
-            })
-        })
+        .flat_map(|p| p.map(|c| (linear_to_srgb(if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) }) * 255.0 + 0.5) as u8))
         .collect();
     write_atomically(path, |tmp| {
         image::save_buffer_with_format(
@@ -178,13 +161,9 @@ impl RenderStats {
     }
 
     pub fn write_json(&self, path: &Path) -> Result<(), OutputError> {
-        let text = serde_json::to_string_pretty(self).map_err(|e| OutputError {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-        write_atomically(path, |tmp| {
-            std::fs::write(tmp, text + "\n").map_err(|e| e.to_string())
-        })
+        let text = serde_json::to_string_pretty(self)
+            .map_err(|e| OutputError { path: path.to_path_buf(), message: e.to_string() })?;
+        write_atomically(path, |tmp| std::fs::write(tmp, text + "\n").map_err(|e| e.to_string()))
     }
 }
 
@@ -196,19 +175,11 @@ mod tests {
     fn exr_round_trip_and_no_temp_left() {
         let dir = std::env::temp_dir().join(format!("neelab-out-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let img = Image {
-            width: 3,
-            height: 2,
-            pixels: (0..6).map(|i| [i as f32, 0.5, -1.0]).collect(),
-        };
+        let img = Image { width: 3, height: 2, pixels: (0..6).map(|i| [i as f32, 0.5, -1.0]).collect() };
         let p = dir.join("a.exr");
         write_exr(&p, &img).unwrap();
         assert_eq!(read_exr(&p).unwrap(), img);
-        assert_eq!(
-            std::fs::read_dir(&dir).unwrap().count(),
-            1,
-            "only the output, no temp file"
-        );
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1, "only the output, no temp file");
         assert!(write_exr(&dir.join("missing/x.exr"), &img).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }

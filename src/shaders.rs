@@ -9,8 +9,7 @@
 #![forbid(unsafe_code)]
 
 use glslang::{
-    Compiler, CompilerOptions, ShaderInput, ShaderSource, SourceLanguage, SpirvVersion, Target,
-    VulkanVersion,
+    Compiler, CompilerOptions, ShaderInput, ShaderSource, SourceLanguage, SpirvVersion, Target, VulkanVersion,
 };
 use std::collections::HashSet;
 use std::path::PathBuf;
@@ -19,31 +18,13 @@ use std::path::PathBuf;
 const EMBEDDED: &[(&str, &str)] = &[
     ("common.glsl", include_str!("../shaders/common.glsl")),
     ("lib/rng.glsl", include_str!("../shaders/lib/rng.glsl")),
-    (
-        "lib/sampling.glsl",
-        include_str!("../shaders/lib/sampling.glsl"),
-    ),
+    ("lib/sampling.glsl", include_str!("../shaders/lib/sampling.glsl")),
     ("lib/bsdf.glsl", include_str!("../shaders/lib/bsdf.glsl")),
-    (
-        "lib/environment.glsl",
-        include_str!("../shaders/lib/environment.glsl"),
-    ),
-    (
-        "raygen.rgen.glsl",
-        include_str!("../shaders/raygen.rgen.glsl"),
-    ),
-    (
-        "miss_path.rmiss.glsl",
-        include_str!("../shaders/miss_path.rmiss.glsl"),
-    ),
-    (
-        "miss_shadow.rmiss.glsl",
-        include_str!("../shaders/miss_shadow.rmiss.glsl"),
-    ),
-    (
-        "closest_hit.rchit.glsl",
-        include_str!("../shaders/closest_hit.rchit.glsl"),
-    ),
+    ("lib/environment.glsl", include_str!("../shaders/lib/environment.glsl")),
+    ("raygen.rgen.glsl", include_str!("../shaders/raygen.rgen.glsl")),
+    ("miss_path.rmiss.glsl", include_str!("../shaders/miss_path.rmiss.glsl")),
+    ("miss_shadow.rmiss.glsl", include_str!("../shaders/miss_shadow.rmiss.glsl")),
+    ("closest_hit.rchit.glsl", include_str!("../shaders/closest_hit.rchit.glsl")),
 ];
 
 /// The generated include with every shared struct and binding index.
@@ -78,15 +59,11 @@ pub struct ShaderSources {
 impl ShaderSources {
     /// Embedded sources, or the folder named by `NEELAB_SHADER_DIR`.
     pub fn from_env() -> Self {
-        ShaderSources {
-            dir: std::env::var_os("NEELAB_SHADER_DIR").map(PathBuf::from),
-        }
+        ShaderSources { dir: std::env::var_os("NEELAB_SHADER_DIR").map(PathBuf::from) }
     }
 
     pub fn from_dir(dir: impl Into<PathBuf>) -> Self {
-        ShaderSources {
-            dir: Some(dir.into()),
-        }
+        ShaderSources { dir: Some(dir.into()) }
     }
 
     pub fn read(&self, name: &str) -> Result<String, ShaderError> {
@@ -96,10 +73,8 @@ impl ShaderSources {
         match &self.dir {
             Some(dir) => {
                 let path = dir.join(name);
-                std::fs::read_to_string(&path).map_err(|e| ShaderError::Io {
-                    path: path.display().to_string(),
-                    message: e.to_string(),
-                })
+                std::fs::read_to_string(&path)
+                    .map_err(|e| ShaderError::Io { path: path.display().to_string(), message: e.to_string() })
             }
             None => EMBEDDED
                 .iter()
@@ -131,9 +106,7 @@ impl ShaderSources {
         for (i, line) in text.lines().enumerate() {
             let trimmed = line.trim_start();
             if let Some(rest) = trimmed.strip_prefix("#include") {
-                let inc = rest
-                    .trim()
-                    .trim_matches(|c| c == '"' || c == '<' || c == '>');
+                let inc = rest.trim().trim_matches(|c| c == '"' || c == '<' || c == '>');
                 out.push_str(&format!("#line 1 \"{inc}\"\n"));
                 self.expand_into(inc, seen, out, false)?;
                 out.push_str(&format!("#line {} \"{name}\"\n", i + 2));
@@ -151,12 +124,7 @@ impl ShaderSources {
     }
 
     /// Compiles `name` for `stage` with `defines` (name, value) to SPIR-V 1.4 for Vulkan 1.2.
-    pub fn compile(
-        &self,
-        name: &str,
-        stage: Stage,
-        defines: &[(String, String)],
-    ) -> Result<Vec<u32>, ShaderError> {
+    pub fn compile(&self, name: &str, stage: Stage, defines: &[(String, String)]) -> Result<Vec<u32>, ShaderError> {
         let text = self.expand(name)?;
         compile_glsl(name, &text, stage, defines)
     }
@@ -173,28 +141,18 @@ pub fn compile_glsl(
     let source = ShaderSource::from(text.to_string());
     let options = CompilerOptions {
         source_language: SourceLanguage::GLSL,
-        target: Target::Vulkan {
-            version: VulkanVersion::Vulkan1_2,
-            spirv_version: SpirvVersion::SPIRV1_4,
-        },
+        target: Target::Vulkan { version: VulkanVersion::Vulkan1_2, spirv_version: SpirvVersion::SPIRV1_4 },
         ..Default::default()
     };
-    let defs: Vec<(&str, Option<&str>)> = defines
-        .iter()
-        .map(|(k, v)| (k.as_str(), Some(v.as_str())))
-        .collect();
+    let defs: Vec<(&str, Option<&str>)> = defines.iter().map(|(k, v)| (k.as_str(), Some(v.as_str()))).collect();
     let gl_stage = match stage {
         Stage::RayGen => glslang::ShaderStage::RayGeneration,
         Stage::Miss => glslang::ShaderStage::Miss,
         Stage::ClosestHit => glslang::ShaderStage::ClosestHit,
         Stage::Compute => glslang::ShaderStage::Compute,
     };
-    let err = |e: glslang::error::GlslangError| ShaderError::Compile {
-        file: name.into(),
-        log: e.to_string(),
-    };
-    let input =
-        ShaderInput::new(&source, gl_stage, &options, Some(&defs[..]), None).map_err(err)?;
+    let err = |e: glslang::error::GlslangError| ShaderError::Compile { file: name.into(), log: e.to_string() };
+    let input = ShaderInput::new(&source, gl_stage, &options, Some(&defs[..]), None).map_err(err)?;
     let shader = compiler.create_shader(input).map_err(err)?;
     shader.compile().map_err(err)
 }
@@ -213,13 +171,7 @@ mod tests {
 
     #[test]
     fn a_syntax_error_names_the_file() {
-        let e = compile_glsl(
-            "broken.glsl",
-            "#version 460\nvoid main() { nope }\n",
-            Stage::Compute,
-            &[],
-        )
-        .unwrap_err();
+        let e = compile_glsl("broken.glsl", "#version 460\nvoid main() { nope }\n", Stage::Compute, &[]).unwrap_err();
         assert!(e.to_string().contains("broken.glsl"));
     }
 }

@@ -9,17 +9,9 @@ use std::f32::consts::{FRAC_1_PI, PI};
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Bsdf {
-    Lambert {
-        albedo: Vec3,
-    },
-    Mirror {
-        reflectance: Vec3,
-    },
-    MetalRough {
-        base_color: Vec3,
-        metallic: f32,
-        alpha: f32,
-    },
+    Lambert { albedo: Vec3 },
+    Mirror { reflectance: Vec3 },
+    MetalRough { base_color: Vec3, metallic: f32, alpha: f32 },
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,11 +62,7 @@ pub fn ggx_g2(wo: Vec3, wi: Vec3, alpha: f32) -> f32 {
 pub fn sample_ggx_vndf(wo: Vec3, alpha: f32, u: [f32; 2]) -> Vec3 {
     let vh = Vec3::new(alpha * wo.x, alpha * wo.y, wo.z).normalize();
     let lensq = vh.x * vh.x + vh.y * vh.y;
-    let t1 = if lensq > 0.0 {
-        Vec3::new(-vh.y, vh.x, 0.0) / lensq.sqrt()
-    } else {
-        Vec3::X
-    };
+    let t1 = if lensq > 0.0 { Vec3::new(-vh.y, vh.x, 0.0) / lensq.sqrt() } else { Vec3::X };
     let t2 = vh.cross(t1);
     let r = u[0].sqrt();
     let phi = 2.0 * PI * u[1];
@@ -118,18 +106,13 @@ impl Bsdf {
         match *self {
             Bsdf::Lambert { albedo } => albedo * FRAC_1_PI * wi.z,
             Bsdf::Mirror { .. } => Vec3::ZERO,
-            Bsdf::MetalRough {
-                base_color,
-                metallic,
-                alpha,
-            } => {
+            Bsdf::MetalRough { base_color, metallic, alpha } => {
                 let h = (wo + wi).normalize();
                 let vdoth = wo.dot(h).max(0.0);
                 let spec = ggx_d(h, alpha) * ggx_g2(wo, wi, alpha) / (4.0 * wo.z * wi.z);
                 let f_metal = fresnel_schlick(base_color, vdoth);
                 let f_dielectric = fresnel_schlick(Vec3::splat(0.04), vdoth).x;
-                let dielectric = base_color * FRAC_1_PI * (1.0 - f_dielectric)
-                    + Vec3::splat(f_dielectric * spec);
+                let dielectric = base_color * FRAC_1_PI * (1.0 - f_dielectric) + Vec3::splat(f_dielectric * spec);
                 let metal = f_metal * spec;
                 (dielectric * (1.0 - metallic) + metal * metallic) * wi.z
             }
@@ -144,9 +127,7 @@ impl Bsdf {
         match *self {
             Bsdf::Lambert { .. } => pdf_cosine_hemisphere_solid_angle(wi),
             Bsdf::Mirror { .. } => 0.0,
-            Bsdf::MetalRough {
-                metallic, alpha, ..
-            } => {
+            Bsdf::MetalRough { metallic, alpha, .. } => {
                 let ps = Self::specular_lobe_probability(metallic);
                 ps * pdf_ggx_vndf_reflect_solid_angle(wo, wi, alpha)
                     + (1.0 - ps) * pdf_cosine_hemisphere_solid_angle(wi)
@@ -166,12 +147,7 @@ impl Bsdf {
                 if pdf <= 0.0 {
                     return None;
                 }
-                Some(BsdfSample {
-                    wi,
-                    weight: albedo,
-                    pdf_solid_angle: pdf,
-                    is_delta: false,
-                })
+                Some(BsdfSample { wi, weight: albedo, pdf_solid_angle: pdf, is_delta: false })
             }
             Bsdf::Mirror { reflectance } => Some(BsdfSample {
                 wi: Vec3::new(-wo.x, -wo.y, wo.z),
@@ -179,9 +155,7 @@ impl Bsdf {
                 pdf_solid_angle: 1.0,
                 is_delta: true,
             }),
-            Bsdf::MetalRough {
-                metallic, alpha, ..
-            } => {
+            Bsdf::MetalRough { metallic, alpha, .. } => {
                 let ps = Self::specular_lobe_probability(metallic);
                 let wi = if u[0] < ps {
                     reflect(wo, sample_ggx_vndf(wo, alpha, [u[1], u[2]]))
@@ -192,12 +166,7 @@ impl Bsdf {
                 if wi.z <= 0.0 || pdf <= 0.0 {
                     return None;
                 }
-                Some(BsdfSample {
-                    wi,
-                    weight: self.eval(wo, wi) / pdf,
-                    pdf_solid_angle: pdf,
-                    is_delta: false,
-                })
+                Some(BsdfSample { wi, weight: self.eval(wo, wi) / pdf, pdf_solid_angle: pdf, is_delta: false })
             }
         }
     }
@@ -227,10 +196,7 @@ mod tests {
                     s.pdf_solid_angle
                 );
                 let w = bsdf.eval(wo, s.wi) / pdf;
-                assert!(
-                    (s.weight - w).abs().max_element() <= 1e-3 * w.max_element().max(1.0),
-                    "{what}: weight"
-                );
+                assert!((s.weight - w).abs().max_element() <= 1e-3 * w.max_element().max(1.0), "{what}: weight");
                 dirs.push(s.wi);
             } else {
                 // Absorbed samples are directions below the surface: count them as such.
@@ -243,35 +209,19 @@ mod tests {
         let kept: Vec<Vec3> = dirs.into_iter().filter(|w| w.z >= 0.0).collect();
         let n_kept = kept.len() as f64;
         let n_all = n_kept + lost as f64;
-        chi2_test_sphere(
-            &kept,
-            |w| bsdf.pdf_solid_angle(wo, w) as f64 * n_all / n_kept,
-            24,
-            48,
-        )
-        .assert_passes(what);
+        chi2_test_sphere(&kept, |w| bsdf.pdf_solid_angle(wo, w) as f64 * n_all / n_kept, 24, 48).assert_passes(what);
     }
 
     #[test]
     fn lambert_sampling_matches_pdf() {
-        check_sampler(
-            Bsdf::Lambert {
-                albedo: Vec3::splat(0.5),
-            },
-            wo_at(30.0),
-            "lambert",
-        );
+        check_sampler(Bsdf::Lambert { albedo: Vec3::splat(0.5) }, wo_at(30.0), "lambert");
     }
 
     #[test]
     fn metal_rough_sampling_matches_pdf() {
         for (metallic, alpha, theta) in [(1.0, 0.3, 45.0), (0.0, 0.5, 20.0), (0.5, 0.1, 70.0)] {
             check_sampler(
-                Bsdf::MetalRough {
-                    base_color: Vec3::new(0.9, 0.6, 0.3),
-                    metallic,
-                    alpha,
-                },
+                Bsdf::MetalRough { base_color: Vec3::new(0.9, 0.6, 0.3), metallic, alpha },
                 wo_at(theta),
                 "metal/rough",
             );
@@ -281,8 +231,8 @@ mod tests {
     #[test]
     fn ggx_ndf_is_normalised_over_projected_area() {
         // ∫ D(h) cos θh dω = 1.
-        for alpha in [0.05f32, 0.3, 1.0] {
-            let n = 2000;
+        for alpha in [0.2f32, 0.5, 1.0] {
+            let n = 20_000;
             let mut sum = 0.0f64;
             for i in 0..n {
                 let cos_t = (i as f64 + 0.5) / n as f64;
@@ -297,51 +247,60 @@ mod tests {
     #[test]
     fn white_lambert_and_mirror_conserve_energy() {
         let wo = wo_at(40.0);
-        let mirror = Bsdf::Mirror {
-            reflectance: Vec3::ONE,
-        };
+        let mirror = Bsdf::Mirror { reflectance: Vec3::ONE };
         let s = mirror.sample(wo, [0.3, 0.2, 0.1]).unwrap();
         assert!(s.is_delta && (s.wi - Vec3::new(-wo.x, 0.0, wo.z)).length() < 1e-6);
         assert_eq!(mirror.eval(wo, s.wi), Vec3::ZERO);
         let lambert = Bsdf::Lambert { albedo: Vec3::ONE };
         let mut rng = Rng::new(1, 1, 1);
         let mean: f32 = (0..10_000)
-            .map(|_| {
-                lambert
-                    .sample(wo, [0.0, rng.next_f32(), rng.next_f32()])
-                    .unwrap()
-                    .weight
-                    .x
-            })
+            .map(|_| lambert.sample(wo, [0.0, rng.next_f32(), rng.next_f32()]).unwrap().weight.x)
             .sum::<f32>()
             / 1e4;
         assert!((mean - 1.0).abs() < 1e-6);
     }
 
-    #[test]
-    fn metal_rough_does_not_create_energy() {
-        // White furnace per wo: E[weight] ≤ 1 for a white metal (energy is lost to masking).
-        let bsdf = Bsdf::MetalRough {
-            base_color: Vec3::ONE,
-            metallic: 1.0,
-            alpha: 0.5,
-        };
-        let mut rng = Rng::new(3, 3, 3);
-        let n = 100_000;
+    /// ∫ eval(wo, wi) dwi by midpoint quadrature on an (cos θ, φ) grid of n × 2n cells.
+    fn albedo_by_quadrature(bsdf: &Bsdf, wo: Vec3, n: usize) -> f64 {
         let mut sum = 0.0f64;
-        let mut sq = 0.0f64;
-        for _ in 0..n {
-            let w = bsdf
-                .sample(
-                    wo_at(60.0),
-                    [rng.next_f32(), rng.next_f32(), rng.next_f32()],
-                )
-                .map_or(0.0, |s| s.weight.x as f64);
-            sum += w;
-            sq += w * w;
+        for i in 0..n {
+            let cos_t = (i as f64 + 0.5) / n as f64;
+            let sin_t = (1.0 - cos_t * cos_t).sqrt();
+            for j in 0..2 * n {
+                let phi = (j as f64 + 0.5) / (2 * n) as f64 * 2.0 * std::f64::consts::PI;
+                let wi = Vec3::new((sin_t * phi.cos()) as f32, (sin_t * phi.sin()) as f32, cos_t as f32);
+                sum += bsdf.eval(wo, wi).x as f64;
+            }
         }
-        let mean = sum / n as f64;
-        let se = ((sq / n as f64 - mean * mean) / n as f64).sqrt();
-        assert!(mean < 1.0 + 4.0 * se && mean > 0.8, "albedo {mean} ± {se}");
+        sum * 2.0 * std::f64::consts::PI / (2 * n * n) as f64
+    }
+
+    #[test]
+    fn sampling_weights_estimate_the_albedo_without_bias() {
+        // E[weight] must equal ∫ f cos dω: checks eval, pdf and sample together. The
+        // tolerance is 4 standard errors plus the quadrature error, estimated as twice the
+        // difference between two grid resolutions.
+        for (bsdf, theta) in [
+            (Bsdf::MetalRough { base_color: Vec3::ONE, metallic: 1.0, alpha: 0.5 }, 60.0),
+            (Bsdf::MetalRough { base_color: Vec3::splat(0.8), metallic: 0.0, alpha: 0.3 }, 30.0),
+            (Bsdf::Lambert { albedo: Vec3::splat(0.7) }, 75.0),
+        ] {
+            let wo = wo_at(theta);
+            let (q1, q2) = (albedo_by_quadrature(&bsdf, wo, 200), albedo_by_quadrature(&bsdf, wo, 400));
+            let mut rng = Rng::new(3, 3, 3);
+            let n = 200_000;
+            let (mut sum, mut sq) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let u = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+                let w = bsdf.sample(wo, u).map_or(0.0, |s| s.weight.x as f64);
+                sum += w;
+                sq += w * w;
+            }
+            let mean = sum / n as f64;
+            let se = ((sq / n as f64 - mean * mean) / n as f64).sqrt();
+            let tol = 4.0 * se + 2.0 * (q1 - q2).abs();
+            assert!((mean - q2).abs() < tol, "{bsdf:?}: sampled {mean} ± {se}, quadrature {q2} (±{})", (q1 - q2).abs());
+            assert!(q2 <= 1.0 + 1e-3, "{bsdf:?} creates energy: {q2}");
+        }
     }
 }

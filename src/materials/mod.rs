@@ -66,17 +66,11 @@ impl Material {
 
     pub fn bsdf(&self) -> bsdf::Bsdf {
         match self.kind {
-            MaterialKind::Lambert => bsdf::Bsdf::Lambert {
-                albedo: self.base_color,
-            },
-            MaterialKind::Mirror => bsdf::Bsdf::Mirror {
-                reflectance: self.specular,
-            },
-            MaterialKind::MetalRough => bsdf::Bsdf::MetalRough {
-                base_color: self.base_color,
-                metallic: self.metallic,
-                alpha: self.alpha(),
-            },
+            MaterialKind::Lambert => bsdf::Bsdf::Lambert { albedo: self.base_color },
+            MaterialKind::Mirror => bsdf::Bsdf::Mirror { reflectance: self.specular },
+            MaterialKind::MetalRough => {
+                bsdf::Bsdf::MetalRough { base_color: self.base_color, metallic: self.metallic, alpha: self.alpha() }
+            }
         }
     }
 

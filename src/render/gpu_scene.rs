@@ -3,8 +3,7 @@
 use crate::gpu_types::{GpuInstance, GpuMaterial};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
-    build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device,
-    TlasInstance, VkError,
+    build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device, TlasInstance, VkError,
 };
 use glam::{Mat4, Vec3};
 use std::sync::Arc;
@@ -29,41 +28,22 @@ pub struct GpuScene {
 fn row_major_3x4(m: &Mat4) -> [f32; 12] {
     let r = |i: usize| [m.x_axis[i], m.y_axis[i], m.z_axis[i], m.w_axis[i]];
     let (a, b, c) = (r(0), r(1), r(2));
-    [
-        a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], c[0], c[1], c[2], c[3],
-    ]
+    [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], c[0], c[1], c[2], c[3]]
 }
 
 impl GpuScene {
     pub fn upload(device: &Arc<Device>, scene: &Scene) -> Result<GpuScene, VkError> {
-        let geometry_usage = BufferUsage::STORAGE_BUFFER
-            | BufferUsage::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
+        let geometry_usage =
+            BufferUsage::STORAGE_BUFFER | BufferUsage::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
         let mut meshes = Vec::new();
         for m in &scene.meshes {
             meshes.push(MeshBuffers {
-                positions: Buffer::from_slice(
-                    device,
-                    &m.positions,
-                    geometry_usage,
-                    &format!("{} positions", m.name),
-                )?,
-                indices: Buffer::from_slice(
-                    device,
-                    &m.indices,
-                    geometry_usage,
-                    &format!("{} indices", m.name),
-                )?,
+                positions: Buffer::from_slice(device, &m.positions, geometry_usage, &format!("{} positions", m.name))?,
+                indices: Buffer::from_slice(device, &m.indices, geometry_usage, &format!("{} indices", m.name))?,
                 normals: m
                     .normals
                     .as_ref()
-                    .map(|n| {
-                        Buffer::from_slice(
-                            device,
-                            n,
-                            BufferUsage::STORAGE_BUFFER,
-                            &format!("{} normals", m.name),
-                        )
-                    })
+                    .map(|n| Buffer::from_slice(device, n, BufferUsage::STORAGE_BUFFER, &format!("{} normals", m.name)))
                     .transpose()?,
                 material_ids: Buffer::from_slice(
                     device,
@@ -112,36 +92,14 @@ impl GpuScene {
                 }
             })
             .collect();
-        let instances = Buffer::from_slice(
-            device,
-            &gpu_instances,
-            BufferUsage::STORAGE_BUFFER,
-            "instances",
-        )?;
+        let instances = Buffer::from_slice(device, &gpu_instances, BufferUsage::STORAGE_BUFFER, "instances")?;
         let gpu_materials: Vec<GpuMaterial> = scene.materials.iter().map(|m| m.to_gpu()).collect();
-        let materials = Buffer::from_slice(
-            device,
-            &gpu_materials,
-            BufferUsage::STORAGE_BUFFER,
-            "materials",
-        )?;
+        let materials = Buffer::from_slice(device, &gpu_materials, BufferUsage::STORAGE_BUFFER, "materials")?;
         let texels: Vec<Vec3> = match &scene.environment {
             Environment::Map { map, .. } => map.texels.clone(),
             Environment::Color(_) => vec![Vec3::ZERO],
         };
-        let environment = Buffer::from_slice(
-            device,
-            &texels,
-            BufferUsage::STORAGE_BUFFER,
-            "environment texels",
-        )?;
-        Ok(GpuScene {
-            tlas,
-            _blases: blases,
-            _meshes: meshes,
-            instances,
-            materials,
-            environment,
-        })
+        let environment = Buffer::from_slice(device, &texels, BufferUsage::STORAGE_BUFFER, "environment texels")?;
+        Ok(GpuScene { tlas, _blases: blases, _meshes: meshes, instances, materials, environment })
     }
 }

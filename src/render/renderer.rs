@@ -5,8 +5,8 @@ use crate::output::Image;
 use crate::scene::{Camera, Environment, Scene};
 use crate::shaders::{ShaderError, ShaderSources, Stage};
 use crate::vk::{
-    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation,
-    RayTracingPipeline, RayTracingShaders, VkError,
+    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation, RayTracingPipeline,
+    RayTracingShaders, VkError,
 };
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -68,11 +68,7 @@ impl Renderer {
         settings.validate().map_err(RenderError::Settings)?;
         let gpu_scene = GpuScene::upload(device, scene)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
-        let layout = DescriptorLayout::new(
-            device,
-            &bindings,
-            std::mem::size_of::<GpuPassConstants>() as u32,
-        )?;
+        let layout = DescriptorLayout::new(device, &bindings, std::mem::size_of::<GpuPassConstants>() as u32)?;
         let descriptors = DescriptorSet::new(&layout)?;
         let frame_params = Buffer::new(
             device,
@@ -163,29 +159,20 @@ impl Renderer {
             return Ok(());
         }
         settings.validate().map_err(RenderError::Settings)?;
-        let resized =
-            (settings.width, settings.height) != (self.settings.width, self.settings.height);
+        let resized = (settings.width, settings.height) != (self.settings.width, self.settings.height);
         self.settings = settings;
         if resized {
             self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
-            self.descriptors
-                .write_buffer(binding::ACCUMULATION, &self.accumulation)?;
+            self.descriptors.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
         }
         self.apply_settings()
     }
 
     /// The shader defines of the current settings.
     fn variant_key(&self) -> VariantKey {
-        let mut defines: VariantKey = self
-            .features
-            .enabled_defines()
-            .into_iter()
-            .map(|d| (d.to_string(), "1".to_string()))
-            .collect();
-        defines.push((
-            self.settings.integrator.define().to_string(),
-            "1".to_string(),
-        ));
+        let mut defines: VariantKey =
+            self.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
+        defines.push((self.settings.integrator.define().to_string(), "1".to_string()));
         defines
     }
 
@@ -204,26 +191,14 @@ impl Renderer {
     }
 
     fn build_pipeline(&self, defines: &VariantKey) -> Result<RayTracingPipeline, RenderError> {
-        let raygen = self
-            .sources
-            .compile("raygen.rgen.glsl", Stage::RayGen, defines)?;
-        let miss_path = self
-            .sources
-            .compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
-        let miss_shadow = self
-            .sources
-            .compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
-        let closest_hit =
-            self.sources
-                .compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
+        let raygen = self.sources.compile("raygen.rgen.glsl", Stage::RayGen, defines)?;
+        let miss_path = self.sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
+        let miss_shadow = self.sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
+        let closest_hit = self.sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
         let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
         Ok(RayTracingPipeline::new(
             &self.layout,
-            &RayTracingShaders {
-                raygen: &raygen,
-                misses: &misses,
-                closest_hit: &closest_hit,
-            },
+            &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit },
         )?)
     }
 
@@ -239,10 +214,7 @@ impl Renderer {
 
     fn frame_params(&self) -> GpuFrameParams {
         let s = &self.settings;
-        let (forward, right, up) =
-            self.camera
-                .basis()
-                .unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
+        let (forward, right, up) = self.camera.basis().unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
         let (env_color, env_scale, env_width, env_height) = match &self.environment {
             Environment::Color(c) => (*c, 1.0, 1, 1),
             Environment::Map { map, scale } => (glam::Vec3::ZERO, *scale, map.width, map.height),
@@ -272,8 +244,7 @@ impl Renderer {
     /// Clears accumulation and totals.
     pub fn reset(&mut self) -> Result<(), RenderError> {
         let accumulation = &self.accumulation;
-        self.device
-            .submit_and_wait(|rec| rec.fill_buffer(accumulation, 0))?;
+        self.device.submit_and_wait(|rec| rec.fill_buffer(accumulation, 0))?;
         self.totals = RenderTotals::default();
         Ok(())
     }
@@ -287,17 +258,12 @@ impl Renderer {
             return Ok(0);
         }
         self.counters.write(&[GpuCounters::default()])?;
-        let push = GpuPassConstants {
-            first_sample: self.totals.spp,
-            sample_count: count,
-        };
+        let push = GpuPassConstants { first_sample: self.totals.spp, sample_count: count };
         let pipeline = &self.pipelines[&self.variant_key()];
         let (w, h) = (self.settings.width, self.settings.height);
         let descriptors = &self.descriptors;
         let start = Instant::now();
-        self.device.submit_and_wait(|rec| {
-            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h)
-        })?;
+        self.device.submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h))?;
         self.totals.render_time += start.elapsed();
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         self.totals.spp += count;
@@ -309,20 +275,8 @@ impl Renderer {
     /// The current estimate: the mean of the finite samples of each pixel.
     pub fn image(&self) -> Result<Image, RenderError> {
         let sums: Vec<[f32; 4]> = self.accumulation.read()?;
-        let pixels = sums
-            .iter()
-            .map(|s| {
-                if s[3] > 0.0 {
-                    [s[0] / s[3], s[1] / s[3], s[2] / s[3]]
-                } else {
-                    [0.0; 3]
-                }
-            })
-            .collect();
-        Ok(Image {
-            width: self.settings.width,
-            height: self.settings.height,
-            pixels,
-        })
+        let pixels =
+            sums.iter().map(|s| if s[3] > 0.0 { [s[0] / s[3], s[1] / s[3], s[2] / s[3]] } else { [0.0; 3] }).collect();
+        Ok(Image { width: self.settings.width, height: self.settings.height, pixels })
     }
 }

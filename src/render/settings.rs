@@ -100,10 +100,7 @@ impl RenderSettings {
             width: cli.width.or(file.width).unwrap_or(Self::DEFAULT_WIDTH),
             height: cli.height.or(file.height).unwrap_or(Self::DEFAULT_HEIGHT),
             spp: cli.spp.or(file.spp).unwrap_or(Self::DEFAULT_SPP),
-            max_bounces: cli
-                .max_bounces
-                .or(file.max_bounces)
-                .unwrap_or(Self::DEFAULT_MAX_BOUNCES),
+            max_bounces: cli.max_bounces.or(file.max_bounces).unwrap_or(Self::DEFAULT_MAX_BOUNCES),
             seed: cli.seed.or(file.seed).unwrap_or(Self::DEFAULT_SEED),
             ..RenderSettings::default()
         }
@@ -112,10 +109,7 @@ impl RenderSettings {
     /// Checks ranges; returns what is wrong.
     pub fn validate(&self) -> Result<(), String> {
         if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
-            return Err(format!(
-                "resolution {}×{} must be within 1..=16384",
-                self.width, self.height
-            ));
+            return Err(format!("resolution {}×{} must be within 1..=16384", self.width, self.height));
         }
         if self.spp == 0 {
             return Err("spp must be at least 1".into());
@@ -124,16 +118,10 @@ impl RenderSettings {
             return Err("samples per pass must be at least 1".into());
         }
         if !(self.ray_offset.is_finite() && self.ray_offset >= 0.0) {
-            return Err(format!(
-                "ray offset must be finite and >= 0, got {}",
-                self.ray_offset
-            ));
+            return Err(format!("ray offset must be finite and >= 0, got {}", self.ray_offset));
         }
         if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
-            return Err(format!(
-                "t_max epsilon must be in [0, 1), got {}",
-                self.tmax_epsilon
-            ));
+            return Err(format!("t_max epsilon must be in [0, 1), got {}", self.tmax_epsilon));
         }
         Ok(())
     }
@@ -162,21 +150,10 @@ mod tests {
 
     #[test]
     fn cli_overrides_file_overrides_defaults() {
-        let file = RenderConfig {
-            width: Some(64),
-            spp: Some(8),
-            ..Default::default()
-        };
-        let cli = RenderOverrides {
-            spp: Some(2),
-            seed: Some(9),
-            ..Default::default()
-        };
+        let file = RenderConfig { width: Some(64), spp: Some(8), ..Default::default() };
+        let cli = RenderOverrides { spp: Some(2), seed: Some(9), ..Default::default() };
         let s = RenderSettings::resolve(&file, &cli);
-        assert_eq!(
-            (s.width, s.height, s.spp, s.seed),
-            (64, RenderSettings::DEFAULT_HEIGHT, 2, 9)
-        );
+        assert_eq!((s.width, s.height, s.spp, s.seed), (64, RenderSettings::DEFAULT_HEIGHT, 2, 9));
         assert!(s.validate().is_ok());
         assert!(RenderSettings { spp: 0, ..s }.validate().is_err());
     }

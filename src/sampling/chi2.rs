@@ -29,19 +29,11 @@ impl Chi2Outcome {
 
 /// Tests 2D samples on [0,1]² against `pdf` (density per unit area of the square), on a
 /// `nx × ny` grid with the expected counts integrated by 8×8 midpoint quadrature per bin.
-pub fn chi2_test_unit_square(
-    samples: &[[f64; 2]],
-    pdf: impl Fn([f64; 2]) -> f64,
-    nx: usize,
-    ny: usize,
-) -> Chi2Outcome {
+pub fn chi2_test_unit_square(samples: &[[f64; 2]], pdf: impl Fn([f64; 2]) -> f64, nx: usize, ny: usize) -> Chi2Outcome {
     let mut observed = vec![0.0f64; nx * ny];
     let mut impossible = 0;
     for s in samples {
-        if !(s[0].is_finite() && s[1].is_finite())
-            || !(0.0..=1.0).contains(&s[0])
-            || !(0.0..=1.0).contains(&s[1])
-        {
+        if !(s[0].is_finite() && s[1].is_finite()) || !(0.0..=1.0).contains(&s[0]) || !(0.0..=1.0).contains(&s[1]) {
             impossible += 1;
             continue;
         }
@@ -70,27 +62,14 @@ pub fn chi2_test_unit_square(
 
 /// Tests unit directions against `pdf` (density per steradian), binned on an equal-area grid
 /// in (cos θ, φ): the map (cos θ, φ) → ((cos θ+1)/2, φ/2π) has Jacobian dω = 4π du dv.
-pub fn chi2_test_sphere(
-    dirs: &[Vec3],
-    pdf: impl Fn(Vec3) -> f64,
-    n_theta: usize,
-    n_phi: usize,
-) -> Chi2Outcome {
+pub fn chi2_test_sphere(dirs: &[Vec3], pdf: impl Fn(Vec3) -> f64, n_theta: usize, n_phi: usize) -> Chi2Outcome {
     let to_square = |w: Vec3| -> [f64; 2] {
         let w = w.as_dvec3();
         let phi = w.y.atan2(w.x).rem_euclid(2.0 * PI);
         [((w.z.clamp(-1.0, 1.0) + 1.0) * 0.5), phi / (2.0 * PI)]
     };
-    let samples: Vec<[f64; 2]> = dirs
-        .iter()
-        .map(|w| {
-            if w.is_finite() {
-                to_square(*w)
-            } else {
-                [f64::NAN; 2]
-            }
-        })
-        .collect();
+    let samples: Vec<[f64; 2]> =
+        dirs.iter().map(|w| if w.is_finite() { to_square(*w) } else { [f64::NAN; 2] }).collect();
     chi2_test_unit_square(
         &samples,
         |uv| {
@@ -105,7 +84,9 @@ pub fn chi2_test_sphere(
     )
 }
 
-fn chi2_from_bins(observed: &[f64], expected: &[f64], mut impossible: usize) -> Chi2Outcome {
+/// Pearson's test of observed against expected bin counts; `impossible` counts samples
+/// already known to be outside the support.
+pub fn chi2_from_bins(observed: &[f64], expected: &[f64], mut impossible: usize) -> Chi2Outcome {
     let mut statistic = 0.0;
     let mut bins = 0usize;
     let (mut pool_obs, mut pool_exp) = (0.0, 0.0);
@@ -126,12 +107,7 @@ fn chi2_from_bins(observed: &[f64], expected: &[f64], mut impossible: usize) -> 
     }
     let dof = bins.saturating_sub(1).max(1);
     let p_value = 1.0 - regularized_gamma_p(dof as f64 / 2.0, statistic / 2.0);
-    Chi2Outcome {
-        statistic,
-        dof,
-        p_value,
-        impossible_samples: impossible,
-    }
+    Chi2Outcome { statistic, dof, p_value, impossible_samples: impossible }
 }
 
 /// ln Γ(x) by the Lanczos approximation (g = 7, n = 9), accurate to ~1e-15 for x > 0.
@@ -215,9 +191,7 @@ mod tests {
         assert!((ln_gamma(0.5) - PI.sqrt().ln()).abs() < 1e-12);
         // chi-square with 2 dof: P(X < x) = 1 − e^(−x/2)
         for x in [0.1, 1.0, 3.0, 10.0] {
-            assert!(
-                (regularized_gamma_p(1.0, x / 2.0) - (1.0 - (-x / 2.0f64).exp())).abs() < 1e-12
-            );
+            assert!((regularized_gamma_p(1.0, x / 2.0) - (1.0 - (-x / 2.0f64).exp())).abs() < 1e-12);
         }
         // The 95% quantile of chi-square with 10 dof is 18.307.
         assert!((regularized_gamma_p(5.0, 18.307 / 2.0) - 0.95).abs() < 1e-4);

@@ -24,11 +24,7 @@ impl Frame {
     }
 
     pub fn to_local(&self, v: Vec3) -> Vec3 {
-        Vec3::new(
-            v.dot(self.tangent),
-            v.dot(self.bitangent),
-            v.dot(self.normal),
-        )
+        Vec3::new(v.dot(self.tangent), v.dot(self.bitangent), v.dot(self.normal))
     }
 
     pub fn to_world(&self, v: Vec3) -> Vec3 {
@@ -42,28 +38,17 @@ mod tests {
 
     #[test]
     fn frames_are_orthonormal() {
-        for n in [
-            Vec3::Z,
-            -Vec3::Z,
-            Vec3::X,
-            Vec3::new(0.3, -0.5, 0.8).normalize(),
-            Vec3::new(1e-8, 0.0, -1.0).normalize(),
-        ] {
+        for n in
+            [Vec3::Z, -Vec3::Z, Vec3::X, Vec3::new(0.3, -0.5, 0.8).normalize(), Vec3::new(1e-8, 0.0, -1.0).normalize()]
+        {
             let f = Frame::from_normal(n);
-            for (a, b) in [
-                (f.tangent, f.bitangent),
-                (f.tangent, f.normal),
-                (f.bitangent, f.normal),
-            ] {
+            for (a, b) in [(f.tangent, f.bitangent), (f.tangent, f.normal), (f.bitangent, f.normal)] {
                 assert!(a.dot(b).abs() < 1e-5);
             }
             for v in [f.tangent, f.bitangent] {
                 assert!((v.length() - 1.0).abs() < 1e-5);
             }
-            assert!(
-                (f.tangent.cross(f.bitangent) - n).length() < 1e-5,
-                "right-handed"
-            );
+            assert!((f.tangent.cross(f.bitangent) - n).length() < 1e-5, "right-handed");
             let w = Vec3::new(0.2, 0.4, -0.7);
             assert!((f.to_world(f.to_local(w)) - w).length() < 1e-5);
         }

@@ -18,19 +18,13 @@ pub struct Rng {
 impl Rng {
     /// The stream of sample `sample` of pixel `pixel` under the render's `seed`.
     pub fn new(pixel: u32, sample: u32, seed: u32) -> Self {
-        Rng {
-            state: pcg_hash(pixel ^ pcg_hash(sample ^ pcg_hash(seed))),
-        }
+        Rng { state: pcg_hash(pixel ^ pcg_hash(sample ^ pcg_hash(seed))) }
     }
 
     /// A uniform number in [0, 1) with 24 random bits (exactly representable in f32).
     pub fn next_f32(&mut self) -> f32 {
-        self.state = self
-            .state
-            .wrapping_mul(747_796_405)
-            .wrapping_add(2_891_336_453);
-        let word =
-            ((self.state >> ((self.state >> 28) + 4)) ^ self.state).wrapping_mul(277_803_737);
+        self.state = self.state.wrapping_mul(747_796_405).wrapping_add(2_891_336_453);
+        let word = ((self.state >> ((self.state >> 28) + 4)) ^ self.state).wrapping_mul(277_803_737);
         let out = (word >> 22) ^ word;
         (out >> 8) as f32 * (1.0 / 16_777_216.0)
     }

@@ -10,11 +10,7 @@ pub fn square_to_concentric_disk(u: [f32; 2]) -> Vec2 {
     if a == 0.0 && b == 0.0 {
         return Vec2::ZERO;
     }
-    let (r, phi) = if a * a > b * b {
-        (a, FRAC_PI_4 * (b / a))
-    } else {
-        (b, FRAC_PI_2 - FRAC_PI_4 * (a / b))
-    };
+    let (r, phi) = if a * a > b * b { (a, FRAC_PI_4 * (b / a)) } else { (b, FRAC_PI_2 - FRAC_PI_4 * (a / b)) };
     Vec2::new(r * phi.cos(), r * phi.sin())
 }
 
@@ -64,12 +60,7 @@ pub fn invert_triangle_area(b: [f32; 2]) -> [f32; 2] {
 /// the shading point: p_ω = p_A · r² / |cos θ_light|. Returns 0 when `cos_light` is below
 /// `min_cos` — grazing light points whose solid-angle pdf would overflow to ∞ (NEE-NOTES:
 /// "degenerate case … clamp"); such points carry no energy worth the NaN risk.
-pub fn pdf_area_to_solid_angle(
-    pdf_area: f32,
-    distance_sq: f32,
-    cos_light: f32,
-    min_cos: f32,
-) -> f32 {
+pub fn pdf_area_to_solid_angle(pdf_area: f32, distance_sq: f32, cos_light: f32, min_cos: f32) -> f32 {
     let c = cos_light.abs();
     if c < min_cos {
         0.0
@@ -89,46 +80,34 @@ pub fn sample_uniform_sphere(u: [f32; 2]) -> (Vec3, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sampling::chi2::{chi2_test_sphere, chi2_test_unit_square};
+    use crate::sampling::chi2::{chi2_from_bins, chi2_test_sphere};
     use crate::sampling::rng::Rng;
 
     #[test]
     fn cosine_hemisphere_matches_its_pdf() {
         let mut rng = Rng::new(1, 2, 3);
-        let samples: Vec<(Vec3, f32)> = (0..200_000)
-            .map(|_| sample_cosine_hemisphere(rng.next_2d()))
-            .collect();
+        let samples: Vec<(Vec3, f32)> = (0..200_000).map(|_| sample_cosine_hemisphere(rng.next_2d())).collect();
         for (w, pdf) in &samples {
             assert!((w.length() - 1.0).abs() < 1e-4);
             assert!((pdf - pdf_cosine_hemisphere_solid_angle(*w)).abs() <= 1e-6 * pdf.max(1.0));
         }
         let dirs: Vec<Vec3> = samples.iter().map(|s| s.0).collect();
-        chi2_test_sphere(
-            &dirs,
-            |w| pdf_cosine_hemisphere_solid_angle(w) as f64,
-            16,
-            32,
-        )
-        .assert_passes("cosine hemisphere");
+        chi2_test_sphere(&dirs, |w| pdf_cosine_hemisphere_solid_angle(w) as f64, 16, 32)
+            .assert_passes("cosine hemisphere");
     }
 
     #[test]
     fn uniform_sphere_matches_its_pdf() {
         let mut rng = Rng::new(9, 2, 3);
-        let dirs: Vec<Vec3> = (0..100_000)
-            .map(|_| sample_uniform_sphere(rng.next_2d()).0)
-            .collect();
-        chi2_test_sphere(&dirs, |_| 1.0 / (4.0 * std::f64::consts::PI), 16, 32)
-            .assert_passes("uniform sphere");
+        let dirs: Vec<Vec3> = (0..100_000).map(|_| sample_uniform_sphere(rng.next_2d()).0).collect();
+        chi2_test_sphere(&dirs, |_| 1.0 / (4.0 * std::f64::consts::PI), 16, 32).assert_passes("uniform sphere");
     }
 
     #[test]
     fn a_wrong_pdf_fails_the_chi2_test() {
         // The test must be able to fail: uniform-sphere samples against the cosine pdf.
         let mut rng = Rng::new(4, 2, 3);
-        let dirs: Vec<Vec3> = (0..50_000)
-            .map(|_| sample_cosine_hemisphere(rng.next_2d()).0)
-            .collect();
+        let dirs: Vec<Vec3> = (0..50_000).map(|_| sample_cosine_hemisphere(rng.next_2d()).0).collect();
         let wrong = |w: Vec3| {
             if w.z > 0.0 {
                 1.0 / (2.0 * std::f64::consts::PI)
@@ -141,11 +120,7 @@ mod tests {
 
     #[test]
     fn triangle_sampling_is_uniform_and_inverts() {
-        let (v0, v1, v2) = (
-            Vec3::new(0.0, 0.0, 0.0),
-            Vec3::new(2.0, 0.0, 0.0),
-            Vec3::new(0.5, 1.5, 0.3),
-        );
+        let (v0, v1, v2) = (Vec3::new(0.0, 0.0, 0.0), Vec3::new(2.0, 0.0, 0.0), Vec3::new(0.5, 1.5, 0.3));
         let mut rng = Rng::new(5, 6, 7);
         let mut bary = Vec::new();
         for _ in 0..200_000 {
@@ -155,17 +130,57 @@ mod tests {
             let expect = v0 + (v1 - v0) * b[0] + (v2 - v0) * b[1];
             assert!((p - expect).length() < 1e-5);
             let back = invert_triangle_area(b);
-            assert!(
-                (back[0] - u[0]).abs() < 1e-4 && (back[1] - u[1]).abs() < 1e-3,
-                "{u:?} -> {back:?}"
-            );
+            assert!((back[0] - u[0]).abs() < 1e-4 && (back[1] - u[1]).abs() < 1e-3, "{u:?} -> {back:?}");
             bary.push([b[0] as f64, b[1] as f64]);
         }
-        // Uniform on the triangle = density 2 on the half of the (b1, b2) square with b1 + b2 < 1.
-        chi2_test_unit_square(&bary, |b| if b[0] + b[1] < 1.0 { 2.0 } else { 0.0 }, 24, 24)
-            .assert_passes("triangle area");
+        chi2_test_triangle_barycentrics(&bary, 16).assert_passes("triangle area");
         let area = 0.5 * (v1 - v0).cross(v2 - v0).length();
         assert!((pdf_triangle_area(v0, v1, v2) - 1.0 / area).abs() < 1e-6);
+    }
+
+    /// Bins barycentrics (b1, b2) on the n² congruent sub-triangles of the barycentric
+    /// triangle: each has 1/n² of its area, so a uniform sampler expects N/n² in each, exactly.
+    fn chi2_test_triangle_barycentrics(bary: &[[f64; 2]], n: usize) -> crate::sampling::chi2::Chi2Outcome {
+        // Cells with the corner (i, j) below the diagonal: a "lower" sub-triangle for
+        // i + j ≤ n − 1, and an "upper" one for i + j ≤ n − 2. Index them in one array.
+        let mut index = std::collections::HashMap::new();
+        for j in 0..n {
+            for i in 0..n - j {
+                let k = index.len();
+                index.insert((i, j, false), k);
+                if i + j + 2 <= n {
+                    let k = index.len();
+                    index.insert((i, j, true), k);
+                }
+            }
+        }
+        assert_eq!(index.len(), n * n);
+        let mut observed = vec![0.0f64; n * n];
+        let mut outside = 0;
+        for b in bary {
+            let (x, y) = (b[0] * n as f64, b[1] * n as f64);
+            let (i, j) = (x.floor().max(0.0) as usize, y.floor().max(0.0) as usize);
+            let upper = (x - i as f64) + (y - j as f64) >= 1.0;
+            match index.get(&(i, j, upper)) {
+                Some(&k) if b[0] >= 0.0 && b[1] >= 0.0 => observed[k] += 1.0,
+                _ => outside += 1,
+            }
+        }
+        let expected = vec![bary.len() as f64 / (n * n) as f64; n * n];
+        chi2_from_bins(&observed, &expected, outside)
+    }
+
+    #[test]
+    fn triangle_chi2_rejects_a_biased_sampler() {
+        // Without the square root the samples crowd towards v0: the test must see it.
+        let mut rng = Rng::new(8, 8, 8);
+        let bary: Vec<[f64; 2]> = (0..100_000)
+            .map(|_| {
+                let u = rng.next_2d();
+                [(u[0] * (1.0 - u[1])) as f64, (u[0] * u[1]) as f64]
+            })
+            .collect();
+        assert!(!chi2_test_triangle_barycentrics(&bary, 16).passed());
     }
 
     #[test]

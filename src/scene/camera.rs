@@ -16,12 +16,7 @@ impl Camera {
         let radius = 0.5 * (hi - lo).length().max(1e-3);
         let vfov = 40.0f32;
         let distance = radius / (0.5 * vfov.to_radians()).sin();
-        Camera {
-            from: center + Vec3::new(0.0, 0.0, distance),
-            to: center,
-            up: Vec3::Y,
-            vfov,
-        }
+        Camera { from: center + Vec3::new(0.0, 0.0, distance), to: center, up: Vec3::Y, vfov }
     }
 
     /// Orthonormal (forward, right, up) of the camera, or `None` if `from == to` or `up` is

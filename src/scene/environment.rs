@@ -33,22 +33,14 @@ impl EnvironmentMap {
 
 /// Loads the first RGB(A) layer of an EXR. Non-finite texels are an error (naming the texel);
 /// negative ones (filter ringing in some HDRIs) are clamped to 0 with a warning.
-pub fn load_environment_exr(
-    path: &Path,
-    warnings: &mut Vec<String>,
-) -> Result<EnvironmentMap, SceneError> {
+pub fn load_environment_exr(path: &Path, warnings: &mut Vec<String>) -> Result<EnvironmentMap, SceneError> {
     use exr::prelude::*;
     if !path.exists() {
         return Err(SceneError::new(path, "environment map not found"));
     }
     let image = read_first_rgba_layer_from_file(
         path,
-        |resolution, _| {
-            (
-                resolution.width(),
-                vec![Vec3::ZERO; resolution.width() * resolution.height()],
-            )
-        },
+        |resolution, _| (resolution.width(), vec![Vec3::ZERO; resolution.width() * resolution.height()]),
         |(w, texels): &mut (usize, Vec<Vec3>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
             texels[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
         },
@@ -63,28 +55,15 @@ pub fn load_environment_exr(
     if let Some(k) = texels.iter().position(|t| !t.is_finite()) {
         return Err(SceneError::new(
             path,
-            format!(
-                "texel ({}, {}) is not finite: {:?}",
-                k as u32 % width,
-                k as u32 / width,
-                texels[k]
-            ),
+            format!("texel ({}, {}) is not finite: {:?}", k as u32 % width, k as u32 / width, texels[k]),
         ));
     }
     let negative = texels.iter().filter(|t| t.min_element() < 0.0).count();
     if negative > 0 {
-        warnings.push(format!(
-            "{}: {negative} texels with negative values clamped to 0",
-            path.display()
-        ));
+        warnings.push(format!("{}: {negative} texels with negative values clamped to 0", path.display()));
         texels.iter_mut().for_each(|t| *t = t.max(Vec3::ZERO));
     }
-    Ok(EnvironmentMap {
-        path: path.to_path_buf(),
-        width,
-        height,
-        texels,
-    })
+    Ok(EnvironmentMap { path: path.to_path_buf(), width, height, texels })
 }
 
 #[cfg(test)]
@@ -93,15 +72,11 @@ mod tests {
 
     #[test]
     fn uv_convention() {
-        let close =
-            |a: (f32, f32), b: (f32, f32)| (a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6;
+        let close = |a: (f32, f32), b: (f32, f32)| (a.0 - b.0).abs() < 1e-6 && (a.1 - b.1).abs() < 1e-6;
         assert!(close(EnvironmentMap::direction_to_uv(-Vec3::Z), (0.0, 0.5)));
         assert!(close(EnvironmentMap::direction_to_uv(Vec3::X), (0.25, 0.5)));
         assert!(close(EnvironmentMap::direction_to_uv(Vec3::Z), (0.5, 0.5)));
-        assert!(close(
-            EnvironmentMap::direction_to_uv(-Vec3::X),
-            (0.75, 0.5)
-        ));
+        assert!(close(EnvironmentMap::direction_to_uv(-Vec3::X), (0.75, 0.5)));
         assert!(EnvironmentMap::direction_to_uv(Vec3::Y).1.abs() < 1e-6);
         assert!((EnvironmentMap::direction_to_uv(-Vec3::Y).1 - 1.0).abs() < 1e-6);
     }

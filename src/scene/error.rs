@@ -10,9 +10,6 @@ pub struct SceneError {
 
 impl SceneError {
     pub fn new(path: &Path, message: impl Into<String>) -> Self {
-        SceneError {
-            path: path.to_path_buf(),
-            message: message.into(),
-        }
+        SceneError { path: path.to_path_buf(), message: message.into() }
     }
 }

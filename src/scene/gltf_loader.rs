@@ -11,66 +11,43 @@ use std::collections::HashMap;
 use std::path::Path;
 
 pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
-    let gltf::Gltf { document, blob } = gltf::Gltf::open(path)
-        .map_err(|e| SceneError::new(path, format!("glTF parse error: {e}")))?;
+    let gltf::Gltf { document, blob } =
+        gltf::Gltf::open(path).map_err(|e| SceneError::new(path, format!("glTF parse error: {e}")))?;
     let base = path.parent().unwrap_or(Path::new("."));
     let buffers = gltf::import_buffers(&document, Some(base), blob)
         .map_err(|e| SceneError::new(path, format!("glTF buffer error: {e}")))?;
 
     let first_material = scene.materials.len() as u32;
     for m in document.materials() {
-        scene
-            .materials
-            .push(convert_material(&m, &mut scene.stats.warnings, path));
+        scene.materials.push(convert_material(&m, &mut scene.stats.warnings, path));
     }
     let mut default_material = None;
 
-    let root_scene = document
-        .default_scene()
-        .or_else(|| document.scenes().next());
+    let root_scene = document.default_scene().or_else(|| document.scenes().next());
     let Some(root_scene) = root_scene else {
-        scene.stats.warnings.push(format!(
-            "{}: no glTF scene: nothing to draw",
-            path.display()
-        ));
+        scene.stats.warnings.push(format!("{}: no glTF scene: nothing to draw", path.display()));
         return Ok(());
     };
 
     let mut mesh_map: HashMap<usize, usize> = HashMap::new();
-    let mut stack: Vec<(gltf::Node, Mat4)> =
-        root_scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut stack: Vec<(gltf::Node, Mat4)> = root_scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
     while let Some((node, parent)) = stack.pop() {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
-        let node_name = node
-            .name()
-            .map_or_else(|| format!("#{}", node.index()), |n| format!("'{n}'"));
+        let node_name = node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("'{n}'"));
         if !world.is_finite() {
-            return Err(SceneError::new(
-                path,
-                format!("node {node_name}: transform is not finite"),
-            ));
+            return Err(SceneError::new(path, format!("node {node_name}: transform is not finite")));
         }
         if let Some(mesh) = node.mesh() {
             let ours = match mesh_map.get(&mesh.index()) {
                 Some(&i) => i,
                 None => {
-                    let m = convert_mesh(
-                        &mesh,
-                        &buffers,
-                        first_material,
-                        &mut default_material,
-                        scene,
-                        path,
-                    )?;
+                    let m = convert_mesh(&mesh, &buffers, first_material, &mut default_material, scene, path)?;
                     scene.meshes.push(m);
                     mesh_map.insert(mesh.index(), scene.meshes.len() - 1);
                     scene.meshes.len() - 1
                 }
             };
-            scene.instances.push(Instance {
-                mesh: ours,
-                transform: world,
-            });
+            scene.instances.push(Instance { mesh: ours, transform: world });
         }
         if let (Some(cam), None) = (node.camera(), &scene.camera) {
             match cam.projection() {
@@ -78,17 +55,12 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                     let from = world.w_axis.xyz();
                     let forward = world.transform_vector3(-Vec3::Z).normalize();
                     let up = world.transform_vector3(Vec3::Y).normalize();
-                    scene.camera = Some(Camera {
-                        from,
-                        to: from + forward,
-                        up,
-                        vfov: p.yfov().to_degrees(),
-                    });
+                    scene.camera = Some(Camera { from, to: from + forward, up, vfov: p.yfov().to_degrees() });
                 }
-                gltf::camera::Projection::Orthographic(_) => scene.stats.warnings.push(format!(
-                    "{}: node {node_name}: orthographic cameras are not supported",
-                    path.display()
-                )),
+                gltf::camera::Projection::Orthographic(_) => scene
+                    .stats
+                    .warnings
+                    .push(format!("{}: node {node_name}: orthographic cameras are not supported", path.display())),
             }
         }
         if let Some(light) = node.light() {
@@ -96,25 +68,14 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
             let position = world.w_axis.xyz();
             let direction = world.transform_vector3(-Vec3::Z).normalize();
             match light.kind() {
-                gltf::khr_lights_punctual::Kind::Point => scene.point_lights.push(PointLight {
-                    position,
-                    intensity: color,
-                }),
-                gltf::khr_lights_punctual::Kind::Spot {
-                    inner_cone_angle,
-                    outer_cone_angle,
-                } => scene.spot_lights.push(SpotLight {
-                    position,
-                    direction,
-                    intensity: color,
-                    inner_cone_angle,
-                    outer_cone_angle,
-                }),
+                gltf::khr_lights_punctual::Kind::Point => {
+                    scene.point_lights.push(PointLight { position, intensity: color })
+                }
+                gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => scene
+                    .spot_lights
+                    .push(SpotLight { position, direction, intensity: color, inner_cone_angle, outer_cone_angle }),
                 gltf::khr_lights_punctual::Kind::Directional => {
-                    scene.directional_lights.push(DirectionalLight {
-                        direction,
-                        irradiance: color,
-                    })
+                    scene.directional_lights.push(DirectionalLight { direction, irradiance: color })
                 }
             }
             if light.range().is_some() {
@@ -131,18 +92,12 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
 
 fn convert_material(m: &gltf::Material, warnings: &mut Vec<String>, path: &Path) -> Material {
     let pbr = m.pbr_metallic_roughness();
-    let name = m.name().map_or_else(
-        || format!("material#{}", m.index().unwrap_or(0)),
-        str::to_string,
-    );
+    let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
     if pbr.base_color_texture().is_some()
         || pbr.metallic_roughness_texture().is_some()
         || m.emissive_texture().is_some()
     {
-        warnings.push(format!(
-            "{}: material '{name}': textures are not supported (factors only)",
-            path.display()
-        ));
+        warnings.push(format!("{}: material '{name}': textures are not supported (factors only)", path.display()));
     }
     let base = Vec3::from_slice(&pbr.base_color_factor()[..3]);
     let emission = Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
@@ -166,9 +121,7 @@ fn convert_mesh(
     path: &Path,
 ) -> Result<Mesh, SceneError> {
     use gltf::mesh::Mode;
-    let mesh_name = mesh
-        .name()
-        .map_or_else(|| format!("mesh#{}", mesh.index()), str::to_string);
+    let mesh_name = mesh.name().map_or_else(|| format!("mesh#{}", mesh.index()), str::to_string);
     let mut out = Mesh {
         name: mesh_name.clone(),
         positions: Vec::new(),
@@ -178,10 +131,7 @@ fn convert_mesh(
     };
     for prim in mesh.primitives() {
         let mode = prim.mode();
-        if !matches!(
-            mode,
-            Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan
-        ) {
+        if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
             scene.stats.skipped_primitives += 1;
             continue;
         }
@@ -195,11 +145,7 @@ fn convert_mesh(
         if let Some(k) = positions.iter().position(|p| !p.is_finite()) {
             return Err(SceneError::new(
                 path,
-                format!(
-                    "{}: position {k} is not finite ({:?})",
-                    where_(),
-                    positions[k]
-                ),
+                format!("{}: position {k} is not finite ({:?})", where_(), positions[k]),
             ));
         }
         let base = out.positions.len() as u32;
@@ -210,28 +156,23 @@ fn convert_mesh(
         if let Some(&bad) = flat.iter().find(|&&i| i as usize >= positions.len()) {
             return Err(SceneError::new(
                 path,
-                format!(
-                    "{}: index {bad} is out of range ({} vertices)",
-                    where_(),
-                    positions.len()
-                ),
+                format!("{}: index {bad} is out of range ({} vertices)", where_(), positions.len()),
             ));
         }
-        let tris: Vec<[u32; 3]> = match mode {
-            Mode::Triangles => flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
-            Mode::TriangleStrip => (2..flat.len())
-                .map(|i| {
-                    if i % 2 == 0 {
-                        [flat[i - 2], flat[i - 1], flat[i]]
-                    } else {
-                        [flat[i - 1], flat[i - 2], flat[i]]
-                    }
-                })
-                .collect(),
-            _ => (2..flat.len())
-                .map(|i| [flat[0], flat[i - 1], flat[i]])
-                .collect(),
-        };
+        let tris: Vec<[u32; 3]> =
+            match mode {
+                Mode::Triangles => flat.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect(),
+                Mode::TriangleStrip => (2..flat.len())
+                    .map(|i| {
+                        if i % 2 == 0 {
+                            [flat[i - 2], flat[i - 1], flat[i]]
+                        } else {
+                            [flat[i - 1], flat[i - 2], flat[i]]
+                        }
+                    })
+                    .collect(),
+                _ => (2..flat.len()).map(|i| [flat[0], flat[i - 1], flat[i]]).collect(),
+            };
         let material = match prim.material().index() {
             Some(i) => first_material + i as u32,
             None => *default_material.get_or_insert_with(|| {
@@ -250,9 +191,7 @@ fn convert_mesh(
         };
         match (reader.read_normals(), out.normals.as_mut()) {
             (Some(normals), Some(all)) => {
-                let normals: Vec<Vec3> = normals
-                    .map(|n| Vec3::from_array(n).normalize_or_zero())
-                    .collect();
+                let normals: Vec<Vec3> = normals.map(|n| Vec3::from_array(n).normalize_or_zero()).collect();
                 if normals.len() != positions.len() || normals.iter().any(|n| !n.is_finite()) {
                     return Err(SceneError::new(
                         path,
@@ -274,10 +213,8 @@ fn convert_mesh(
             _ => {}
         }
         out.positions.extend(positions);
-        out.material_ids
-            .extend(std::iter::repeat_n(material, tris.len()));
-        out.indices
-            .extend(tris.into_iter().map(|t| t.map(|i| i + base)));
+        out.material_ids.extend(std::iter::repeat_n(material, tris.len()));
+        out.indices.extend(tris.into_iter().map(|t| t.map(|i| i + base)));
     }
     Ok(out)
 }

@@ -22,10 +22,7 @@ impl TriangleFilter {
     pub fn is_degenerate(v0: Vec3, v1: Vec3, v2: Vec3) -> bool {
         let (e1, e2, e3) = (v1 - v0, v2 - v0, v2 - v1);
         let cross = e1.cross(e2).length();
-        let max_edge_sq = e1
-            .length_squared()
-            .max(e2.length_squared())
-            .max(e3.length_squared());
+        let max_edge_sq = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
         !(cross > 1e-15) || !(cross > 1e-7 * max_edge_sq) || !cross.is_finite()
     }
 }
@@ -56,16 +53,8 @@ mod tests {
         let o = Vec3::ZERO;
         assert!(TriangleFilter::is_degenerate(o, o, Vec3::X));
         assert!(TriangleFilter::is_degenerate(o, Vec3::X, 2.0 * Vec3::X));
-        assert!(TriangleFilter::is_degenerate(
-            o,
-            Vec3::X * 1e6,
-            Vec3::new(1e6, 1e-9, 0.0)
-        ));
+        assert!(TriangleFilter::is_degenerate(o, Vec3::X * 1e6, Vec3::new(1e6, 1e-9, 0.0)));
         assert!(!TriangleFilter::is_degenerate(o, Vec3::X, Vec3::Y));
-        assert!(!TriangleFilter::is_degenerate(
-            o,
-            Vec3::X * 1e-3,
-            Vec3::Y * 1e-3
-        ));
+        assert!(!TriangleFilter::is_degenerate(o, Vec3::X * 1e-3, Vec3::Y * 1e-3));
     }
 }

@@ -8,22 +8,21 @@ mod error;
 mod gltf_loader;
 mod mesh;
 mod obj;
+mod obj_writer;
 mod scene_file;
 
 pub use camera::Camera;
 pub use environment::{load_environment_exr, EnvironmentMap};
 pub use error::SceneError;
 pub use mesh::{Mesh, TriangleFilter};
+pub use obj_writer::ObjWriter;
 
 use crate::materials::Material;
 use glam::{Mat4, Vec3};
 use std::path::{Path, PathBuf};
 
 /// Where the built-in default scene lives (made by `cargo xtask gen-assets`).
-pub const DEFAULT_SCENE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/assets/scenes/cornell/cornell.toml"
-);
+pub const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/cornell/cornell.toml");
 
 /// One placement of a mesh in the world.
 #[derive(Debug, Clone)]
@@ -107,9 +106,7 @@ pub struct Scene {
 impl Scene {
     fn empty(source: &Path) -> Scene {
         Scene {
-            name: source
-                .file_stem()
-                .map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned()),
+            name: source.file_stem().map_or_else(|| "scene".into(), |s| s.to_string_lossy().into_owned()),
             source: source.to_path_buf(),
             meshes: Vec::new(),
             instances: Vec::new(),
@@ -126,10 +123,7 @@ impl Scene {
 
     /// Loads a scene by extension: `.toml`, `.obj`, `.gltf`, `.glb`.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let ext = path
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-            .unwrap_or_default();
+        let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
         if !path.exists() {
             return Err(SceneError::new(path, "file not found"));
         }
@@ -140,12 +134,7 @@ impl Scene {
                 scene.add_model_file(path)?;
                 scene
             }
-            _ => {
-                return Err(SceneError::new(
-                    path,
-                    "unsupported scene format (expected .toml, .obj, .gltf or .glb)",
-                ))
-            }
+            _ => return Err(SceneError::new(path, "unsupported scene format (expected .toml, .obj, .gltf or .glb)")),
         };
         scene.finish(path)?;
         Ok(scene)
@@ -160,19 +149,11 @@ impl Scene {
     /// Returns the range of material indices it added.
     fn add_model_file(&mut self, path: &Path) -> Result<std::ops::Range<usize>, SceneError> {
         let first_material = self.materials.len();
-        let ext = path
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase())
-            .unwrap_or_default();
+        let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase()).unwrap_or_default();
         match ext.as_str() {
             "obj" => obj::load_into(self, path)?,
             "gltf" | "glb" => gltf_loader::load_into(self, path)?,
-            _ => {
-                return Err(SceneError::new(
-                    path,
-                    "unsupported mesh format (expected .obj, .gltf or .glb)",
-                ))
-            }
+            _ => return Err(SceneError::new(path, "unsupported mesh format (expected .obj, .gltf or .glb)")),
         }
         Ok(first_material..self.materials.len())
     }
@@ -200,10 +181,7 @@ impl Scene {
             if !inst.transform.is_finite() {
                 return Err(SceneError::new(
                     path,
-                    format!(
-                        "instance of mesh '{}' has a non-finite transform",
-                        self.meshes[inst.mesh].name
-                    ),
+                    format!("instance of mesh '{}' has a non-finite transform", self.meshes[inst.mesh].name),
                 ));
             }
         }
@@ -211,10 +189,7 @@ impl Scene {
     }
 
     pub fn triangle_count(&self) -> usize {
-        self.instances
-            .iter()
-            .map(|i| self.meshes[i.mesh].indices.len())
-            .sum()
+        self.instances.iter().map(|i| self.meshes[i.mesh].indices.len()).sum()
     }
 
     /// Triangles (over all instances) whose material emits.
@@ -223,10 +198,7 @@ impl Scene {
             .iter()
             .map(|i| {
                 let m = &self.meshes[i.mesh];
-                m.material_ids
-                    .iter()
-                    .filter(|&&id| self.materials[id as usize].is_emissive())
-                    .count()
+                m.material_ids.iter().filter(|&&id| self.materials[id as usize].is_emissive()).count()
             })
             .sum()
     }
@@ -257,29 +229,21 @@ impl Scene {
 
     /// The camera to render with: the file's, or one that frames the bounds from +Z.
     pub fn camera_or_default(&self) -> Camera {
-        self.camera
-            .clone()
-            .unwrap_or_else(|| Camera::framing(self.bounds()))
+        self.camera.clone().unwrap_or_else(|| Camera::framing(self.bounds()))
     }
 
     /// The shader features this scene needs (the rest is compiled out).
     pub fn features(&self) -> crate::render::ShaderFeatures {
         use crate::materials::MaterialKind;
         let used = |kind: MaterialKind| {
-            self.instances.iter().any(|i| {
-                self.meshes[i.mesh]
-                    .material_ids
-                    .iter()
-                    .any(|&m| self.materials[m as usize].kind == kind)
-            })
+            self.instances
+                .iter()
+                .any(|i| self.meshes[i.mesh].material_ids.iter().any(|&m| self.materials[m as usize].kind == kind))
         };
         crate::render::ShaderFeatures {
             mirror: used(MaterialKind::Mirror),
             metal_rough: used(MaterialKind::MetalRough),
-            vertex_normals: self
-                .instances
-                .iter()
-                .any(|i| self.meshes[i.mesh].normals.is_some()),
+            vertex_normals: self.instances.iter().any(|i| self.meshes[i.mesh].normals.is_some()),
             environment_map: matches!(self.environment, Environment::Map { .. }),
             emissive_triangles: self.emissive_triangle_count() > 0,
             point_lights: !self.point_lights.is_empty(),

@@ -12,17 +12,12 @@ use std::path::Path;
 pub const DEFAULT_OBJ_ALBEDO: f32 = 0.8;
 
 pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
     validate_obj_text(&text).map_err(|m| SceneError::new(path, m))?;
 
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: true,
-        ..Default::default()
-    };
-    let (models, materials) = tobj::load_obj(path, &options)
-        .map_err(|e| SceneError::new(path, format!("OBJ parse error: {e}")))?;
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, materials) =
+        tobj::load_obj(path, &options).map_err(|e| SceneError::new(path, format!("OBJ parse error: {e}")))?;
     let materials = match materials {
         Ok(m) => m,
         Err(e) => {
@@ -30,19 +25,14 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
             let lib_path = path.parent().unwrap_or(Path::new(".")).join(&lib);
             return Err(SceneError::new(
                 &lib_path,
-                format!(
-                    "cannot load material library (referenced by {}): {e}",
-                    path.display()
-                ),
+                format!("cannot load material library (referenced by {}): {e}", path.display()),
             ));
         }
     };
 
     let first_material = scene.materials.len() as u32;
     for m in &materials {
-        scene
-            .materials
-            .push(convert_material(m, &mut scene.stats.warnings, path));
+        scene.materials.push(convert_material(m, &mut scene.stats.warnings, path));
     }
     let mut default_material = None;
 
@@ -51,40 +41,21 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
         if mesh.indices.is_empty() {
             continue;
         }
-        let positions: Vec<Vec3> = mesh
-            .positions
-            .chunks_exact(3)
-            .map(|p| Vec3::new(p[0], p[1], p[2]))
-            .collect();
+        let positions: Vec<Vec3> = mesh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])).collect();
         let normals = if mesh.normals.len() == mesh.positions.len() {
-            Some(
-                mesh.normals
-                    .chunks_exact(3)
-                    .map(|n| Vec3::new(n[0], n[1], n[2]).normalize_or_zero())
-                    .collect(),
-            )
+            Some(mesh.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2]).normalize_or_zero()).collect())
         } else {
             None
         };
         let material = match mesh.material_id {
             Some(id) if id < materials.len() => first_material + id as u32,
             _ => *default_material.get_or_insert_with(|| {
-                scene.materials.push(Material::lambert(
-                    "obj-default",
-                    Vec3::splat(DEFAULT_OBJ_ALBEDO),
-                ));
+                scene.materials.push(Material::lambert("obj-default", Vec3::splat(DEFAULT_OBJ_ALBEDO)));
                 (scene.materials.len() - 1) as u32
             }),
         };
-        let indices: Vec<[u32; 3]> = mesh
-            .indices
-            .chunks_exact(3)
-            .map(|t| [t[0], t[1], t[2]])
-            .collect();
-        scene.instances.push(Instance {
-            mesh: scene.meshes.len(),
-            transform: Mat4::IDENTITY,
-        });
+        let indices: Vec<[u32; 3]> = mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        scene.instances.push(Instance { mesh: scene.meshes.len(), transform: Mat4::IDENTITY });
         scene.meshes.push(super::Mesh {
             name: model.name.clone(),
             material_ids: vec![material; indices.len()],
@@ -126,11 +97,7 @@ fn convert_material(m: &tobj::Material, warnings: &mut Vec<String>, path: &Path)
 }
 
 fn mtllib_name(text: &str) -> Option<String> {
-    text.lines().find_map(|l| {
-        l.trim()
-            .strip_prefix("mtllib")
-            .map(|rest| rest.trim().to_string())
-    })
+    text.lines().find_map(|l| l.trim().strip_prefix("mtllib").map(|rest| rest.trim().to_string()))
 }
 
 /// Checks what tobj would accept silently or report without a line: non-finite or malformed
@@ -144,27 +111,17 @@ fn validate_obj_text(text: &str) -> Result<(), String> {
         let Some(keyword) = words.next() else {
             continue;
         };
-        let numbers = |words: std::str::SplitWhitespace,
-                       what: &str,
-                       min: usize|
-         -> Result<Vec<f32>, String> {
+        let numbers = |words: std::str::SplitWhitespace, what: &str, min: usize| -> Result<Vec<f32>, String> {
             let values: Vec<&str> = words.collect();
             if values.len() < min {
-                return Err(format!(
-                    "line {line_no}: {what} needs {min} numbers, found {}",
-                    values.len()
-                ));
+                return Err(format!("line {line_no}: {what} needs {min} numbers, found {}", values.len()));
             }
             values
                 .iter()
                 .map(|w| match w.parse::<f32>() {
                     Ok(x) if x.is_finite() => Ok(x),
-                    Ok(_) => Err(format!(
-                        "line {line_no}: {what} has a non-finite value '{w}'"
-                    )),
-                    Err(_) => Err(format!(
-                        "line {line_no}: {what} has a malformed number '{w}'"
-                    )),
+                    Ok(_) => Err(format!("line {line_no}: {what} has a non-finite value '{w}'")),
+                    Err(_) => Err(format!("line {line_no}: {what} has a malformed number '{w}'")),
                 })
                 .collect()
         };
@@ -184,10 +141,7 @@ fn validate_obj_text(text: &str) -> Result<(), String> {
             "f" => {
                 let verts: Vec<&str> = words.collect();
                 if verts.len() < 3 {
-                    return Err(format!(
-                        "line {line_no}: face has {} vertices (at least 3 needed)",
-                        verts.len()
-                    ));
+                    return Err(format!("line {line_no}: face has {} vertices (at least 3 needed)", verts.len()));
                 }
                 for v in verts {
                     for (k, part) in v.split('/').enumerate() {
@@ -195,16 +149,13 @@ fn validate_obj_text(text: &str) -> Result<(), String> {
                             continue;
                         }
                         let count = [n_v, n_vt, n_vn].get(k).copied().unwrap_or(0);
-                        let idx: i64 = part
-                            .parse()
-                            .map_err(|_| format!("line {line_no}: malformed face index '{v}'"))?;
-                        let ok = if idx > 0 {
-                            idx <= count
-                        } else {
-                            idx < 0 && -idx <= count
-                        };
+                        let idx: i64 =
+                            part.parse().map_err(|_| format!("line {line_no}: malformed face index '{v}'"))?;
+                        let ok = if idx > 0 { idx <= count } else { idx < 0 && -idx <= count };
                         if !ok {
-                            return Err(format!("line {line_no}: face index '{v}' is out of range ({count} defined so far)"));
+                            return Err(format!(
+                                "line {line_no}: face index '{v}' is out of range ({count} defined so far)"
+                            ));
                         }
                     }
                 }

@@ -1,8 +1,6 @@
 //! The TOML scene file (schema and conventions: README, "Scene files"). Unknown keys are
 //! errors, so a typo never silently renders something else.
-use super::{
-    Camera, DirectionalLight, Environment, PointLight, RenderConfig, Scene, SceneError, SpotLight,
-};
+use super::{Camera, DirectionalLight, Environment, PointLight, RenderConfig, Scene, SceneError, SpotLight};
 use crate::materials::MaterialKind;
 use glam::Vec3;
 use serde::Deserialize;
@@ -92,10 +90,7 @@ fn finite(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
     if v.iter().all(|x| x.is_finite()) {
         Ok(Vec3::from_array(v))
     } else {
-        Err(SceneError::new(
-            path,
-            format!("{what} is not finite: {v:?}"),
-        ))
+        Err(SceneError::new(path, format!("{what} is not finite: {v:?}")))
     }
 }
 
@@ -108,8 +103,7 @@ fn non_negative(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError
 }
 
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
+    let text = std::fs::read_to_string(path).map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
     let file: SceneFile = toml::from_str(&text).map_err(|e| {
         let at = e.span().map(|s| {
             let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
@@ -128,27 +122,16 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
             vfov: c.vfov,
         };
         if !(c.vfov > 0.0 && c.vfov < 180.0) {
-            return Err(SceneError::new(
-                path,
-                format!("camera.vfov must be in (0, 180) degrees, got {}", c.vfov),
-            ));
+            return Err(SceneError::new(path, format!("camera.vfov must be in (0, 180) degrees, got {}", c.vfov)));
         }
         if camera.basis().is_none() {
-            return Err(SceneError::new(
-                path,
-                "camera: `from` equals `to`, or `up` is parallel to the view direction",
-            ));
+            return Err(SceneError::new(path, "camera: `from` equals `to`, or `up` is parallel to the view direction"));
         }
         scene.camera = Some(camera);
     }
     if let Some(r) = file.render {
-        scene.render = RenderConfig {
-            width: r.width,
-            height: r.height,
-            spp: r.spp,
-            max_bounces: r.max_bounces,
-            seed: r.seed,
-        };
+        scene.render =
+            RenderConfig { width: r.width, height: r.height, spp: r.spp, max_bounces: r.max_bounces, seed: r.seed };
     }
 
     for (i, m) in file.mesh.iter().enumerate() {
@@ -156,33 +139,18 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         if m.albedo.is_some() && m.mirror.is_some() {
             return Err(SceneError::new(
                 path,
-                format!(
-                    "mesh[{i}] ({}): `albedo` and `mirror` exclude each other",
-                    m.path
-                ),
+                format!("mesh[{i}] ({}): `albedo` and `mirror` exclude each other", m.path),
             ));
         }
         let mesh_path = dir.join(&m.path);
         if !mesh_path.exists() {
-            return Err(SceneError::new(
-                path,
-                format!("mesh[{i}]: file not found: {}", mesh_path.display()),
-            ));
+            return Err(SceneError::new(path, format!("mesh[{i}]: file not found: {}", mesh_path.display())));
         }
         let materials = scene.add_model_file(&mesh_path)?;
         // Overrides apply to every triangle of this file: its materials are its own copies.
-        let emission = m
-            .emission
-            .map(|e| non_negative(path, &what("emission"), e))
-            .transpose()?;
-        let albedo = m
-            .albedo
-            .map(|a| non_negative(path, &what("albedo"), a))
-            .transpose()?;
-        let mirror = m
-            .mirror
-            .map(|a| non_negative(path, &what("mirror"), a))
-            .transpose()?;
+        let emission = m.emission.map(|e| non_negative(path, &what("emission"), e)).transpose()?;
+        let albedo = m.albedo.map(|a| non_negative(path, &what("albedo"), a)).transpose()?;
+        let mirror = m.mirror.map(|a| non_negative(path, &what("mirror"), a)).transpose()?;
         // Faces without a material get a default material that must be overridden too.
         for mat in &mut scene.materials[materials] {
             if let Some(e) = emission {
@@ -202,25 +170,14 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     for (i, l) in file.light.into_iter().enumerate() {
         let what = |k: &str| format!("light[{i}].{k}");
         match l {
-            LightSection::Point {
-                position,
-                intensity,
-            } => scene.point_lights.push(PointLight {
+            LightSection::Point { position, intensity } => scene.point_lights.push(PointLight {
                 position: finite(path, &what("position"), position)?,
                 intensity: non_negative(path, &what("intensity"), intensity)?,
             }),
-            LightSection::Spot {
-                position,
-                direction,
-                intensity,
-                inner_angle,
-                outer_angle,
-            } => {
+            LightSection::Spot { position, direction, intensity, inner_angle, outer_angle } => {
                 let direction = finite(path, &what("direction"), direction)?
                     .try_normalize()
-                    .ok_or_else(|| {
-                        SceneError::new(path, format!("{} is zero", what("direction")))
-                    })?;
+                    .ok_or_else(|| SceneError::new(path, format!("{} is zero", what("direction"))))?;
                 if !(0.0 <= inner_angle && inner_angle < outer_angle && outer_angle <= 90.0) {
                     return Err(SceneError::new(
                         path,
@@ -235,15 +192,10 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
                     outer_cone_angle: outer_angle.to_radians(),
                 })
             }
-            LightSection::Directional {
-                direction,
-                irradiance,
-            } => scene.directional_lights.push(DirectionalLight {
+            LightSection::Directional { direction, irradiance } => scene.directional_lights.push(DirectionalLight {
                 direction: finite(path, &what("direction"), direction)?
                     .try_normalize()
-                    .ok_or_else(|| {
-                        SceneError::new(path, format!("{} is zero", what("direction")))
-                    })?,
+                    .ok_or_else(|| SceneError::new(path, format!("{} is zero", what("direction"))))?,
                 irradiance: non_negative(path, &what("irradiance"), irradiance)?,
             }),
         }
@@ -251,36 +203,17 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
 
     if let Some(env) = file.environment {
         if !(env.scale.is_finite() && env.scale >= 0.0) {
-            return Err(SceneError::new(
-                path,
-                format!(
-                    "environment.scale must be finite and >= 0, got {}",
-                    env.scale
-                ),
-            ));
+            return Err(SceneError::new(path, format!("environment.scale must be finite and >= 0, got {}", env.scale)));
         }
         scene.environment = match (env.path, env.color) {
             (Some(_), Some(_)) => {
-                return Err(SceneError::new(
-                    path,
-                    "environment: `path` and `color` exclude each other",
-                ))
+                return Err(SceneError::new(path, "environment: `path` and `color` exclude each other"))
             }
-            (None, None) => {
-                return Err(SceneError::new(
-                    path,
-                    "environment: needs `path` (lat-long EXR) or `color`",
-                ))
-            }
-            (None, Some(c)) => {
-                Environment::Color(non_negative(path, "environment.color", c)? * env.scale)
-            }
+            (None, None) => return Err(SceneError::new(path, "environment: needs `path` (lat-long EXR) or `color`")),
+            (None, Some(c)) => Environment::Color(non_negative(path, "environment.color", c)? * env.scale),
             (Some(p), None) => {
                 let map = super::load_environment_exr(&dir.join(p), &mut scene.stats.warnings)?;
-                Environment::Map {
-                    map,
-                    scale: env.scale,
-                }
+                Environment::Map { map, scale: env.scale }
             }
         };
     }

@@ -22,11 +22,7 @@ impl Drop for AccelerationStructure {
     fn drop(&mut self) {
         // SAFETY: builds and traces using it were waited for; the storage buffer is freed
         // after the handle (field order).
-        unsafe {
-            self.device
-                .accel
-                .destroy_acceleration_structure(self.raw, None)
-        };
+        unsafe { self.device.accel.destroy_acceleration_structure(self.raw, None) };
     }
 }
 
@@ -61,10 +57,7 @@ fn create(
         MemoryLocation::GpuOnly,
         name,
     )?;
-    let info = vk::AccelerationStructureCreateInfoKHR::default()
-        .buffer(storage.raw)
-        .size(size)
-        .ty(ty);
+    let info = vk::AccelerationStructureCreateInfoKHR::default().buffer(storage.raw).size(size).ty(ty);
     // SAFETY: the storage buffer has AS storage usage and at least `size` bytes.
     let raw = unsafe { device.accel.create_acceleration_structure(&info, None) }?;
     // SAFETY: `raw` is a live AS of this device.
@@ -73,12 +66,7 @@ fn create(
             &vk::AccelerationStructureDeviceAddressInfoKHR::default().acceleration_structure(raw),
         )
     };
-    Ok(AccelerationStructure {
-        device: device.clone(),
-        raw,
-        _storage: storage,
-        address,
-    })
+    Ok(AccelerationStructure { device: device.clone(), raw, _storage: storage, address })
 }
 
 fn scratch(device: &Arc<Device>, size: u64) -> Result<Buffer, VkError> {
@@ -96,15 +84,11 @@ fn scratch(device: &Arc<Device>, size: u64) -> Result<Buffer, VkError> {
 fn triangle_geometry(g: &BlasGeometry) -> vk::AccelerationStructureGeometryKHR<'static> {
     let triangles = vk::AccelerationStructureGeometryTrianglesDataKHR::default()
         .vertex_format(vk::Format::R32G32B32_SFLOAT)
-        .vertex_data(vk::DeviceOrHostAddressConstKHR {
-            device_address: g.positions.address(),
-        })
+        .vertex_data(vk::DeviceOrHostAddressConstKHR { device_address: g.positions.address() })
         .vertex_stride(12)
         .max_vertex(g.vertex_count.saturating_sub(1))
         .index_type(vk::IndexType::UINT32)
-        .index_data(vk::DeviceOrHostAddressConstKHR {
-            device_address: g.indices.address(),
-        });
+        .index_data(vk::DeviceOrHostAddressConstKHR { device_address: g.indices.address() });
     vk::AccelerationStructureGeometryKHR::default()
         .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
         .geometry(vk::AccelerationStructureGeometryDataKHR { triangles })
@@ -112,10 +96,7 @@ fn triangle_geometry(g: &BlasGeometry) -> vk::AccelerationStructureGeometryKHR<'
 }
 
 /// Builds one BLAS per geometry, all in one submission (fast trace, no compaction).
-pub fn build_blases(
-    device: &Arc<Device>,
-    geometries: &[BlasGeometry],
-) -> Result<Vec<AccelerationStructure>, VkError> {
+pub fn build_blases(device: &Arc<Device>, geometries: &[BlasGeometry]) -> Result<Vec<AccelerationStructure>, VkError> {
     let geoms: Vec<[vk::AccelerationStructureGeometryKHR; 1]> =
         geometries.iter().map(|g| [triangle_geometry(g)]).collect();
     let mut structures = Vec::new();
@@ -137,39 +118,26 @@ pub fn build_blases(
                 &mut sizes,
             )
         };
-        let blas = create(
-            device,
-            vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL,
-            sizes.acceleration_structure_size,
-            "BLAS",
-        )?;
+        let blas =
+            create(device, vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL, sizes.acceleration_structure_size, "BLAS")?;
         let scratch = scratch(device, sizes.build_scratch_size)?;
-        infos.push(info.dst_acceleration_structure(blas.raw).scratch_data(
-            vk::DeviceOrHostAddressKHR {
-                device_address: scratch.address(),
-            },
-        ));
+        infos.push(
+            info.dst_acceleration_structure(blas.raw)
+                .scratch_data(vk::DeviceOrHostAddressKHR { device_address: scratch.address() }),
+        );
         structures.push(blas);
         scratches.push(scratch);
     }
     let ranges: Vec<[vk::AccelerationStructureBuildRangeInfoKHR; 1]> = geometries
         .iter()
-        .map(|g| {
-            [vk::AccelerationStructureBuildRangeInfoKHR::default()
-                .primitive_count(g.triangle_count)]
-        })
+        .map(|g| [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(g.triangle_count)])
         .collect();
-    let range_refs: Vec<&[vk::AccelerationStructureBuildRangeInfoKHR]> =
-        ranges.iter().map(|r| &r[..]).collect();
+    let range_refs: Vec<&[vk::AccelerationStructureBuildRangeInfoKHR]> = ranges.iter().map(|r| &r[..]).collect();
     if !infos.is_empty() {
         device.submit_and_wait(|rec| {
             // SAFETY: every input buffer, scratch buffer and destination AS is alive until
             // the submission completes; each build has its own scratch memory.
-            unsafe {
-                device
-                    .accel
-                    .cmd_build_acceleration_structures(rec.cmd, &infos, &range_refs)
-            };
+            unsafe { device.accel.cmd_build_acceleration_structures(rec.cmd, &infos, &range_refs) };
             rec.barrier_all();
         })?;
     }
@@ -178,16 +146,11 @@ pub fn build_blases(
 }
 
 /// Builds the TLAS over `instances` (all opaque, no face culling: materials are two-sided).
-pub fn build_tlas(
-    device: &Arc<Device>,
-    instances: &[TlasInstance],
-) -> Result<AccelerationStructure, VkError> {
+pub fn build_tlas(device: &Arc<Device>, instances: &[TlasInstance]) -> Result<AccelerationStructure, VkError> {
     let raw_instances: Vec<vk::AccelerationStructureInstanceKHR> = instances
         .iter()
         .map(|i| vk::AccelerationStructureInstanceKHR {
-            transform: vk::TransformMatrixKHR {
-                matrix: i.transform,
-            },
+            transform: vk::TransformMatrixKHR { matrix: i.transform },
             instance_custom_index_and_mask: vk::Packed24_8::new(i.custom_index, 0xFF),
             instance_shader_binding_table_record_offset_and_flags: vk::Packed24_8::new(
                 0,
@@ -201,10 +164,7 @@ pub fn build_tlas(
     // SAFETY: AccelerationStructureInstanceKHR is a plain #[repr(C)] struct of 64 bytes
     // without padding (the union member is a u64); reading it as bytes is sound.
     let bytes: &[u8] = unsafe {
-        std::slice::from_raw_parts(
-            raw_instances.as_ptr() as *const u8,
-            std::mem::size_of_val(raw_instances.as_slice()),
-        )
+        std::slice::from_raw_parts(raw_instances.as_ptr() as *const u8, std::mem::size_of_val(raw_instances.as_slice()))
     };
     let instance_buffer = Buffer::from_slice(
         device,
@@ -217,9 +177,7 @@ pub fn build_tlas(
         .geometry(vk::AccelerationStructureGeometryDataKHR {
             instances: vk::AccelerationStructureGeometryInstancesDataKHR::default()
                 .array_of_pointers(false)
-                .data(vk::DeviceOrHostAddressConstKHR {
-                    device_address: instance_buffer.address(),
-                }),
+                .data(vk::DeviceOrHostAddressConstKHR { device_address: instance_buffer.address() }),
         })];
     let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
         .ty(vk::AccelerationStructureTypeKHR::TOP_LEVEL)
@@ -237,27 +195,16 @@ pub fn build_tlas(
             &mut sizes,
         )
     };
-    let tlas = create(
-        device,
-        vk::AccelerationStructureTypeKHR::TOP_LEVEL,
-        sizes.acceleration_structure_size,
-        "TLAS",
-    )?;
+    let tlas = create(device, vk::AccelerationStructureTypeKHR::TOP_LEVEL, sizes.acceleration_structure_size, "TLAS")?;
     let scratch = scratch(device, sizes.build_scratch_size)?;
     let info = info
         .dst_acceleration_structure(tlas.raw)
-        .scratch_data(vk::DeviceOrHostAddressKHR {
-            device_address: scratch.address(),
-        });
+        .scratch_data(vk::DeviceOrHostAddressKHR { device_address: scratch.address() });
     let range = [vk::AccelerationStructureBuildRangeInfoKHR::default().primitive_count(count)];
     device.submit_and_wait(|rec| {
         // SAFETY: instance buffer, scratch and destination are alive until completion; the
         // referenced BLASes are borrowed by `instances` for this call and outlive it.
-        unsafe {
-            device
-                .accel
-                .cmd_build_acceleration_structures(rec.cmd, &[info], &[&range])
-        };
+        unsafe { device.accel.cmd_build_acceleration_structures(rec.cmd, &[info], &[&range]) };
         rec.barrier_all();
     })?;
     Ok(tlas)

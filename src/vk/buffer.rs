@@ -40,26 +40,19 @@ impl Buffer {
     ) -> Result<Buffer, VkError> {
         let size = size.max(16);
         let usage = usage | vk::BufferUsageFlags::SHADER_DEVICE_ADDRESS;
-        let info = vk::BufferCreateInfo::default()
-            .size(size)
-            .usage(usage)
-            .sharing_mode(vk::SharingMode::EXCLUSIVE);
+        let info = vk::BufferCreateInfo::default().size(size).usage(usage).sharing_mode(vk::SharingMode::EXCLUSIVE);
         // SAFETY: valid create info on a live device; the buffer is destroyed in Drop.
         let raw = unsafe { device.raw.create_buffer(&info, None) }?;
         // SAFETY: `raw` is a live buffer of this device.
         let mut requirements = unsafe { device.raw.get_buffer_memory_requirements(raw) };
         requirements.alignment = requirements.alignment.max(alignment);
-        let allocation = device
-            .allocator
-            .lock()
-            .expect("allocator lock poisoned")
-            .allocate(&AllocationCreateDesc {
-                name,
-                requirements,
-                location,
-                linear: true,
-                allocation_scheme: AllocationScheme::GpuAllocatorManaged,
-            });
+        let allocation = device.allocator.lock().expect("allocator lock poisoned").allocate(&AllocationCreateDesc {
+            name,
+            requirements,
+            location,
+            linear: true,
+            allocation_scheme: AllocationScheme::GpuAllocatorManaged,
+        });
         let allocation = match allocation {
             Ok(a) => a,
             Err(e) => {
@@ -70,26 +63,13 @@ impl Buffer {
         };
         // SAFETY: the allocation satisfies `requirements` (gpu-allocator guarantees it) and
         // is bound once, before any use.
-        let bound = unsafe {
-            device
-                .raw
-                .bind_buffer_memory(raw, allocation.memory(), allocation.offset())
-        };
-        let mut buffer = Buffer {
-            device: device.clone(),
-            raw,
-            allocation: Some(allocation),
-            size,
-            address: 0,
-            name: name.into(),
-        };
+        let bound = unsafe { device.raw.bind_buffer_memory(raw, allocation.memory(), allocation.offset()) };
+        let mut buffer =
+            Buffer { device: device.clone(), raw, allocation: Some(allocation), size, address: 0, name: name.into() };
         bound?;
         // SAFETY: the buffer has SHADER_DEVICE_ADDRESS usage and bound memory.
-        buffer.address = unsafe {
-            device
-                .raw
-                .get_buffer_device_address(&vk::BufferDeviceAddressInfo::default().buffer(raw))
-        };
+        buffer.address =
+            unsafe { device.raw.get_buffer_device_address(&vk::BufferDeviceAddressInfo::default().buffer(raw)) };
         Ok(buffer)
     }
 
@@ -127,9 +107,7 @@ impl Buffer {
 
     /// Whether the memory is mapped (host-visible) so `write`/`read` work directly.
     pub fn is_host_visible(&self) -> bool {
-        self.allocation
-            .as_ref()
-            .is_some_and(|a| a.mapped_ptr().is_some())
+        self.allocation.as_ref().is_some_and(|a| a.mapped_ptr().is_some())
     }
 
     /// Copies `data` to the start of a host-visible buffer.
@@ -157,9 +135,7 @@ impl Buffer {
     pub fn read<T: Pod>(&self) -> Result<Vec<T>, VkError> {
         let count = self.size as usize / std::mem::size_of::<T>();
         if let Some(slice) = self.allocation.as_ref().and_then(|a| a.mapped_slice()) {
-            return Ok(bytemuck::pod_collect_to_vec(
-                &slice[..count * std::mem::size_of::<T>()],
-            ));
+            return Ok(bytemuck::pod_collect_to_vec(&slice[..count * std::mem::size_of::<T>()]));
         }
         let staging = Buffer::new(
             &self.device,
@@ -168,8 +144,7 @@ impl Buffer {
             MemoryLocation::GpuToCpu,
             "staging download",
         )?;
-        self.device
-            .submit_and_wait(|rec| rec.copy_buffer(self, &staging, self.size))?;
+        self.device.submit_and_wait(|rec| rec.copy_buffer(self, &staging, self.size))?;
         staging.read()
     }
 

@@ -14,22 +14,14 @@ impl Recorder<'_> {
     pub fn copy_buffer(&mut self, src: &Buffer, dst: &Buffer, size: u64) {
         let region = [vk::BufferCopy::default().size(size.min(src.size()).min(dst.size()))];
         // SAFETY: both buffers are alive for the whole submission (borrowed by the closure).
-        unsafe {
-            self.device
-                .raw
-                .cmd_copy_buffer(self.cmd, src.raw, dst.raw, &region)
-        };
+        unsafe { self.device.raw.cmd_copy_buffer(self.cmd, src.raw, dst.raw, &region) };
         self.barrier_all();
     }
 
     /// Sets every 32-bit word of `buffer` to `value`.
     pub fn fill_buffer(&mut self, buffer: &Buffer, value: u32) {
         // SAFETY: the buffer has TRANSFER_DST usage (callers create it so) and stays alive.
-        unsafe {
-            self.device
-                .raw
-                .cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value)
-        };
+        unsafe { self.device.raw.cmd_fill_buffer(self.cmd, buffer.raw, 0, vk::WHOLE_SIZE, value) };
         self.barrier_all();
     }
 
@@ -67,11 +59,7 @@ impl Recorder<'_> {
         // was made from the same layout as the pipeline; the push-constant range matches the
         // layout (checked in `RayTracingPipeline::push_constant_size`).
         unsafe {
-            d.raw.cmd_bind_pipeline(
-                self.cmd,
-                vk::PipelineBindPoint::RAY_TRACING_KHR,
-                pipeline.raw,
-            );
+            d.raw.cmd_bind_pipeline(self.cmd, vk::PipelineBindPoint::RAY_TRACING_KHR, pipeline.raw);
             d.raw.cmd_bind_descriptor_sets(
                 self.cmd,
                 vk::PipelineBindPoint::RAY_TRACING_KHR,
@@ -80,11 +68,7 @@ impl Recorder<'_> {
                 &[set.raw],
                 &[],
             );
-            assert_eq!(
-                push_constants.len() as u32,
-                pipeline.layout.push_constant_size,
-                "push constant size"
-            );
+            assert_eq!(push_constants.len() as u32, pipeline.layout.push_constant_size, "push constant size");
             if !push_constants.is_empty() {
                 d.raw.cmd_push_constants(
                     self.cmd,
@@ -103,10 +87,7 @@ impl Recorder<'_> {
 
 impl Device {
     /// Records with `record`, submits, and waits for completion.
-    pub fn submit_and_wait<R>(
-        &self,
-        record: impl FnOnce(&mut Recorder) -> R,
-    ) -> Result<R, VkError> {
+    pub fn submit_and_wait<R>(&self, record: impl FnOnce(&mut Recorder) -> R) -> Result<R, VkError> {
         let pool = self.command_pool.lock().expect("pool lock poisoned");
         let alloc = vk::CommandBufferAllocateInfo::default()
             .command_pool(*pool)
@@ -119,23 +100,19 @@ impl Device {
             let result = (|| {
                 self.raw.begin_command_buffer(
                     cmd,
-                    &vk::CommandBufferBeginInfo::default()
-                        .flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
+                    &vk::CommandBufferBeginInfo::default().flags(vk::CommandBufferUsageFlags::ONE_TIME_SUBMIT),
                 )?;
                 let mut rec = Recorder { device: self, cmd };
                 let out = record(&mut rec);
                 self.raw.end_command_buffer(cmd)?;
-                let fence = self
-                    .raw
-                    .create_fence(&vk::FenceCreateInfo::default(), None)?;
+                let fence = self.raw.create_fence(&vk::FenceCreateInfo::default(), None)?;
                 let cmds = [cmd];
                 let submit = [vk::SubmitInfo::default().command_buffers(&cmds)];
                 let submitted = {
                     let queue = self.queue.lock().expect("queue lock poisoned");
                     self.raw.queue_submit(*queue, &submit, fence)
                 };
-                let waited =
-                    submitted.and_then(|_| self.raw.wait_for_fences(&[fence], true, u64::MAX));
+                let waited = submitted.and_then(|_| self.raw.wait_for_fences(&[fence], true, u64::MAX));
                 self.raw.destroy_fence(fence, None);
                 waited?;
                 Ok(out)

@@ -112,9 +112,7 @@ unsafe extern "system" fn debug_callback(
         let message = if data.is_null() || (*data).p_message.is_null() {
             String::from("(no message)")
         } else {
-            CStr::from_ptr((*data).p_message)
-                .to_string_lossy()
-                .into_owned()
+            CStr::from_ptr((*data).p_message).to_string_lossy().into_owned()
         };
         (log, message)
     };
@@ -168,28 +166,17 @@ fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Opt
                 vk::api_version_minor(props.api_version)
             ));
         }
-        let exts = instance
-            .enumerate_device_extension_properties(pd)
-            .unwrap_or_default();
-        let has = |name: &CStr| {
-            exts.iter()
-                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name))
-        };
-        let missing: Vec<String> = REQUIRED_EXTENSIONS
-            .iter()
-            .filter(|n| !has(n))
-            .map(|n| n.to_string_lossy().into_owned())
-            .collect();
+        let exts = instance.enumerate_device_extension_properties(pd).unwrap_or_default();
+        let has = |name: &CStr| exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name));
+        let missing: Vec<String> =
+            REQUIRED_EXTENSIONS.iter().filter(|n| !has(n)).map(|n| n.to_string_lossy().into_owned()).collect();
         if !missing.is_empty() {
             return Some(format!("missing extensions {}", missing.join(", ")));
         }
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default();
         let mut frt = vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default();
-        let mut f2 = vk::PhysicalDeviceFeatures2::default()
-            .push_next(&mut f12)
-            .push_next(&mut fas)
-            .push_next(&mut frt);
+        let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f12).push_next(&mut fas).push_next(&mut frt);
         instance.get_physical_device_features2(pd, &mut f2);
         let int64 = f2.features.shader_int64;
         let checks = [
@@ -201,35 +188,22 @@ fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Opt
             (fas.acceleration_structure, "accelerationStructure"),
             (frt.ray_tracing_pipeline, "rayTracingPipeline"),
         ];
-        let missing: Vec<&str> = checks
-            .iter()
-            .filter(|c| c.0 == vk::FALSE)
-            .map(|c| c.1)
-            .collect();
+        let missing: Vec<&str> = checks.iter().filter(|c| c.0 == vk::FALSE).map(|c| c.1).collect();
         if !missing.is_empty() {
             return Some(format!("missing features {}", missing.join(", ")));
         }
         let families = instance.get_physical_device_queue_family_properties(pd);
-        if !families
-            .iter()
-            .any(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
-        {
+        if !families.iter().any(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE)) {
             return Some("no compute queue".into());
         }
         None
     }
 }
 
-fn device_name(
-    instance: &ash::Instance,
-    pd: vk::PhysicalDevice,
-) -> (String, vk::PhysicalDeviceType) {
+fn device_name(instance: &ash::Instance, pd: vk::PhysicalDevice) -> (String, vk::PhysicalDeviceType) {
     // SAFETY: `pd` belongs to this live instance.
     let props = unsafe { instance.get_physical_device_properties(pd) };
-    let name = props
-        .device_name_as_c_str()
-        .map(|s| s.to_string_lossy().into_owned())
-        .unwrap_or_default();
+    let name = props.device_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     (name, props.device_type)
 }
 
@@ -238,16 +212,8 @@ fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance
         .application_name(c"neelab")
         .engine_name(c"neelab")
         .api_version(vk::API_VERSION_1_2);
-    let layers: Vec<*const i8> = if validation {
-        vec![VALIDATION_LAYER.as_ptr()]
-    } else {
-        vec![]
-    };
-    let extensions: Vec<*const i8> = if validation {
-        vec![ash::ext::debug_utils::NAME.as_ptr()]
-    } else {
-        vec![]
-    };
+    let layers: Vec<*const i8> = if validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
+    let extensions: Vec<*const i8> = if validation { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
     let info = vk::InstanceCreateInfo::default()
         .application_info(&app)
         .enabled_layer_names(&layers)
@@ -268,11 +234,7 @@ pub fn list_devices() -> Result<Vec<DeviceSummary>, VkError> {
             .iter()
             .map(|&pd| {
                 let (name, t) = device_name(&instance, pd);
-                DeviceSummary {
-                    name,
-                    kind: device_kind(t).0.into(),
-                    missing: missing_requirements(&instance, pd),
-                }
+                DeviceSummary { name, kind: device_kind(t).0.into(), missing: missing_requirements(&instance, pd) }
             })
             .collect();
         instance.destroy_instance(None);
@@ -289,9 +251,7 @@ impl Device {
         if validation {
             // SAFETY: plain query of the loader.
             let layers = unsafe { entry.enumerate_instance_layer_properties() }?;
-            let present = layers
-                .iter()
-                .any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
+            let present = layers.iter().any(|l| l.layer_name_as_c_str().is_ok_and(|n| n == VALIDATION_LAYER));
             if !present {
                 if options.require_validation {
                     return Err(VkError::ValidationLayerMissing);
@@ -307,12 +267,10 @@ impl Device {
                 let loader = ash::ext::debug_utils::Instance::new(&entry, &instance);
                 let info = vk::DebugUtilsMessengerCreateInfoEXT::default()
                     .message_severity(
-                        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING
-                            | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
+                        vk::DebugUtilsMessageSeverityFlagsEXT::WARNING | vk::DebugUtilsMessageSeverityFlagsEXT::ERROR,
                     )
                     .message_type(
-                        vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION
-                            | vk::DebugUtilsMessageTypeFlagsEXT::GENERAL,
+                        vk::DebugUtilsMessageTypeFlagsEXT::VALIDATION | vk::DebugUtilsMessageTypeFlagsEXT::GENERAL,
                     )
                     .pfn_user_callback(Some(debug_callback))
                     .user_data(Arc::as_ptr(log) as *mut c_void);
@@ -361,17 +319,14 @@ impl Device {
         }
         candidates.sort_by_key(|c| c.0);
         let chosen = match &options.device_name {
-            Some(wanted) => candidates
-                .iter()
-                .find(|c| c.1.to_lowercase().contains(&wanted.to_lowercase())),
+            Some(wanted) => candidates.iter().find(|c| c.1.to_lowercase().contains(&wanted.to_lowercase())),
             None => candidates.first(),
         };
         let Some(&(_, ref name, physical)) = chosen else {
             return Err(match &options.device_name {
-                Some(wanted) if !candidates.is_empty() => VkError::DeviceNotFound {
-                    wanted: wanted.clone(),
-                    available: report.join("\n"),
-                },
+                Some(wanted) if !candidates.is_empty() => {
+                    VkError::DeviceNotFound { wanted: wanted.clone(), available: report.join("\n") }
+                }
                 _ => VkError::NoRayTracingDevice(format!("Devices found:\n{}", report.join("\n"))),
             });
         };
@@ -390,41 +345,20 @@ impl Device {
             let props = p2.properties;
             let driver_info = format!(
                 "{} {}",
-                driver
-                    .driver_name_as_c_str()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default(),
-                driver
-                    .driver_info_as_c_str()
-                    .map(|s| s.to_string_lossy().into_owned())
-                    .unwrap_or_default()
+                driver.driver_name_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+                driver.driver_info_as_c_str().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default()
             );
-            (
-                props,
-                rt_props,
-                as_props,
-                driver_info,
-                instance.get_physical_device_queue_family_properties(physical),
-            )
+            (props, rt_props, as_props, driver_info, instance.get_physical_device_queue_family_properties(physical))
         };
         let queue_family = families
             .iter()
-            .position(|f| {
-                f.queue_flags
-                    .contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE)
-            })
-            .or_else(|| {
-                families
-                    .iter()
-                    .position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE))
-            })
-            .expect("missing_requirements checked for a compute queue")
-            as u32;
+            .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE))
+            .or_else(|| families.iter().position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE)))
+            .expect("missing_requirements checked for a compute queue") as u32;
 
         let priorities = [1.0f32];
-        let queue_info = [vk::DeviceQueueCreateInfo::default()
-            .queue_family_index(queue_family)
-            .queue_priorities(&priorities)];
+        let queue_info =
+            [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
         let ext_ptrs: Vec<*const i8> = REQUIRED_EXTENSIONS.iter().map(|n| n.as_ptr()).collect();
         let features = vk::PhysicalDeviceFeatures::default().shader_int64(true);
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default()
@@ -432,10 +366,8 @@ impl Device {
             .scalar_block_layout(true)
             .descriptor_indexing(true)
             .runtime_descriptor_array(true);
-        let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default()
-            .acceleration_structure(true);
-        let mut frt =
-            vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default().ray_tracing_pipeline(true);
+        let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default().acceleration_structure(true);
+        let mut frt = vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default().ray_tracing_pipeline(true);
         let device_info = vk::DeviceCreateInfo::default()
             .queue_create_infos(&queue_info)
             .enabled_extension_names(&ext_ptrs)
@@ -496,18 +428,12 @@ impl Device {
             shader_group_handle_alignment: rt_props.shader_group_handle_alignment,
             shader_group_base_alignment: rt_props.shader_group_base_alignment,
             max_ray_recursion_depth: rt_props.max_ray_recursion_depth,
-            min_scratch_offset_alignment: as_props
-                .min_acceleration_structure_scratch_offset_alignment,
+            min_scratch_offset_alignment: as_props.min_acceleration_structure_scratch_offset_alignment,
         };
         // Disarm the guard: the Device owns instance and messenger now.
         let partial = ManuallyDrop::new(partial);
         // SAFETY: `partial` is never dropped, so each field is moved out exactly once.
-        let (instance, debug) = unsafe {
-            (
-                std::ptr::read(&partial.instance),
-                std::ptr::read(&partial.debug),
-            )
-        };
+        let (instance, debug) = unsafe { (std::ptr::read(&partial.instance), std::ptr::read(&partial.debug)) };
         Ok(Arc::new(Device {
             _entry: entry,
             instance,
@@ -554,10 +480,7 @@ impl Drop for Device {
         unsafe {
             let _ = self.raw.device_wait_idle();
             ManuallyDrop::drop(&mut self.allocator);
-            self.raw.destroy_command_pool(
-                *self.command_pool.get_mut().expect("pool lock poisoned"),
-                None,
-            );
+            self.raw.destroy_command_pool(*self.command_pool.get_mut().expect("pool lock poisoned"), None);
             self.raw.destroy_device(None);
             if let Some((loader, messenger)) = self.debug.take() {
                 loader.destroy_debug_utils_messenger(messenger, None);

@@ -27,9 +27,6 @@ pub enum VkError {
 impl VkError {
     /// True when the machine has no usable device (exit code 2 in the CLI).
     pub fn is_no_device(&self) -> bool {
-        matches!(
-            self,
-            VkError::Loader(_) | VkError::NoRayTracingDevice(_) | VkError::DeviceNotFound { .. }
-        )
+        matches!(self, VkError::Loader(_) | VkError::NoRayTracingDevice(_) | VkError::DeviceNotFound { .. })
     }
 }

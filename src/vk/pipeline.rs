@@ -30,9 +30,8 @@ impl DescriptorLayout {
         bindings: &[(u32, BindingKind)],
         push_constant_size: u32,
     ) -> Result<Arc<DescriptorLayout>, VkError> {
-        let stages = vk::ShaderStageFlags::RAYGEN_KHR
-            | vk::ShaderStageFlags::MISS_KHR
-            | vk::ShaderStageFlags::CLOSEST_HIT_KHR;
+        let stages =
+            vk::ShaderStageFlags::RAYGEN_KHR | vk::ShaderStageFlags::MISS_KHR | vk::ShaderStageFlags::CLOSEST_HIT_KHR;
         let vk_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
             .iter()
             .map(|&(b, kind)| {
@@ -49,10 +48,7 @@ impl DescriptorLayout {
                 &vk::DescriptorSetLayoutCreateInfo::default().bindings(&vk_bindings),
                 None,
             )?;
-            let ranges = [vk::PushConstantRange::default()
-                .stage_flags(stages)
-                .offset(0)
-                .size(push_constant_size)];
+            let ranges = [vk::PushConstantRange::default().stage_flags(stages).offset(0).size(push_constant_size)];
             let layouts = [set_layout];
             let mut info = vk::PipelineLayoutCreateInfo::default().set_layouts(&layouts);
             if push_constant_size > 0 {
@@ -81,12 +77,8 @@ impl Drop for DescriptorLayout {
     fn drop(&mut self) {
         // SAFETY: pipelines and sets using the layouts hold an Arc to this, so none is alive.
         unsafe {
-            self.device
-                .raw
-                .destroy_pipeline_layout(self.pipeline_layout, None);
-            self.device
-                .raw
-                .destroy_descriptor_set_layout(self.set_layout, None);
+            self.device.raw.destroy_pipeline_layout(self.pipeline_layout, None);
+            self.device.raw.destroy_descriptor_set_layout(self.set_layout, None);
         }
     }
 }
@@ -107,25 +99,18 @@ impl DescriptorSet {
             let ty = descriptor_type(kind);
             match sizes.iter_mut().find(|s| s.ty == ty) {
                 Some(s) => s.descriptor_count += 1,
-                None => sizes.push(vk::DescriptorPoolSize {
-                    ty,
-                    descriptor_count: 1,
-                }),
+                None => sizes.push(vk::DescriptorPoolSize { ty, descriptor_count: 1 }),
             }
         }
         // SAFETY: valid create/allocate infos; the pool outlives the set (both freed in Drop).
         unsafe {
             let pool = device.raw.create_descriptor_pool(
-                &vk::DescriptorPoolCreateInfo::default()
-                    .max_sets(1)
-                    .pool_sizes(&sizes),
+                &vk::DescriptorPoolCreateInfo::default().max_sets(1).pool_sizes(&sizes),
                 None,
             )?;
             let layouts = [layout.set_layout];
             let raw = match device.raw.allocate_descriptor_sets(
-                &vk::DescriptorSetAllocateInfo::default()
-                    .descriptor_pool(pool)
-                    .set_layouts(&layouts),
+                &vk::DescriptorSetAllocateInfo::default().descriptor_pool(pool).set_layouts(&layouts),
             ) {
                 Ok(s) => s[0],
                 Err(e) => {
@@ -133,12 +118,7 @@ impl DescriptorSet {
                     return Err(e.into());
                 }
             };
-            Ok(DescriptorSet {
-                device: device.clone(),
-                pool,
-                raw,
-                layout: layout.clone(),
-            })
+            Ok(DescriptorSet { device: device.clone(), pool, raw, layout: layout.clone() })
         }
     }
 
@@ -146,9 +126,7 @@ impl DescriptorSet {
         if self.layout.bindings.contains(&(binding, kind)) {
             Ok(())
         } else {
-            Err(VkError::Usage(format!(
-                "binding {binding} is not a {kind:?} of this layout"
-            )))
+            Err(VkError::Usage(format!("binding {binding} is not a {kind:?} of this layout")))
         }
     }
 
@@ -156,10 +134,7 @@ impl DescriptorSet {
     /// long as it traces with this set.
     pub fn write_buffer(&mut self, binding: u32, buffer: &Buffer) -> Result<(), VkError> {
         self.check(binding, BindingKind::StorageBuffer)?;
-        let info = [vk::DescriptorBufferInfo::default()
-            .buffer(buffer.raw)
-            .offset(0)
-            .range(vk::WHOLE_SIZE)];
+        let info = [vk::DescriptorBufferInfo::default().buffer(buffer.raw).offset(0).range(vk::WHOLE_SIZE)];
         let write = vk::WriteDescriptorSet::default()
             .dst_set(self.raw)
             .dst_binding(binding)
@@ -172,15 +147,10 @@ impl DescriptorSet {
     }
 
     /// Points acceleration-structure `binding` at `tlas`.
-    pub fn write_acceleration_structure(
-        &mut self,
-        binding: u32,
-        tlas: &AccelerationStructure,
-    ) -> Result<(), VkError> {
+    pub fn write_acceleration_structure(&mut self, binding: u32, tlas: &AccelerationStructure) -> Result<(), VkError> {
         self.check(binding, BindingKind::AccelerationStructure)?;
         let handles = [tlas.raw];
-        let mut as_info = vk::WriteDescriptorSetAccelerationStructureKHR::default()
-            .acceleration_structures(&handles);
+        let mut as_info = vk::WriteDescriptorSetAccelerationStructureKHR::default().acceleration_structures(&handles);
         // ash does not derive descriptor_count from the pushed struct: set it by hand.
         let mut write = vk::WriteDescriptorSet::default()
             .dst_set(self.raw)
@@ -225,19 +195,10 @@ fn align_up(x: u64, a: u64) -> u64 {
 impl RayTracingPipeline {
     /// Builds the pipeline (recursion depth 1: shadow and bounce rays are traced from raygen)
     /// and its SBT, laid out from the device's handle size and alignments.
-    pub fn new(
-        layout: &Arc<DescriptorLayout>,
-        shaders: &RayTracingShaders,
-    ) -> Result<RayTracingPipeline, VkError> {
+    pub fn new(layout: &Arc<DescriptorLayout>, shaders: &RayTracingShaders) -> Result<RayTracingPipeline, VkError> {
         let device = &layout.device;
-        let mut codes: Vec<(&[u32], vk::ShaderStageFlags)> =
-            vec![(shaders.raygen, vk::ShaderStageFlags::RAYGEN_KHR)];
-        codes.extend(
-            shaders
-                .misses
-                .iter()
-                .map(|m| (*m, vk::ShaderStageFlags::MISS_KHR)),
-        );
+        let mut codes: Vec<(&[u32], vk::ShaderStageFlags)> = vec![(shaders.raygen, vk::ShaderStageFlags::RAYGEN_KHR)];
+        codes.extend(shaders.misses.iter().map(|m| (*m, vk::ShaderStageFlags::MISS_KHR)));
         codes.push((shaders.closest_hit, vk::ShaderStageFlags::CLOSEST_HIT_KHR));
 
         let mut modules = Vec::new();
@@ -249,11 +210,7 @@ impl RayTracingPipeline {
         };
         for (code, _) in &codes {
             // SAFETY: `code` is SPIR-V produced by glslang (validated by it).
-            match unsafe {
-                device
-                    .raw
-                    .create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None)
-            } {
+            match unsafe { device.raw.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None) } {
                 Ok(m) => modules.push(m),
                 Err(e) => {
                     destroy_modules(&modules);
@@ -265,10 +222,7 @@ impl RayTracingPipeline {
             .iter()
             .zip(&modules)
             .map(|((_, stage), &module)| {
-                vk::PipelineShaderStageCreateInfo::default()
-                    .stage(*stage)
-                    .module(module)
-                    .name(c"main")
+                vk::PipelineShaderStageCreateInfo::default().stage(*stage).module(module).name(c"main")
             })
             .collect();
         let general = |i: u32| {
@@ -310,10 +264,7 @@ impl RayTracingPipeline {
         let make_sbt = || -> Result<(Buffer, [vk::StridedDeviceAddressRegionKHR; 4]), VkError> {
             let info = &device.info;
             let handle_size = info.shader_group_handle_size as u64;
-            let handle_stride = align_up(
-                handle_size,
-                info.shader_group_handle_alignment.max(1) as u64,
-            );
+            let handle_stride = align_up(handle_size, info.shader_group_handle_alignment.max(1) as u64);
             let base = info.shader_group_base_alignment.max(1) as u64;
             let group_count = groups.len() as u32;
             // SAFETY: `raw` is a live pipeline with `group_count` groups.
@@ -329,8 +280,7 @@ impl RayTracingPipeline {
             let miss_size = align_up(handle_stride * miss_count as u64, base);
             let hit_size = align_up(handle_stride, base);
             let mut table = vec![0u8; (raygen_size + miss_size + hit_size) as usize];
-            let handle =
-                |g: usize| &handles[g * handle_size as usize..(g + 1) * handle_size as usize];
+            let handle = |g: usize| &handles[g * handle_size as usize..(g + 1) * handle_size as usize];
             let mut put = |offset: u64, g: usize| {
                 table[offset as usize..(offset + handle_size) as usize].copy_from_slice(handle(g))
             };
@@ -349,11 +299,8 @@ impl RayTracingPipeline {
             )?;
             sbt.write(&table)?;
             let a = sbt.address();
-            let region = |address, stride, size| vk::StridedDeviceAddressRegionKHR {
-                device_address: address,
-                stride,
-                size,
-            };
+            let region =
+                |address, stride, size| vk::StridedDeviceAddressRegionKHR { device_address: address, stride, size };
             let regions = [
                 region(a, raygen_size, raygen_size),
                 region(a + raygen_size, handle_stride, miss_size),
@@ -363,13 +310,9 @@ impl RayTracingPipeline {
             Ok((sbt, regions))
         };
         match make_sbt() {
-            Ok((sbt, regions)) => Ok(RayTracingPipeline {
-                device: device.clone(),
-                raw,
-                layout: layout.clone(),
-                _sbt: sbt,
-                regions,
-            }),
+            Ok((sbt, regions)) => {
+                Ok(RayTracingPipeline { device: device.clone(), raw, layout: layout.clone(), _sbt: sbt, regions })
+            }
             Err(e) => {
                 // SAFETY: the pipeline was never used.
                 unsafe { device.raw.destroy_pipeline(raw, None) };

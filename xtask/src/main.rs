@@ -11,10 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("xtask lives in the workspace")
-        .to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
 fn cargo() -> Command {
@@ -22,9 +19,7 @@ fn cargo() -> Command {
 }
 
 fn run(mut cmd: Command) -> Result<()> {
-    let status = cmd
-        .status()
-        .with_context(|| format!("cannot run {cmd:?}"))?;
+    let status = cmd.status().with_context(|| format!("cannot run {cmd:?}"))?;
     if !status.success() {
         bail!("{cmd:?} failed with {status}");
     }
@@ -37,11 +32,8 @@ fn main() -> Result<()> {
     match args.first().map(String::as_str) {
         Some("test") => {
             let mut cmd = cargo();
-            cmd.current_dir(&root)
-                .args(["test", "--workspace"])
-                .args(&args[1..]);
-            cmd.env("NEELAB_VALIDATION", "1")
-                .env("NEELAB_REQUIRE_VALIDATION", "1");
+            cmd.current_dir(&root).args(["test", "--workspace"]).args(&args[1..]);
+            cmd.env("NEELAB_VALIDATION", "1").env("NEELAB_REQUIRE_VALIDATION", "1");
             run(cmd)
         }
         Some("gen-assets") => {

@@ -1,0 +1,101 @@
+//! Writing OBJ geometry: used by the asset generators (`cargo xtask gen-assets`) and tests.
+//! Quads are wound so their front (counter-clockwise) side faces the normal the caller means.
+use std::fmt::Write as _;
+
+pub type P3 = [f64; 3];
+
+fn sub(a: P3, b: P3) -> P3 {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+fn cross(a: P3, b: P3) -> P3 {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+fn dot(a: P3, b: P3) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// Formats a coordinate with at most 6 decimals and no "-0".
+fn fmt(x: f64) -> String {
+    let r = (x * 1e6).round() / 1e6;
+    let s = format!("{r}");
+    if s == "-0" {
+        "0".into()
+    } else {
+        s
+    }
+}
+
+#[derive(Default)]
+pub struct ObjWriter {
+    text: String,
+    vertex_count: usize,
+}
+
+impl ObjWriter {
+    /// Starts an object (`o`) using material `material` (`usemtl`).
+    pub fn object(&mut self, name: &str, material: &str) {
+        let _ = writeln!(self.text, "\no {name}\nusemtl {material}");
+    }
+
+    /// A planar quad p0 p1 p2 p3 (in order around it), wound so it faces `normal`.
+    pub fn quad(&mut self, mut p: [P3; 4], normal: P3) {
+        if dot(cross(sub(p[1], p[0]), sub(p[2], p[0])), normal) < 0.0 {
+            p.reverse();
+        }
+        self.polygon(&p);
+    }
+
+    /// A triangle exactly as given (no winding change).
+    pub fn triangle(&mut self, p: [P3; 3]) {
+        self.polygon(&p);
+    }
+
+    fn polygon(&mut self, p: &[P3]) {
+        for v in p {
+            let _ = writeln!(self.text, "v {} {} {}", fmt(v[0]), fmt(v[1]), fmt(v[2]));
+        }
+        let n = self.vertex_count;
+        let face: Vec<String> = (1..=p.len()).map(|i| (n + i).to_string()).collect();
+        let _ = writeln!(self.text, "f {}", face.join(" "));
+        self.vertex_count += p.len();
+    }
+
+    /// An axis-aligned box of `size` rotated by `angle_deg` about +Y, standing on y = 0 at
+    /// (cx, cz): its four sides and top, facing out.
+    pub fn rotated_box(&mut self, cx: f64, cz: f64, size: P3, angle_deg: f64) {
+        let (s, c) = angle_deg.to_radians().sin_cos();
+        let at = |x: f64, y: f64, z: f64| -> P3 { [cx + c * x + s * z, y, cz - s * x + c * z] };
+        let rot = |n: P3| -> P3 { [c * n[0] + s * n[2], n[1], -s * n[0] + c * n[2]] };
+        let (hx, h, hz) = (size[0] / 2.0, size[1], size[2] / 2.0);
+        self.quad([at(-hx, h, -hz), at(hx, h, -hz), at(hx, h, hz), at(-hx, h, hz)], [0.0, 1.0, 0.0]);
+        self.quad([at(-hx, 0.0, hz), at(hx, 0.0, hz), at(hx, h, hz), at(-hx, h, hz)], rot([0.0, 0.0, 1.0]));
+        self.quad([at(-hx, 0.0, -hz), at(hx, 0.0, -hz), at(hx, h, -hz), at(-hx, h, -hz)], rot([0.0, 0.0, -1.0]));
+        self.quad([at(hx, 0.0, -hz), at(hx, 0.0, hz), at(hx, h, hz), at(hx, h, -hz)], rot([1.0, 0.0, 0.0]));
+        self.quad([at(-hx, 0.0, -hz), at(-hx, 0.0, hz), at(-hx, h, hz), at(-hx, h, -hz)], rot([-1.0, 0.0, 0.0]));
+    }
+
+    /// The six faces of the cube [−h, h]³, facing inwards (`inward`) or outwards.
+    pub fn cube(&mut self, h: f64, inward: bool) {
+        let s = if inward { -1.0 } else { 1.0 };
+        for axis in 0..3 {
+            for side in [-1.0, 1.0] {
+                let (u, v) = ((axis + 1) % 3, (axis + 2) % 3);
+                let corner = |a: f64, b: f64| {
+                    let mut p = [0.0; 3];
+                    p[axis] = side * h;
+                    p[u] = a * h;
+                    p[v] = b * h;
+                    p
+                };
+                let mut n = [0.0; 3];
+                n[axis] = side * s;
+                self.quad([corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)], n);
+            }
+        }
+    }
+
+    /// The OBJ text, with a header comment and `mtllib` line.
+    pub fn finish(self, header: &str, mtllib: &str) -> String {
+        format!("{header}mtllib {mtllib}\n{}", self.text)
+    }
+}
