@@ -219,7 +219,13 @@ fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance
         .enabled_layer_names(&layers)
         .enabled_extension_names(&extensions);
     // SAFETY: every pointer in `info` points into locals that outlive the call.
-    Ok(unsafe { entry.create_instance(&info, None) }?)
+    unsafe { entry.create_instance(&info, None) }.map_err(|e| match e {
+        vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
+            VkError::NoRayTracingDevice("The Vulkan loader found no driver (vkCreateInstance: ERROR_INCOMPATIBLE_DRIVER).".into())
+        }
+        vk::Result::ERROR_LAYER_NOT_PRESENT => VkError::ValidationLayerMissing,
+        e => e.into(),
+    })
 }
 
 /// Every physical device with whether it can run neelab.

@@ -1,0 +1,179 @@
+//! The command line: bad input gives a clear error naming the file, a non-zero exit, no panic
+//! and no output file; good input writes what it promises.
+mod common;
+
+use common::write;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn neelab(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_neelab")).current_dir(dir).args(args).output().expect("run neelab")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// Renders `scene` (relative to `dir`) to out.exr and expects failure naming `names`.
+fn expect_failure(dir: &Path, scene: &str, names: &[&str]) {
+    let o = neelab(dir, &["render", scene, "-o", "out.exr", "--spp", "1", "--width", "8", "--height", "8", "-q"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(1), "{scene}: exit code; stderr: {err}");
+    assert!(!err.contains("panicked"), "{scene}: panic: {err}");
+    for n in names {
+        assert!(err.contains(n), "{scene}: error should mention '{n}': {err}");
+    }
+    assert!(!dir.join("out.exr").exists(), "{scene}: no output on failure");
+    let leftovers: Vec<_> = std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    assert!(leftovers.is_empty(), "temp files left: {leftovers:?}");
+}
+
+const TRIANGLE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+
+#[test]
+fn missing_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    expect_failure(dir.path(), "nope.toml", &["nope.toml", "not found"]);
+    expect_failure(dir.path(), "nope.obj", &["nope.obj"]);
+}
+
+#[test]
+fn malformed_toml_names_the_line() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "bad.toml", "[camera]\nfrom = [0, 0, 1]\nto = [0, 0\n");
+    expect_failure(dir.path(), "bad.toml", &["bad.toml", "line 3"]);
+}
+
+#[test]
+fn unknown_toml_key_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "t.obj", TRIANGLE_OBJ);
+    write(dir.path(), "typo.toml", "[render]\nsamples = 4\n[[mesh]]\npath = \"t.obj\"\n");
+    expect_failure(dir.path(), "typo.toml", &["typo.toml", "samples"]);
+    write(dir.path(), "light.toml", "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nintensity = [1, 1, 1]\nradius = 2\n");
+    expect_failure(dir.path(), "light.toml", &["light.toml", "radius"]);
+}
+
+#[test]
+fn missing_mesh_and_mtl_files() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "m.toml", "[[mesh]]\npath = \"absent.obj\"\n");
+    expect_failure(dir.path(), "m.toml", &["absent.obj", "not found"]);
+    write(dir.path(), "withlib.obj", &format!("mtllib gone.mtl\nusemtl x\n{TRIANGLE_OBJ}"));
+    expect_failure(dir.path(), "withlib.obj", &["gone.mtl"]);
+}
+
+#[test]
+fn nan_and_malformed_obj_name_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "nan.obj", "v 0 0 0\nv NaN 0 0\nv 0 1 0\nf 1 2 3\n");
+    expect_failure(dir.path(), "nan.obj", &["nan.obj", "line 2", "non-finite"]);
+    write(dir.path(), "inf.obj", "v 0 0 0\nv 1 0 0\nv 0 inf 0\nf 1 2 3\n");
+    expect_failure(dir.path(), "inf.obj", &["inf.obj", "line 3"]);
+    write(dir.path(), "range.obj", "v 0 0 0\nv 1 0 0\nf 1 2 3\n");
+    expect_failure(dir.path(), "range.obj", &["range.obj", "line 3", "out of range"]);
+    write(dir.path(), "garbage.obj", "v 0 0 x\n");
+    expect_failure(dir.path(), "garbage.obj", &["garbage.obj", "line 1", "malformed"]);
+}
+
+#[test]
+fn malformed_gltf_names_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "bad.gltf", "{ \"asset\": { \"version\": \"2.0\" }, \"meshes\": [ ");
+    expect_failure(dir.path(), "bad.gltf", &["bad.gltf", "glTF"]);
+    write(dir.path(), "bad.glb", "not a glb at all");
+    expect_failure(dir.path(), "bad.glb", &["bad.glb"]);
+}
+
+#[test]
+fn nan_in_gltf_positions_names_the_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let positions: [f32; 9] = [0.0, 0.0, 0.0, f32::NAN, 0.0, 0.0, 0.0, 1.0, 0.0];
+    let bytes: Vec<u8> = positions.iter().flat_map(|f| f.to_le_bytes()).collect();
+    std::fs::write(dir.path().join("tri.bin"), &bytes).unwrap();
+    let gltf = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+      "meshes":[{"name":"broken","primitives":[{"attributes":{"POSITION":0}}]}],
+      "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+      "bufferViews":[{"buffer":0,"byteLength":36}],"buffers":[{"uri":"tri.bin","byteLength":36}]}"#;
+    write(dir.path(), "nan.gltf", gltf);
+    expect_failure(dir.path(), "nan.gltf", &["nan.gltf", "broken", "not finite"]);
+}
+
+#[test]
+fn missing_or_malformed_environment_exr() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "e1.toml", "[environment]\npath = \"sky.exr\"\n");
+    expect_failure(dir.path(), "e1.toml", &["sky.exr", "not found"]);
+    write(dir.path(), "junk.exr", "this is not an EXR file");
+    write(dir.path(), "e2.toml", "[environment]\npath = \"junk.exr\"\n");
+    expect_failure(dir.path(), "e2.toml", &["junk.exr", "EXR"]);
+    exr::prelude::write_rgb_file(dir.path().join("nan.exr"), 2, 1, |x, _| if x == 1 { (f32::NAN, 0.0, 0.0) } else { (1.0, 1.0, 1.0) }).unwrap();
+    write(dir.path(), "e3.toml", "[environment]\npath = \"nan.exr\"\n");
+    expect_failure(dir.path(), "e3.toml", &["nan.exr", "texel (1, 0)", "not finite"]);
+}
+
+#[test]
+fn unsupported_extension_and_bad_values() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "scene.fbx", "whatever");
+    expect_failure(dir.path(), "scene.fbx", &["scene.fbx", "unsupported"]);
+    write(dir.path(), "cam.toml", "[camera]\nfrom = [0, 0, 1]\nto = [0, 0, 1]\nvfov = 40\n");
+    expect_failure(dir.path(), "cam.toml", &["cam.toml", "camera"]);
+    write(dir.path(), "vfov.toml", "[camera]\nfrom = [0, 0, 1]\nto = [0, 0, 0]\nvfov = 200\n");
+    expect_failure(dir.path(), "vfov.toml", &["vfov.toml", "vfov"]);
+}
+
+#[test]
+fn degenerate_triangles_are_dropped_and_counted() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "deg.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 2 0 0\nf 1 2 3\nf 1 2 4\nf 1 1 3\n");
+    let o = neelab(dir.path(), &["info", "deg.obj"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.contains("triangles: 1\n"), "{out}");
+    assert!(out.contains("dropped degenerate triangles: 2"), "{out}");
+    let o = neelab(dir.path(), &["render", "deg.obj", "--spp", "2", "--width", "8", "--height", "8", "-q"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("non-finite samples: 0"));
+    assert!(dir.path().join("deg.exr").exists(), "default output name is <scene>.exr");
+}
+
+#[test]
+fn render_writes_exr_png_and_stats() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = neelab(
+        dir.path(),
+        &["render", "--spp", "2", "--width", "16", "--height", "12", "-o", "c.exr", "--png", "c.png", "--stats-json", "s.json", "-q"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = neelab::output::read_exr(&dir.path().join("c.exr")).unwrap();
+    assert_eq!((img.width, img.height), (16, 12));
+    assert!(dir.path().join("c.png").exists());
+    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
+    for key in ["device", "setup_seconds", "render_seconds", "spp", "samples_per_second", "rays_per_second"] {
+        assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
+    }
+    assert_eq!(stats["spp"], 2);
+    assert!(stats["rays_per_second"].as_f64().unwrap() > 0.0);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.lines().last().unwrap().contains("samples/s"), "summary line: {stdout}");
+}
+
+#[test]
+fn no_ray_tracing_device_exits_2_with_help() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_neelab"))
+        .current_dir(dir.path())
+        .args(["render", "--spp", "1", "--width", "4", "--height", "4"])
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("mesa-vulkan-drivers") && err.contains("bookworm-backports"), "{err}");
+    assert!(!dir.path().join("cornell.exr").exists());
+    let o = neelab(dir.path(), &["render", "--device", "no-such-gpu", "--spp", "1", "--width", "4", "--height", "4"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("no-such-gpu"));
+}

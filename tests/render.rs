@@ -1,0 +1,174 @@
+//! Renders on the Vulkan device (lavapipe in CI) checked against known answers.
+mod common;
+
+use common::*;
+use neelab::render::RenderSettings;
+use neelab::scene::Scene;
+
+fn settings(width: u32, height: u32, spp: u32, max_bounces: u32) -> RenderSettings {
+    RenderSettings { width, height, spp, max_bounces, ..RenderSettings::default() }
+}
+
+/// In a closed box whose walls emit 1 and reflect 0.5, a path with at most B scattering events
+/// carries exactly Σ_{k=0..B} 0.5^k = 2 − 0.5^B while Russian roulette is off: every bounce
+/// hits a wall. This pins down `max_bounces` semantics and one-sided emission exactly.
+#[test]
+fn closed_box_max_bounces_are_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::load(&closed_box_scene(dir.path(), 0.5, 1.0)).unwrap();
+    for (bounces, expected) in [(0u32, 1.0f32), (1, 1.5), (2, 1.75), (4, 1.9375)] {
+        let s = RenderSettings { rr_start_bounce: 100, ..settings(16, 16, 2, bounces) };
+        let (image, _) = render(&scene, s);
+        for p in &image.pixels {
+            for c in p {
+                assert!((c - expected).abs() < 1e-5, "max_bounces {bounces}: pixel {c}, expected {expected}");
+            }
+        }
+    }
+}
+
+/// With Russian roulette (unbiased) and many bounces the same box converges to
+/// L = Le / (1 − ρ) = 2 (less 0.5^B); checked within 4 standard errors of the image mean.
+#[test]
+fn closed_box_converges_to_le_over_one_minus_albedo() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::load(&closed_box_scene(dir.path(), 0.5, 1.0)).unwrap();
+    let bounces = 24;
+    let (image, totals) = render(&scene, settings(32, 32, 8, bounces));
+    let expected = 2.0 - 0.5f64.powi(bounces as i32 + 1);
+    for c in 0..3 {
+        let (mean, se) = mean_and_standard_error(&image, c);
+        assert!(se > 0.0, "roulette must make the estimate noisy");
+        assert!((mean - expected).abs() < 4.0 * se, "channel {c}: {mean} ± {se}, expected {expected}");
+    }
+    assert!(totals.rays_traced > 32 * 32 * 8 * 3);
+}
+
+#[test]
+fn same_seed_is_bit_identical_and_another_seed_differs() {
+    let scene = Scene::load_default().unwrap();
+    let s = settings(24, 24, 3, 4);
+    let (a, _) = render(&scene, s.clone());
+    let (b, _) = render(&scene, s.clone());
+    let bits = |img: &neelab::output::Image| img.pixels.iter().flat_map(|p| p.map(f32::to_bits)).collect::<Vec<_>>();
+    assert_eq!(bits(&a), bits(&b), "same seed, same device: identical bits");
+    let (c, _) = render(&scene, RenderSettings { seed: 7, ..s });
+    assert_ne!(bits(&a), bits(&c));
+}
+
+/// A mirror of reflectance 0.5 in front of an emitter of radiance 1 shows exactly 0.5 with
+/// one bounce, and the emitter seen from behind shows nothing (front-side emission).
+#[test]
+fn mirror_reflects_front_side_emission() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = neelab::scene::ObjWriter::default();
+    // The camera at z = 2 looks down −z at a mirror at z = 0 facing +z; the emitter is a big
+    // quad at z = 1 facing −z (towards the mirror), so the camera sees its back side.
+    obj.object("mirror", "mirror");
+    obj.quad([[-10.0, -10.0, 0.0], [10.0, -10.0, 0.0], [10.0, 10.0, 0.0], [-10.0, 10.0, 0.0]], [0.0, 0.0, 1.0]);
+    obj.object("emitter", "emitter");
+    obj.quad([[-10.0, -10.0, 1.0], [10.0, -10.0, 1.0], [10.0, 10.0, 1.0], [-10.0, 10.0, 1.0]], [0.0, 0.0, -1.0]);
+    write(dir.path(), "m.obj", &obj.finish("", "m.mtl"));
+    write(dir.path(), "m.mtl", "newmtl mirror\nKs 0.5 0.5 0.5\nillum 5\nnewmtl emitter\nKd 0 0 0\nKe 1 1 1\n");
+    // The camera sits between the emitter (behind it, z = 1) and the mirror.
+    let toml = write(dir.path(), "m.toml", "[camera]\nfrom = [0, 0, 0.5]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n");
+    let scene = Scene::load(&toml).unwrap();
+    assert!(scene.features().mirror);
+    let (image, _) = render(&scene, RenderSettings { rr_start_bounce: 100, ..settings(8, 8, 2, 1) });
+    for p in &image.pixels {
+        assert!((p[0] - 0.5).abs() < 1e-6, "mirror pixel {p:?}");
+    }
+    // Behind the emitter, looking at its back: black.
+    let toml = write(dir.path(), "back.toml", "[camera]\nfrom = [0, 0, 2]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n");
+    let (image, _) = render(&Scene::load(&toml).unwrap(), settings(8, 8, 1, 0));
+    assert!(image.pixels.iter().all(|p| *p == [0.0; 3]), "back side of an emitter must be black");
+}
+
+/// Camera rays that escape see the lat-long map by the documented convention: for every pixel
+/// whose footprint lies inside one texel, the pixel equals that texel × scale exactly.
+#[test]
+fn environment_map_follows_the_lat_long_convention() {
+    use glam::Vec3;
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (8usize, 4usize);
+    let texel = |i: usize, j: usize| [i as f32 + 1.0, j as f32 + 1.0, (i * h + j) as f32 * 0.5];
+    exr::prelude::write_rgb_file(dir.path().join("env.exr"), w, h, |i, j| {
+        let t = texel(i, j);
+        (t[0], t[1], t[2])
+    })
+    .unwrap();
+    let toml = write(
+        dir.path(),
+        "env.toml",
+        "[camera]\nfrom = [0, 0, 0]\nto = [0.3, 0.2, -1]\nvfov = 100\n[environment]\npath = \"env.exr\"\nscale = 2.0\n",
+    );
+    let scene = Scene::load(&toml).unwrap();
+    let (width, height) = (32u32, 24u32);
+    let (image, _) = render(&scene, settings(width, height, 4, 0));
+    let cam = scene.camera_or_default();
+    let (fwd, right, up) = cam.basis().unwrap();
+    let t = (0.5 * cam.vfov.to_radians()).tan();
+    let aspect = width as f32 / height as f32;
+    let dir_at = |x: f32, y: f32| {
+        let nx = x / width as f32 * 2.0 - 1.0;
+        let ny = y / height as f32 * 2.0 - 1.0;
+        (fwd + nx * aspect * t * right - ny * t * up).normalize()
+    };
+    let texel_of = |d: Vec3| {
+        let (u, v) = neelab::scene::EnvironmentMap::direction_to_uv(d);
+        (((u * w as f32) as usize).min(w - 1), ((v * h as f32) as usize).min(h - 1))
+    };
+    let mut checked = 0;
+    for y in 0..height {
+        for x in 0..width {
+            let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)].map(|(dx, dy)| texel_of(dir_at(x as f32 + dx, y as f32 + dy)));
+            if corners.iter().all(|c| *c == corners[0]) {
+                let (i, j) = corners[0];
+                let expect = texel(i, j).map(|c| c * 2.0);
+                let got = image.pixel(x, y);
+                for c in 0..3 {
+                    assert!((got[c] - expect[c]).abs() <= 1e-5 * expect[c].max(1.0), "pixel ({x},{y}) {got:?} vs texel ({i},{j}) {expect:?}");
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert!(checked > 300, "only {checked} pixels inside single texels");
+}
+
+#[test]
+fn default_scene_renders_finite_and_lit() {
+    let scene = Scene::load_default().unwrap();
+    let (image, totals) = render(&scene, settings(32, 32, 4, 4));
+    assert_eq!(totals.spp, 4);
+    let mean = image.mean();
+    assert!(mean.iter().all(|m| *m > 0.01), "default scene too dark: {mean:?}");
+}
+
+#[test]
+fn settings_change_between_passes_without_reloading() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let mut r = Renderer::new(&device, &scene, settings(16, 16, 2, 2), ShaderSources::default()).unwrap();
+    r.render_pass().unwrap();
+    assert_eq!(r.totals().spp, 1);
+    // Changing the resolution reallocates and resets accumulation.
+    r.set_settings(settings(20, 12, 2, 0)).unwrap();
+    assert_eq!(r.totals().spp, 0);
+    while !r.is_complete() {
+        r.render_pass().unwrap();
+    }
+    let img = r.image().unwrap();
+    assert_eq!((img.width, img.height, img.pixels.len()), (20, 12, 240));
+    // max_bounces 0: each of the 2 samples sees the light's radiance or black, so every pixel
+    // is 0, half the radiance or all of it.
+    let light = [15.0f32, 11.0, 6.0];
+    for p in &img.pixels {
+        let ok = [0.0f32, 0.5, 1.0].iter().any(|f| (0..3).all(|c| (p[c] - f * light[c]).abs() < 1e-4));
+        assert!(ok, "pixel {p:?} is not 0, ½ or 1 × the light");
+    }
+    assert!(img.pixels.iter().any(|p| p[0] > 0.0), "the light is in view");
+    assert_eq!(device.validation_error_count(), 0);
+}

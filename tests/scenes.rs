@@ -1,0 +1,162 @@
+//! Scene loading: OBJ + MTL, glTF 2.0 and the TOML scene file (no device needed, except the
+//! glTF transform render at the end).
+mod common;
+
+use common::*;
+use glam::Vec3;
+use neelab::materials::MaterialKind;
+use neelab::render::RenderSettings;
+use neelab::scene::{Environment, Scene};
+use std::path::{Path, PathBuf};
+
+fn close(a: Vec3, b: Vec3) -> bool {
+    (a - b).abs().max_element() < 1e-4
+}
+
+#[test]
+fn obj_objects_materials_normals_and_mirror() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "two.mtl",
+        "newmtl red\nKd 0.8 0.1 0.1\nKe 0 0 0\nillum 2\nnewmtl glass\nKs 0.9 0.9 0.9\nillum 5\nnewmtl lamp\nKd 0.5 0.5 0.5\nKe 4 3 2\n",
+    );
+    write(
+        dir.path(),
+        "two.obj",
+        "mtllib two.mtl\no a\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvn 0 0 1\nusemtl red\nf 1//1 2//1 3//1 4//1\n\
+         o b\nv 0 0 1\nv 1 0 1\nv 0 1 1\nusemtl glass\nf 5 6 7\no c\nusemtl lamp\nf 5 7 6\n",
+    );
+    let scene = Scene::load(&dir.path().join("two.obj")).unwrap();
+    assert_eq!(scene.meshes.len(), 3);
+    assert_eq!(scene.triangle_count(), 4, "the quad is triangulated");
+    assert!(scene.meshes[0].normals.is_some() && scene.meshes[1].normals.is_none());
+    let mat = |mesh: usize| &scene.materials[scene.meshes[mesh].material_ids[0] as usize];
+    assert_eq!(mat(0).kind, MaterialKind::Lambert);
+    assert!(close(mat(0).base_color, Vec3::new(0.8, 0.1, 0.1)));
+    assert_eq!(mat(1).kind, MaterialKind::Mirror);
+    assert!(close(mat(1).specular, Vec3::splat(0.9)));
+    assert!(close(mat(2).emission, Vec3::new(4.0, 3.0, 2.0)));
+    assert_eq!(scene.emissive_triangle_count(), 1);
+    let f = scene.features();
+    assert!(f.mirror && f.vertex_normals && f.emissive_triangles && !f.metal_rough && !f.environment_map);
+}
+
+#[test]
+fn toml_overrides_lights_environment_and_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    write(dir.path(), "t.obj", "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+    let toml = write(
+        dir.path(),
+        "s.toml",
+        "[camera]\nfrom = [0, 0, 5]\nto = [0, 0, 0]\nvfov = 30\n\n[render]\nwidth = 40\nspp = 3\n\n\
+         [[mesh]]\npath = \"t.obj\"\nemission = [1, 2, 3]\nmirror = [0.5, 0.5, 0.5]\n\n\
+         [[mesh]]\npath = \"t.obj\"\nalbedo = [0.2, 0.3, 0.4]\n\n\
+         [[light]]\ntype = \"point\"\nposition = [0, 3, 0]\nintensity = [10, 10, 10]\n\n\
+         [environment]\ncolor = [0.5, 0.25, 1.0]\nscale = 2\n",
+    );
+    let scene = Scene::load(&toml).unwrap();
+    let cam = scene.camera.clone().unwrap();
+    assert_eq!((cam.up, cam.vfov), (Vec3::Y, 30.0), "up defaults to +Y");
+    assert_eq!((scene.render.width, scene.render.height, scene.render.spp), (Some(40), None, Some(3)));
+    let m0 = &scene.materials[scene.meshes[0].material_ids[0] as usize];
+    let m1 = &scene.materials[scene.meshes[1].material_ids[0] as usize];
+    assert_eq!(m0.kind, MaterialKind::Mirror);
+    assert!(close(m0.emission, Vec3::new(1.0, 2.0, 3.0)) && close(m0.specular, Vec3::splat(0.5)));
+    assert_eq!(m1.kind, MaterialKind::Lambert);
+    assert!(close(m1.base_color, Vec3::new(0.2, 0.3, 0.4)) && m1.emission == Vec3::ZERO, "overrides stay per mesh");
+    assert_eq!(scene.point_lights.len(), 1);
+    assert!(close(scene.point_lights[0].intensity, Vec3::splat(10.0)));
+    assert_eq!(scene.environment, Environment::Color(Vec3::new(1.0, 0.5, 2.0)));
+    let s = RenderSettings::resolve(&scene.render, &Default::default());
+    assert_eq!((s.width, s.height, s.spp, s.max_bounces), (40, RenderSettings::DEFAULT_HEIGHT, 3, RenderSettings::DEFAULT_MAX_BOUNCES));
+
+    write(dir.path(), "both.toml", "[[mesh]]\npath = \"t.obj\"\nalbedo = [1, 1, 1]\nmirror = [1, 1, 1]\n");
+    let e = Scene::load(&dir.path().join("both.toml")).unwrap_err().to_string();
+    assert!(e.contains("both.toml") && e.contains("exclude"), "{e}");
+    write(dir.path(), "neg.toml", "[[mesh]]\npath = \"t.obj\"\nemission = [-1, 0, 0]\n");
+    assert!(Scene::load(&dir.path().join("neg.toml")).unwrap_err().to_string().contains("negative"));
+}
+
+/// A glTF with a node hierarchy, a camera, punctual lights and an emissive material with
+/// KHR_materials_emissive_strength. `quad_scale_x` scales the quad's node (−1 mirrors it).
+fn write_gltf(dir: &Path, quad_scale_x: f32) -> PathBuf {
+    // A unit quad in the z = 0 plane facing +z (counter-clockwise seen from +z).
+    let positions: [f32; 12] = [-0.5, -0.5, 0.0, 0.5, -0.5, 0.0, 0.5, 0.5, 0.0, -0.5, 0.5, 0.0];
+    let indices: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = positions.iter().flat_map(|f| f.to_le_bytes()).collect();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("quad.bin"), &bin).unwrap();
+    let json = format!(
+        r#"{{
+  "asset": {{"version": "2.0"}},
+  "extensionsUsed": ["KHR_lights_punctual", "KHR_materials_emissive_strength"],
+  "extensions": {{"KHR_lights_punctual": {{"lights": [
+     {{"type": "point", "color": [1, 0.5, 0.25], "intensity": 8}},
+     {{"type": "spot", "intensity": 2, "spot": {{"innerConeAngle": 0.2, "outerConeAngle": 0.5}}}},
+     {{"type": "directional", "intensity": 3}}]}}}},
+  "scene": 0,
+  "scenes": [{{"nodes": [0, 2, 3]}}],
+  "nodes": [
+    {{"name": "parent", "translation": [0, 0, -3], "children": [1]}},
+    {{"name": "quad", "mesh": 0, "scale": [{quad_scale_x}, 1, 1]}},
+    {{"name": "cam", "camera": 0, "translation": [0, 0, 1]}},
+    {{"name": "lamp", "translation": [1, 2, 3], "extensions": {{"KHR_lights_punctual": {{"light": 0}}}},
+      "children": [4, 5]}},
+    {{"name": "spot", "extensions": {{"KHR_lights_punctual": {{"light": 1}}}}}},
+    {{"name": "sun", "extensions": {{"KHR_lights_punctual": {{"light": 2}}}}}}
+  ],
+  "cameras": [{{"type": "perspective", "perspective": {{"yfov": 0.6, "znear": 0.01}}}}],
+  "materials": [{{"name": "glow", "emissiveFactor": [1, 0.5, 0.25],
+     "extensions": {{"KHR_materials_emissive_strength": {{"emissiveStrength": 4}}}},
+     "pbrMetallicRoughness": {{"baseColorFactor": [0.5, 0.6, 0.7, 1], "metallicFactor": 0.25, "roughnessFactor": 0.5}}}}],
+  "meshes": [{{"name": "quad", "primitives": [{{"attributes": {{"POSITION": 0}}, "indices": 1, "material": 0}}]}}],
+  "accessors": [
+    {{"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-0.5, -0.5, 0], "max": [0.5, 0.5, 0]}},
+    {{"bufferView": 1, "componentType": 5123, "count": 6, "type": "SCALAR"}}],
+  "bufferViews": [{{"buffer": 0, "byteLength": 48}}, {{"buffer": 0, "byteOffset": 48, "byteLength": 12}}],
+  "buffers": [{{"uri": "quad.bin", "byteLength": 60}}]
+}}"#
+    );
+    write(dir, "scene.gltf", &json)
+}
+
+#[test]
+fn gltf_hierarchy_camera_lights_and_materials() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Scene::load(&write_gltf(dir.path(), 2.0)).unwrap();
+    assert_eq!((scene.meshes.len(), scene.instances.len(), scene.triangle_count()), (1, 1, 2));
+    let (lo, hi) = scene.bounds();
+    assert!(close(lo, Vec3::new(-1.0, -0.5, -3.0)) && close(hi, Vec3::new(1.0, 0.5, -3.0)), "{lo} {hi}");
+    let m = &scene.materials[0];
+    assert_eq!(m.kind, MaterialKind::MetalRough);
+    assert!(close(m.emission, Vec3::new(4.0, 2.0, 1.0)), "emissive × strength: {}", m.emission);
+    assert!(close(m.base_color, Vec3::new(0.5, 0.6, 0.7)) && m.metallic == 0.25 && m.roughness == 0.5);
+    assert!((m.alpha() - 0.25).abs() < 1e-6, "α = roughness²");
+    let cam = scene.camera.clone().unwrap();
+    assert!(close(cam.from, Vec3::new(0.0, 0.0, 1.0)) && close((cam.to - cam.from).normalize(), -Vec3::Z));
+    assert!((cam.vfov - 0.6f32.to_degrees()).abs() < 1e-4);
+    assert_eq!(scene.point_lights.len(), 1);
+    assert!(close(scene.point_lights[0].position, Vec3::new(1.0, 2.0, 3.0)));
+    assert!(close(scene.point_lights[0].intensity, Vec3::new(8.0, 4.0, 2.0)));
+    assert_eq!(scene.spot_lights.len(), 1);
+    let spot = &scene.spot_lights[0];
+    assert!(close(spot.position, Vec3::new(1.0, 2.0, 3.0)) && close(spot.direction, -Vec3::Z));
+    assert!((spot.inner_cone_angle - 0.2).abs() < 1e-6 && (spot.outer_cone_angle - 0.5).abs() < 1e-6);
+    assert_eq!(scene.directional_lights.len(), 1);
+    assert!(scene.features().metal_rough && scene.features().point_lights);
+}
+
+/// Node transforms reach the TLAS, and a mirroring transform keeps the glTF front side: the
+/// quad is seen lit (max_bounces 0 shows exactly its emission) with scale x = 1 and x = −1.
+#[test]
+fn gltf_transforms_render_and_mirroring_keeps_the_front_side() {
+    for scale_x in [1.0f32, -1.0] {
+        let dir = tempfile::tempdir().unwrap();
+        let scene = Scene::load(&write_gltf(dir.path(), scale_x)).unwrap();
+        let (image, _) = render(&scene, RenderSettings { width: 9, height: 9, spp: 1, max_bounces: 0, ..Default::default() });
+        let center = image.pixel(4, 4);
+        assert!(close(Vec3::from_array(center), Vec3::new(4.0, 2.0, 1.0)), "scale {scale_x}: centre {center:?}");
+        assert_eq!(image.pixel(0, 0), [0.0; 3], "outside the quad: black");
+    }
+}
