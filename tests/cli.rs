@@ -24,7 +24,11 @@ fn expect_failure(dir: &Path, scene: &str, names: &[&str]) {
         assert!(err.contains(n), "{scene}: error should mention '{n}': {err}");
     }
     assert!(!dir.join("out.exr").exists(), "{scene}: no output on failure");
-    let leftovers: Vec<_> = std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().contains(".tmp-")).collect();
+    let leftovers: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+        .collect();
     assert!(leftovers.is_empty(), "temp files left: {leftovers:?}");
 }
 
@@ -50,7 +54,11 @@ fn unknown_toml_key_is_an_error() {
     write(dir.path(), "t.obj", TRIANGLE_OBJ);
     write(dir.path(), "typo.toml", "[render]\nsamples = 4\n[[mesh]]\npath = \"t.obj\"\n");
     expect_failure(dir.path(), "typo.toml", &["typo.toml", "samples"]);
-    write(dir.path(), "light.toml", "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nintensity = [1, 1, 1]\nradius = 2\n");
+    write(
+        dir.path(),
+        "light.toml",
+        "[[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nintensity = [1, 1, 1]\nradius = 2\n",
+    );
     expect_failure(dir.path(), "light.toml", &["light.toml", "radius"]);
 }
 
@@ -107,7 +115,14 @@ fn missing_or_malformed_environment_exr() {
     write(dir.path(), "junk.exr", "this is not an EXR file");
     write(dir.path(), "e2.toml", "[environment]\npath = \"junk.exr\"\n");
     expect_failure(dir.path(), "e2.toml", &["junk.exr", "EXR"]);
-    exr::prelude::write_rgb_file(dir.path().join("nan.exr"), 2, 1, |x, _| if x == 1 { (f32::NAN, 0.0, 0.0) } else { (1.0, 1.0, 1.0) }).unwrap();
+    exr::prelude::write_rgb_file(dir.path().join("nan.exr"), 2, 1, |x, _| {
+        if x == 1 {
+            (f32::NAN, 0.0, 0.0)
+        } else {
+            (1.0, 1.0, 1.0)
+        }
+    })
+    .unwrap();
     write(dir.path(), "e3.toml", "[environment]\npath = \"nan.exr\"\n");
     expect_failure(dir.path(), "e3.toml", &["nan.exr", "texel (1, 0)", "not finite"]);
 }
@@ -143,13 +158,29 @@ fn render_writes_exr_png_and_stats() {
     let dir = tempfile::tempdir().unwrap();
     let o = neelab(
         dir.path(),
-        &["render", "--spp", "2", "--width", "16", "--height", "12", "-o", "c.exr", "--png", "c.png", "--stats-json", "s.json", "-q"],
+        &[
+            "render",
+            "--spp",
+            "2",
+            "--width",
+            "16",
+            "--height",
+            "12",
+            "-o",
+            "c.exr",
+            "--png",
+            "c.png",
+            "--stats-json",
+            "s.json",
+            "-q",
+        ],
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let img = neelab::output::read_exr(&dir.path().join("c.exr")).unwrap();
     assert_eq!((img.width, img.height), (16, 12));
     assert!(dir.path().join("c.png").exists());
-    let stats: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
+    let stats: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("s.json")).unwrap()).unwrap();
     for key in ["device", "setup_seconds", "render_seconds", "spp", "samples_per_second", "rays_per_second"] {
         assert!(stats.get(key).is_some(), "stats lack {key}: {stats}");
     }

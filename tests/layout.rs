@@ -86,7 +86,12 @@ fn shared_structs_match_spirv_offsets_and_strides() {
         for (m, f) in fields.iter().enumerate() {
             let m = m as u32;
             assert_eq!(s.member_names.get(&(id, m)).map(String::as_str), Some(f.name), "{name} member {m}");
-            assert_eq!(s.member_offsets.get(&(id, m)).copied(), Some(f.offset as u32), "{name}.{}: GLSL vs Rust offset", f.name);
+            assert_eq!(
+                s.member_offsets.get(&(id, m)).copied(),
+                Some(f.offset as u32),
+                "{name}.{}: GLSL vs Rust offset",
+                f.name
+            );
         }
         let array = s.runtime_array_element.iter().find(|(_, el)| **el == id).map(|(a, _)| *a).expect("runtime array");
         assert_eq!(s.array_strides.get(&array).copied(), Some(*size as u32), "{name}: array stride vs size_of");

@@ -71,7 +71,11 @@ fn mirror_reflects_front_side_emission() {
     write(dir.path(), "m.obj", &obj.finish("", "m.mtl"));
     write(dir.path(), "m.mtl", "newmtl mirror\nKs 0.5 0.5 0.5\nillum 5\nnewmtl emitter\nKd 0 0 0\nKe 1 1 1\n");
     // The camera sits between the emitter (behind it, z = 1) and the mirror.
-    let toml = write(dir.path(), "m.toml", "[camera]\nfrom = [0, 0, 0.5]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n");
+    let toml = write(
+        dir.path(),
+        "m.toml",
+        "[camera]\nfrom = [0, 0, 0.5]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n",
+    );
     let scene = Scene::load(&toml).unwrap();
     assert!(scene.features().mirror);
     let (image, _) = render(&scene, RenderSettings { rr_start_bounce: 100, ..settings(8, 8, 2, 1) });
@@ -79,7 +83,11 @@ fn mirror_reflects_front_side_emission() {
         assert!((p[0] - 0.5).abs() < 1e-6, "mirror pixel {p:?}");
     }
     // Behind the emitter, looking at its back: black.
-    let toml = write(dir.path(), "back.toml", "[camera]\nfrom = [0, 0, 2]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n");
+    let toml = write(
+        dir.path(),
+        "back.toml",
+        "[camera]\nfrom = [0, 0, 2]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n",
+    );
     let (image, _) = render(&Scene::load(&toml).unwrap(), settings(8, 8, 1, 0));
     assert!(image.pixels.iter().all(|p| *p == [0.0; 3]), "back side of an emitter must be black");
 }
@@ -121,13 +129,17 @@ fn environment_map_follows_the_lat_long_convention() {
     let mut checked = 0;
     for y in 0..height {
         for x in 0..width {
-            let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)].map(|(dx, dy)| texel_of(dir_at(x as f32 + dx, y as f32 + dy)));
+            let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .map(|(dx, dy)| texel_of(dir_at(x as f32 + dx, y as f32 + dy)));
             if corners.iter().all(|c| *c == corners[0]) {
                 let (i, j) = corners[0];
                 let expect = texel(i, j).map(|c| c * 2.0);
                 let got = image.pixel(x, y);
                 for c in 0..3 {
-                    assert!((got[c] - expect[c]).abs() <= 1e-5 * expect[c].max(1.0), "pixel ({x},{y}) {got:?} vs texel ({i},{j}) {expect:?}");
+                    assert!(
+                        (got[c] - expect[c]).abs() <= 1e-5 * expect[c].max(1.0),
+                        "pixel ({x},{y}) {got:?} vs texel ({i},{j}) {expect:?}"
+                    );
                 }
                 checked += 1;
             }

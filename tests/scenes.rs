@@ -69,7 +69,10 @@ fn toml_overrides_lights_environment_and_defaults() {
     assert!(close(scene.point_lights[0].intensity, Vec3::splat(10.0)));
     assert_eq!(scene.environment, Environment::Color(Vec3::new(1.0, 0.5, 2.0)));
     let s = RenderSettings::resolve(&scene.render, &Default::default());
-    assert_eq!((s.width, s.height, s.spp, s.max_bounces), (40, RenderSettings::DEFAULT_HEIGHT, 3, RenderSettings::DEFAULT_MAX_BOUNCES));
+    assert_eq!(
+        (s.width, s.height, s.spp, s.max_bounces),
+        (40, RenderSettings::DEFAULT_HEIGHT, 3, RenderSettings::DEFAULT_MAX_BOUNCES)
+    );
 
     write(dir.path(), "both.toml", "[[mesh]]\npath = \"t.obj\"\nalbedo = [1, 1, 1]\nmirror = [1, 1, 1]\n");
     let e = Scene::load(&dir.path().join("both.toml")).unwrap_err().to_string();
@@ -154,7 +157,8 @@ fn gltf_transforms_render_and_mirroring_keeps_the_front_side() {
     for scale_x in [1.0f32, -1.0] {
         let dir = tempfile::tempdir().unwrap();
         let scene = Scene::load(&write_gltf(dir.path(), scale_x)).unwrap();
-        let (image, _) = render(&scene, RenderSettings { width: 9, height: 9, spp: 1, max_bounces: 0, ..Default::default() });
+        let (image, _) =
+            render(&scene, RenderSettings { width: 9, height: 9, spp: 1, max_bounces: 0, ..Default::default() });
         let center = image.pixel(4, 4);
         assert!(close(Vec3::from_array(center), Vec3::new(4.0, 2.0, 1.0)), "scale {scale_x}: centre {center:?}");
         assert_eq!(image.pixel(0, 0), [0.0; 3], "outside the quad: black");

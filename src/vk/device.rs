@@ -220,9 +220,9 @@ fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance
         .enabled_extension_names(&extensions);
     // SAFETY: every pointer in `info` points into locals that outlive the call.
     unsafe { entry.create_instance(&info, None) }.map_err(|e| match e {
-        vk::Result::ERROR_INCOMPATIBLE_DRIVER => {
-            VkError::NoRayTracingDevice("The Vulkan loader found no driver (vkCreateInstance: ERROR_INCOMPATIBLE_DRIVER).".into())
-        }
+        vk::Result::ERROR_INCOMPATIBLE_DRIVER => VkError::NoRayTracingDevice(
+            "The Vulkan loader found no driver (vkCreateInstance: ERROR_INCOMPATIBLE_DRIVER).".into(),
+        ),
         vk::Result::ERROR_LAYER_NOT_PRESENT => VkError::ValidationLayerMissing,
         e => e.into(),
     })

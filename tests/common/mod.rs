@@ -44,7 +44,11 @@ pub fn closed_box_scene(dir: &Path, albedo: f32, emission: f32) -> PathBuf {
     obj.object("box", "wall");
     obj.cube(1.0, true);
     write(dir, "box.obj", &obj.finish("", "box.mtl"));
-    write(dir, "box.mtl", &format!("newmtl wall\nKd {albedo} {albedo} {albedo}\nKe {emission} {emission} {emission}\n"));
+    write(
+        dir,
+        "box.mtl",
+        &format!("newmtl wall\nKd {albedo} {albedo} {albedo}\nKe {emission} {emission} {emission}\n"),
+    );
     write(
         dir,
         "box.toml",
