@@ -28,12 +28,28 @@ impl Chi2Outcome {
 }
 
 /// Tests 2D samples on [0,1]² against `pdf` (density per unit area of the square), on a
-/// `nx × ny` grid with the expected counts integrated by 8×8 midpoint quadrature per bin.
+/// `nx × ny` grid with the expected counts integrated by 24×24 midpoint quadrature per bin.
 pub fn chi2_test_unit_square(samples: &[[f64; 2]], pdf: impl Fn([f64; 2]) -> f64, nx: usize, ny: usize) -> Chi2Outcome {
+    let in_support: Vec<bool> = samples.iter().map(|s| pdf(*s) > 0.0).collect();
+    chi2_grid(samples, &in_support, pdf, nx, ny)
+}
+
+/// The grid test, with the support judged per sample by the caller (`in_support`).
+fn chi2_grid(
+    samples: &[[f64; 2]],
+    in_support: &[bool],
+    pdf: impl Fn([f64; 2]) -> f64,
+    nx: usize,
+    ny: usize,
+) -> Chi2Outcome {
     let mut observed = vec![0.0f64; nx * ny];
     let mut impossible = 0;
-    for s in samples {
-        if !(s[0].is_finite() && s[1].is_finite()) || !(0.0..=1.0).contains(&s[0]) || !(0.0..=1.0).contains(&s[1]) {
+    for (s, &supported) in samples.iter().zip(in_support) {
+        // A sample is impossible where the pdf is zero *at the sample*; bins straddling the
+        // edge of the support may still get (correctly) tiny expected counts.
+        let outside =
+            !(s[0].is_finite() && s[1].is_finite()) || !(0.0..=1.0).contains(&s[0]) || !(0.0..=1.0).contains(&s[1]);
+        if outside || !supported {
             impossible += 1;
             continue;
         }
@@ -41,7 +57,9 @@ pub fn chi2_test_unit_square(samples: &[[f64; 2]], pdf: impl Fn([f64; 2]) -> f64
         let iy = ((s[1] * ny as f64) as usize).min(ny - 1);
         observed[iy * nx + ix] += 1.0;
     }
-    const Q: usize = 8;
+    // Midpoint quadrature per bin, fine enough that bins cut by the edge of a discontinuous
+    // support get expected counts accurate to well under a percent.
+    const Q: usize = 24;
     let n = samples.len() as f64;
     let mut expected = vec![0.0f64; nx * ny];
     for iy in 0..ny {
@@ -91,9 +109,7 @@ pub fn chi2_from_bins(observed: &[f64], expected: &[f64], mut impossible: usize)
     let mut bins = 0usize;
     let (mut pool_obs, mut pool_exp) = (0.0, 0.0);
     for (&o, &e) in observed.iter().zip(expected) {
-        if e <= 1e-9 {
-            impossible += o as usize;
-        } else if e < 5.0 {
+        if e < 5.0 {
             pool_obs += o;
             pool_exp += e;
         } else {

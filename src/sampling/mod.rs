@@ -9,5 +9,7 @@
 
 pub mod chi2;
 pub mod frame;
+pub mod mis;
 pub mod rng;
+pub mod spherical_triangle;
 pub mod warp;

@@ -1,0 +1,176 @@
+//! Uniform sampling of the solid angle a triangle subtends (Arvo 1995, "Stratified Sampling
+//! of Spherical Triangles", in the formulation of pbrt-v4). Twin of the spherical-triangle
+//! routines in `shaders/lib/sampling.glsl`.
+use glam::Vec3;
+use std::f32::consts::PI;
+
+/// Below this solid angle (sr) the spherical construction loses precision to cancellation,
+/// above it the triangle is nearly a hemisphere: area sampling is used instead (pbrt-v4's
+/// thresholds). Both NEE and the MIS weight of BSDF hits use [`spherical_sampling_is_safe`].
+pub const MIN_SPHERICAL_SOLID_ANGLE: f32 = 3e-4;
+pub const MAX_SPHERICAL_SOLID_ANGLE: f32 = 6.22;
+
+/// Solid angle of triangle (v0, v1, v2) seen from `p` (Van Oosterom & Strackee 1983:
+/// tan(Ω/2) = |a·(b×c)| / (1 + a·b + b·c + c·a) with unit a, b, c).
+pub fn spherical_triangle_solid_angle(p: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> f32 {
+    let (Some(a), Some(b), Some(c)) = ((v0 - p).try_normalize(), (v1 - p).try_normalize(), (v2 - p).try_normalize())
+    else {
+        return 0.0;
+    };
+    let num = a.dot(b.cross(c)).abs();
+    let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
+    2.0 * num.atan2(den)
+}
+
+/// Whether solid-angle sampling is used for this (point, triangle) pair.
+pub fn spherical_sampling_is_safe(solid_angle: f32) -> bool {
+    (MIN_SPHERICAL_SOLID_ANGLE..=MAX_SPHERICAL_SOLID_ANGLE).contains(&solid_angle)
+}
+
+/// Density per steradian of [`sample_spherical_triangle`] for any direction inside the
+/// triangle: 1 / Ω (0 when Ω is 0).
+pub fn pdf_spherical_triangle_solid_angle(solid_angle: f32) -> f32 {
+    if solid_angle > 0.0 {
+        1.0 / solid_angle
+    } else {
+        0.0
+    }
+}
+
+fn angle_between(a: Vec3, b: Vec3) -> f32 {
+    // Numerically robust for nearly (anti)parallel vectors.
+    if a.dot(b) < 0.0 {
+        PI - 2.0 * ((a + b).length() * 0.5).clamp(-1.0, 1.0).asin()
+    } else {
+        2.0 * ((b - a).length() * 0.5).clamp(-1.0, 1.0).asin()
+    }
+}
+
+fn gram_schmidt(v: Vec3, w: Vec3) -> Vec3 {
+    v - v.dot(w) * w
+}
+
+/// A direction from `p` uniformly distributed over the solid angle of (v0, v1, v2), and its
+/// pdf per steradian. `None` for degenerate configurations (the caller falls back to area
+/// sampling, which [`spherical_sampling_is_safe`] decides identically on the MIS side).
+pub fn sample_spherical_triangle(u: [f32; 2], p: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<(Vec3, f32)> {
+    let a = (v0 - p).try_normalize()?;
+    let b = (v1 - p).try_normalize()?;
+    let c = (v2 - p).try_normalize()?;
+    let n_ab = a.cross(b).try_normalize()?;
+    let n_bc = b.cross(c).try_normalize()?;
+    let n_ca = c.cross(a).try_normalize()?;
+    let alpha = angle_between(n_ab, -n_ca);
+    let beta = angle_between(n_bc, -n_ab);
+    let gamma = angle_between(n_ca, -n_bc);
+    // Pick the sub-triangle area A' uniformly in [0, A], via the angle sum A' + π.
+    let a_pi = alpha + beta + gamma;
+    let ap_pi = PI + u[0] * (a_pi - PI);
+    let area = a_pi - PI;
+    if area <= 0.0 {
+        return None;
+    }
+    let (sin_alpha, cos_alpha) = alpha.sin_cos();
+    let (sin_ap, cos_ap) = ap_pi.sin_cos();
+    let sin_phi = sin_ap * cos_alpha - cos_ap * sin_alpha;
+    let cos_phi = cos_ap * cos_alpha + sin_ap * sin_alpha;
+    let k1 = cos_phi + cos_alpha;
+    let k2 = sin_phi - sin_alpha * a.dot(b);
+    let denom = (k2 * sin_phi + k1 * cos_phi) * sin_alpha;
+    let cos_bp =
+        if denom != 0.0 { ((k2 + (k2 * cos_phi - k1 * sin_phi) * cos_alpha) / denom).clamp(-1.0, 1.0) } else { 1.0 };
+    let sin_bp = (1.0 - cos_bp * cos_bp).max(0.0).sqrt();
+    let cp = cos_bp * a + sin_bp * gram_schmidt(c, a).try_normalize()?;
+    // Then a point on the arc between b and c' uniformly in cos θ.
+    let cos_theta = 1.0 - u[1] * (1.0 - cp.dot(b));
+    let sin_theta = (1.0 - cos_theta * cos_theta).max(0.0).sqrt();
+    let w = cos_theta * b + sin_theta * gram_schmidt(cp, b).try_normalize().unwrap_or(Vec3::ZERO);
+    let w = w.try_normalize()?;
+    Some((w, pdf_spherical_triangle_solid_angle(spherical_triangle_solid_angle(p, v0, v1, v2))))
+}
+
+/// Distance along `dir` from `p` to the plane of the triangle (None if parallel or behind).
+pub fn distance_to_triangle_plane(p: Vec3, dir: Vec3, v0: Vec3, normal: Vec3) -> Option<f32> {
+    let denom = dir.dot(normal);
+    if denom.abs() < 1e-12 {
+        return None;
+    }
+    let t = (v0 - p).dot(normal) / denom;
+    (t > 0.0 && t.is_finite()).then_some(t)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::chi2::chi2_test_sphere;
+    use crate::sampling::rng::Rng;
+
+    /// Whether the ray p + t·d hits triangle (v0, v1, v2) (Möller–Trumbore, in f64, with the
+    /// edges widened by 1e-4: the f32 spherical construction lands up to ~1e-5 outside).
+    const EDGE: f64 = 1e-4;
+    fn hits(p: Vec3, d: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> bool {
+        let (p, d, v0, v1, v2) = (p.as_dvec3(), d.as_dvec3(), v0.as_dvec3(), v1.as_dvec3(), v2.as_dvec3());
+        let (e1, e2) = (v1 - v0, v2 - v0);
+        let q = d.cross(e2);
+        let det = e1.dot(q);
+        if det.abs() < 1e-12 {
+            return false;
+        }
+        let s = p - v0;
+        let u = s.dot(q) / det;
+        let r = s.cross(e1);
+        let v = d.dot(r) / det;
+        let t = e2.dot(r) / det;
+        u >= -EDGE && v >= -EDGE && u + v <= 1.0 + EDGE && t > 0.0
+    }
+
+    #[test]
+    fn solid_angle_of_an_octant() {
+        // The triangle (X, Y, Z) seen from the origin covers one octant: 4π/8.
+        let o = spherical_triangle_solid_angle(Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z);
+        assert!((o - std::f32::consts::PI / 2.0).abs() < 1e-5, "{o}");
+    }
+
+    #[test]
+    fn samples_are_uniform_in_the_triangles_solid_angle() {
+        for (p, v0, v1, v2) in [
+            (Vec3::ZERO, Vec3::new(-1.0, 1.0, -1.0), Vec3::new(1.0, 1.2, -1.0), Vec3::new(0.2, 1.0, 1.0)),
+            (Vec3::new(0.3, -0.2, 0.1), Vec3::X * 2.0, Vec3::Y * 2.0, Vec3::Z * 2.0),
+            (Vec3::ZERO, Vec3::new(-0.2, 0.1, -1.0), Vec3::new(0.3, 0.0, -1.2), Vec3::new(0.0, 0.4, -0.9)),
+        ] {
+            let omega = spherical_triangle_solid_angle(p, v0, v1, v2);
+            assert!(spherical_sampling_is_safe(omega));
+            let mut rng = Rng::new(21, 22, 23);
+            let mut dirs = Vec::new();
+            for _ in 0..200_000 {
+                let (w, pdf) = sample_spherical_triangle(rng.next_2d(), p, v0, v1, v2).expect("non-degenerate");
+                assert!((pdf - 1.0 / omega).abs() < 1e-3 * pdf);
+                dirs.push(w);
+            }
+            let inside = dirs.iter().filter(|w| hits(p, **w, v0, v1, v2)).count();
+            assert!(inside as f64 > 0.999 * dirs.len() as f64, "samples leave the triangle: {inside}");
+            chi2_test_sphere(&dirs, |w| if hits(p, w, v0, v1, v2) { 1.0 / omega as f64 } else { 0.0 }, 64, 128)
+                .assert_passes("spherical triangle");
+        }
+    }
+
+    #[test]
+    fn tiny_and_degenerate_triangles_are_not_sampled_spherically() {
+        let far = spherical_triangle_solid_angle(
+            Vec3::ZERO,
+            Vec3::new(0.0, 0.0, -100.0),
+            Vec3::new(0.1, 0.0, -100.0),
+            Vec3::new(0.0, 0.1, -100.0),
+        );
+        assert!(!spherical_sampling_is_safe(far));
+        let edge_on = spherical_triangle_solid_angle(
+            Vec3::ZERO,
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(2.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 1.0),
+        );
+        assert!(!spherical_sampling_is_safe(edge_on) && edge_on.abs() < 1e-6);
+        assert!(sample_spherical_triangle([0.5, 0.5], Vec3::ZERO, Vec3::X, Vec3::X * 2.0, Vec3::new(1.0, 0.0, 1.0))
+            .is_none());
+    }
+}
