@@ -37,4 +37,5 @@ void main() {
     payload.shading_normal = shading_normal;
     payload.primitive = uint(gl_PrimitiveID);
     payload.instance = uint(gl_InstanceCustomIndexEXT);
+    payload.light = inst.light_ids != 0ul ? LightIdBuffer(inst.light_ids).v[gl_PrimitiveID] : NO_LIGHT;
 }

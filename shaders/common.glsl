@@ -13,11 +13,16 @@ layout(set = 0, binding = BINDING_INSTANCES, scalar) readonly buffer InstancesBl
 layout(set = 0, binding = BINDING_MATERIALS, scalar) readonly buffer MaterialsBlock { GpuMaterial materials[]; };
 layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer EnvironmentBlock { vec3 environment_texels[]; };
 layout(set = 0, binding = BINDING_COUNTERS, scalar) buffer CountersBlock { GpuCounters counters; };
+layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { GpuLight lights[]; };
+layout(set = 0, binding = BINDING_LIGHT_CDF, scalar) readonly buffer LightCdfBlock { float light_cdf[]; };
+// Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
+layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer NormalBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer MaterialIdBuffer { uint v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer LightIdBuffer { uint v[]; };
 
 // Miss shader indices (order of `misses` in the pipeline).
 #define MISS_PATH 0
@@ -36,6 +41,7 @@ struct PathPayload {
     uint primitive;
     vec3 env_radiance;   // for escaped rays: environment radiance along the ray
     uint instance;
+    uint light;          // index in the light list of the hit triangle, or NO_LIGHT
 };
 
 const float PI = 3.14159265358979323846;

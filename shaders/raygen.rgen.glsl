@@ -1,14 +1,27 @@
 #version 460
 // Camera rays and the integrator. One launch = `pass.sample_count` samples per pixel,
-// accumulated into `accumulation` (rgb = radiance sum, a = number of finite samples).
+// accumulated into `accumulation`: per pixel [sum of radiance, finite-sample count] and
+// [sum of squared radiance, 0] (for the per-pixel variance).
 //
-// Integrators (compile-time, one per pipeline variant):
-//   INTEGRATOR_BSDF  pure path tracing: emission counts only when a path hits an emitter
-//                    or escapes to the environment.
+// Integrators (compile-time, one pipeline variant each):
+//   INTEGRATOR_BSDF      pure path tracing: emission counts only when a path hits an emitter
+//                        or escapes to the environment.
+//   INTEGRATOR_NEE       NEE at every non-delta vertex; emission found by BSDF rays is never
+//                        counted after the camera vertex (biased: misses mirrored lights).
+//   INTEGRATOR_NEE_BSDF  NEE plus all BSDF-found emission, unweighted: double counting, on
+//                        purpose, for debugging.
+//   INTEGRATOR_MIS       NEE and BSDF sampling combined by MIS (frame.mis_heuristic).
 #include "common.glsl"
 #include "lib/rng.glsl"
 #include "lib/sampling.glsl"
 #include "lib/bsdf.glsl"
+#include "lib/environment.glsl"
+#include "lib/lights.glsl"
+#include "lib/mis.glsl"
+
+#if defined(INTEGRATOR_NEE) || defined(INTEGRATOR_NEE_BSDF) || defined(INTEGRATOR_MIS)
+#define USE_NEE
+#endif
 
 layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
@@ -25,16 +38,79 @@ vec3 camera_ray_direction(vec2 pixel_position) {
     return normalize(d);
 }
 
+// Weight of emission found by a BSDF-sampled ray after the camera vertex. `light_pdf` is the
+// full density NEE would have picked that point or direction with (selection × solid angle).
+float bsdf_hit_weight(bool prev_delta, float prev_bsdf_pdf, float light_pdf) {
+#if defined(INTEGRATOR_BSDF) || defined(INTEGRATOR_NEE_BSDF)
+    return 1.0;
+#elif defined(INTEGRATOR_NEE)
+    return 0.0;
+#else
+    // A delta BSDF sample could not have been made by NEE: weight 1.
+    return prev_delta ? 1.0 : mis_weight(prev_bsdf_pdf, light_pdf);
+#endif
+}
+
+#ifdef USE_NEE
+bool shadow_ray_unoccluded(vec3 origin, vec3 direction, float tmax) {
+    shadow_visible = 0u;
+    traceRayEXT(tlas, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsSkipClosestHitShaderEXT | gl_RayFlagsOpaqueEXT,
+                0xFF, 0, 0, MISS_SHADOW, origin, 0.0, direction, tmax, PAYLOAD_SHADOW);
+    return shadow_visible != 0u;
+}
+
+// One NEE sample at a non-delta vertex: f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS.
+vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, vec3 position, vec3 ng,
+                     inout Rng rng, inout uint rays) {
+    float u_select = rng_next(rng);
+    vec2 u_light = rng_next_2d(rng);
+    if (frame.light_count == 0u) return vec3(0.0);
+    float pmf;
+    uint index = light_select(u_select, pmf);
+    LightSample ls;
+    if (!(pmf > 0.0) || !sample_light(index, position, u_light, ls)) return vec3(0.0);
+    // The light must lie on the side of the surface the path arrived on.
+    if (dot(ls.wi, ng) <= 0.0) return vec3(0.0);
+    vec3 wi_local = frame_to_local(shading, ls.wi);
+    vec3 f = bsdf_eval(material, wo_local, wi_local);
+    if (!(max3(f) > 0.0)) return vec3(0.0);
+    float light_pdf = pmf * ls.pdf;
+    float tmax = ls.distance >= RAY_TMAX ? RAY_TMAX : ls.distance * (1.0 - frame.tmax_epsilon);
+    rays += 1u;
+    if (!shadow_ray_unoccluded(offset_ray_origin(position, ng), ls.wi, tmax)) return vec3(0.0);
+#ifdef INTEGRATOR_MIS
+    // A delta light cannot be hit by BSDF sampling: weight 1.
+    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, wi_local));
+#else
+    float w = 1.0;
+#endif
+    return f * ls.radiance * (w / light_pdf);
+}
+#endif
+
 vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
     vec3 radiance = vec3(0.0);
     vec3 throughput = vec3(1.0);
+    // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
+    vec3 prev_position = origin;
+    float prev_bsdf_pdf = 0.0;
+    bool prev_delta = true;
     for (uint bounce = 0u;; ++bounce) {
         traceRayEXT(tlas, gl_RayFlagsOpaqueEXT, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, RAY_TMAX, PAYLOAD_PATH);
         rays += 1u;
 
-        // --- escaped: environment ---
+        // --- escaped: environment found by this ray ---
         if (payload.hit == 0u) {
-            radiance += throughput * payload.env_radiance;
+            float w = 1.0;
+            if (bounce > 0u) {
+                float light_pdf = 0.0;
+#if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
+                if (!prev_delta && frame.environment_light != NO_LIGHT)
+                    light_pdf = light_pmf(frame.environment_light) * environment_pdf_solid_angle(direction);
+#endif
+                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+            }
+            radiance += throughput * payload.env_radiance * w;
             break;
         }
 
@@ -42,19 +118,38 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
         vec3 wo = -direction;
         bool front = dot(payload.geo_normal, wo) > 0.0;
 
-        // --- emission found by this ray (front side only) ---
-        if (front) radiance += throughput * material.emission;
+        // --- emitter hit: emission found by this ray (front side only) ---
+        if (front && max3(material.emission) > 0.0) {
+            float w = 1.0;
+            if (bounce > 0u) {
+                float light_pdf = 0.0;
+#if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
+                if (!prev_delta && payload.light != NO_LIGHT)
+                    light_pdf = light_pmf(payload.light) * triangle_light_pdf_solid_angle(lights[payload.light], prev_position, payload.position);
+#endif
+                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+            }
+            radiance += throughput * material.emission * w;
+        }
 
         // `bounce` scattering events happened so far.
         if (bounce >= frame.max_bounces) break;
 
-        // --- BSDF sampling ---
         vec3 ng = front ? payload.geo_normal : -payload.geo_normal;
         vec3 ns = dot(payload.shading_normal, ng) < 0.0 ? -payload.shading_normal : payload.shading_normal;
         // A shading normal facing away from wo cannot shade this side: use the geometry.
         if (dot(ns, wo) <= 0.0) ns = ng;
         Frame shading = frame_from_normal(ns);
         vec3 wo_local = frame_to_local(shading, wo);
+
+        // --- emitter sampling (NEE) ---
+#ifdef USE_NEE
+        if (material.kind != MATERIAL_MIRROR) {
+            radiance += throughput * estimate_direct(material, shading, wo_local, payload.position, ng, rng, rays);
+        }
+#endif
+
+        // --- BSDF sampling ---
         float u_lobe = rng_next(rng);
         vec2 u_dir = rng_next_2d(rng);
         BsdfSample bs;
@@ -63,6 +158,9 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
         // Shading normals can send rays below the geometric surface: absorb them.
         if (dot(wi, ng) <= 0.0) break;
         throughput *= bs.weight;
+        prev_position = payload.position;
+        prev_bsdf_pdf = bs.pdf_solid_angle;
+        prev_delta = bs.is_delta;
 
         // --- Russian roulette (unbiased: survivors are divided by the survival probability) ---
         if (bounce + 1u >= frame.rr_start_bounce) {
@@ -71,7 +169,7 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
             throughput /= q;
         }
 
-        origin = offset_ray_origin(payload.position, ng, frame.ray_offset);
+        origin = offset_ray_origin(payload.position, ng);
         direction = wi;
     }
     return radiance;
@@ -81,6 +179,7 @@ void main() {
     uvec2 pixel = gl_LaunchIDEXT.xy;
     uint pixel_index = pixel.y * frame.width + pixel.x;
     vec3 sum = vec3(0.0);
+    vec3 sum_sq = vec3(0.0);
     float accepted = 0.0;
     uint nonfinite = 0u;
     uint rays = 0u;
@@ -94,10 +193,12 @@ void main() {
             nonfinite += 1u;
         } else {
             sum += l;
+            sum_sq += l * l;
             accepted += 1.0;
         }
     }
-    accumulation[pixel_index] += vec4(sum, accepted);
+    accumulation[2u * pixel_index] += vec4(sum, accepted);
+    accumulation[2u * pixel_index + 1u] += vec4(sum_sq, 0.0);
     if (nonfinite > 0u) atomicAdd(counters.nonfinite_samples, nonfinite);
     atomicAdd(counters.rays_traced, rays);
 }

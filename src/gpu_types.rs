@@ -100,7 +100,21 @@ gpu_struct! {
         pub env_height: u32,
         /// Shadow rays stop at distance × (1 − tmax_epsilon).
         pub tmax_epsilon: f32,
-        pub _reserved: u32,
+        /// Lights in the light list (0: NEE has nothing to sample).
+        pub light_count: u32,
+        /// `LIGHT_SAMPLER_*`.
+        pub light_sampler: u32,
+        /// `TRIANGLE_SAMPLING_*`.
+        pub triangle_sampling: u32,
+        /// `MIS_HEURISTIC_*`.
+        pub mis_heuristic: u32,
+        /// `OFFSET_MODE_*`.
+        pub offset_mode: u32,
+        /// Index of the environment in the light list, or `NO_LIGHT`.
+        pub environment_light: u32,
+        /// Light points seen at |cos θ_light| below this are rejected (their solid-angle pdf
+        /// would overflow).
+        pub min_light_cos: f32,
     }
 }
 
@@ -124,6 +138,9 @@ gpu_struct! {
         /// 0 when the mesh has no vertex normals (flat shading).
         pub normals: u64,
         pub material_ids: u64,
+        /// Per-triangle index into the light list (`NO_LIGHT` = not emissive); 0 when the
+        /// instance has no emissive triangle.
+        pub light_ids: u64,
         pub triangle_count: u32,
         pub _reserved: u32,
     }
@@ -158,10 +175,63 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// One entry of the light list (see `lights::Light` for meanings per kind).
+    pub struct GpuLight {
+        /// Triangle: vertex 0 (world). Point, spot: position.
+        pub p0: [f32; 3],
+        /// One of the `LIGHT_*` constants.
+        pub kind: u32,
+        pub p1: [f32; 3],
+        /// Triangle: world-space area.
+        pub area: f32,
+        pub p2: [f32; 3],
+        /// Spot: cosine of the inner cone angle.
+        pub cos_inner: f32,
+        /// Triangle: emitted radiance. Point, spot: intensity (W/sr). Directional: irradiance.
+        pub emission: [f32; 3],
+        /// Spot: cosine of the outer cone angle.
+        pub cos_outer: f32,
+        /// Triangle: unit front normal. Spot: axis. Directional: direction of travel.
+        pub normal: [f32; 3],
+        pub _reserved: u32,
+    }
+}
+
 /// Material kinds (`GpuMaterial::kind`).
 pub const MATERIAL_LAMBERT: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_METAL_ROUGH: u32 = 2;
+
+/// Light kinds (`GpuLight::kind`).
+pub const LIGHT_TRIANGLE: u32 = 0;
+pub const LIGHT_POINT: u32 = 1;
+pub const LIGHT_SPOT: u32 = 2;
+pub const LIGHT_DIRECTIONAL: u32 = 3;
+pub const LIGHT_ENVIRONMENT: u32 = 4;
+/// "No light" in light-id buffers and `GpuFrameParams::environment_light`.
+pub const NO_LIGHT: u32 = u32::MAX;
+
+/// Every integer constant the shaders share, by GLSL name.
+pub const CONSTANTS: &[(&str, u32)] = &[
+    ("MATERIAL_LAMBERT", MATERIAL_LAMBERT),
+    ("MATERIAL_MIRROR", MATERIAL_MIRROR),
+    ("MATERIAL_METAL_ROUGH", MATERIAL_METAL_ROUGH),
+    ("LIGHT_TRIANGLE", LIGHT_TRIANGLE),
+    ("LIGHT_POINT", LIGHT_POINT),
+    ("LIGHT_SPOT", LIGHT_SPOT),
+    ("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL),
+    ("LIGHT_ENVIRONMENT", LIGHT_ENVIRONMENT),
+    ("NO_LIGHT", NO_LIGHT),
+    ("LIGHT_SAMPLER_UNIFORM", 0),
+    ("LIGHT_SAMPLER_POWER", 1),
+    ("TRIANGLE_SAMPLING_AREA", 0),
+    ("TRIANGLE_SAMPLING_SOLID_ANGLE", 1),
+    ("MIS_HEURISTIC_POWER", 0),
+    ("MIS_HEURISTIC_BALANCE", 1),
+    ("OFFSET_MODE_FIXED", 0),
+    ("OFFSET_MODE_ROBUST", 1),
+];
 
 /// Descriptor binding indices of the one descriptor set (set 0).
 pub mod binding {
@@ -172,6 +242,9 @@ pub mod binding {
     pub const MATERIALS: u32 = 4;
     pub const ENVIRONMENT: u32 = 5;
     pub const COUNTERS: u32 = 6;
+    pub const LIGHTS: u32 = 7;
+    pub const LIGHT_CDF: u32 = 8;
+    pub const ENVIRONMENT_CDF: u32 = 9;
 }
 
 /// What kind of descriptor a binding is.
@@ -191,6 +264,9 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_MATERIALS", binding::MATERIALS, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT", binding::ENVIRONMENT, BindingKind::StorageBuffer),
     ("BINDING_COUNTERS", binding::COUNTERS, BindingKind::StorageBuffer),
+    ("BINDING_LIGHTS", binding::LIGHTS, BindingKind::StorageBuffer),
+    ("BINDING_LIGHT_CDF", binding::LIGHT_CDF, BindingKind::StorageBuffer),
+    ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
@@ -200,11 +276,7 @@ pub fn glsl_header() -> String {
     for (name, index, _) in BINDINGS {
         s.push_str(&format!("#define {name} {index}\n"));
     }
-    for (name, value) in [
-        ("MATERIAL_LAMBERT", MATERIAL_LAMBERT),
-        ("MATERIAL_MIRROR", MATERIAL_MIRROR),
-        ("MATERIAL_METAL_ROUGH", MATERIAL_METAL_ROUGH),
-    ] {
+    for (name, value) in CONSTANTS {
         s.push_str(&format!("#define {name} {value}u\n"));
     }
     for def in [
@@ -213,6 +285,7 @@ pub fn glsl_header() -> String {
         GpuInstance::glsl_definition(),
         GpuMaterial::glsl_definition(),
         GpuCounters::glsl_definition(),
+        GpuLight::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -231,6 +304,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuInstance>(),
         entry::<GpuMaterial>(),
         entry::<GpuCounters>(),
+        entry::<GpuLight>(),
     ]
 }
 

@@ -8,6 +8,7 @@
 //!   [`sampling`]: sampling routines (CPU twins of the shader library).
 //! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
 pub mod gpu_types;
+pub mod lights;
 pub mod materials;
 pub mod output;
 pub mod render;

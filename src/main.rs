@@ -2,8 +2,10 @@
 //! ray-tracing device (or bad command-line usage, as clap reports it).
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
+use neelab::lights::{LightList, LightSamplerKind};
 use neelab::output::{write_exr, write_png, RenderStats};
-use neelab::render::{Integrator, RenderOverrides, RenderSettings, Renderer};
+use neelab::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, TriangleSampling};
+use neelab::sampling::mis::MisHeuristic;
 use neelab::scene::{Environment, Scene};
 use neelab::shaders::ShaderSources;
 use neelab::vk::{list_devices, Device, DeviceOptions};
@@ -52,8 +54,21 @@ struct RenderArgs {
     max_bounces: Option<u32>,
     #[arg(long)]
     seed: Option<u32>,
-    #[arg(long, value_enum, default_value_t = Integrator::Bsdf)]
+    /// bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis.
+    #[arg(long, value_enum, default_value_t = Integrator::Mis)]
     integrator: Integrator,
+    /// How NEE chooses a light.
+    #[arg(long, value_enum, default_value_t = LightSamplerKind::Power)]
+    light_sampler: LightSamplerKind,
+    /// How NEE picks a point on a triangle light.
+    #[arg(long, value_enum, default_value_t = TriangleSampling::Area)]
+    triangle_sampling: TriangleSampling,
+    /// MIS heuristic of the `mis` integrator.
+    #[arg(long, value_enum, default_value_t = MisHeuristic::Power)]
+    mis_heuristic: MisHeuristic,
+    /// fixed: origin + n × shadow offset × scene extent; robust: Wächter & Binder's ulp offset.
+    #[arg(long, value_enum, default_value_t = OffsetMode::Fixed)]
+    offset_mode: OffsetMode,
     /// Samples per pixel per pass (one ray-tracing launch).
     #[arg(long, default_value_t = 1)]
     samples_per_pass: u32,
@@ -123,6 +138,10 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         rr_start_bounce: args.rr_start,
         ray_offset: args.shadow_offset,
         tmax_epsilon: args.tmax_epsilon,
+        light_sampler: args.light_sampler,
+        triangle_sampling: args.triangle_sampling,
+        mis_heuristic: args.mis_heuristic,
+        offset_mode: args.offset_mode,
         ..RenderSettings::resolve(&scene.render, &overrides)
     };
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
@@ -204,6 +223,16 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
                 format!("map {}×{} ({}) × {scale}", map.width, map.height, map.path.display()),
         }
     );
+    let lights = LightList::build(&scene);
+    let kinds: Vec<String> = lights.count_by_kind().iter().map(|(k, n)| format!("{k} {n}")).collect();
+    println!(
+        "NEE light list: {} ({})",
+        lights.lights.len(),
+        if kinds.is_empty() { "empty".into() } else { kinds.join(", ") }
+    );
+    if lights.dropped_zero_area > 0 {
+        println!("emissive triangles left out of the light list (zero world-space area): {}", lights.dropped_zero_area);
+    }
     println!("materials: {}", scene.materials.len());
     for m in &scene.materials {
         println!(

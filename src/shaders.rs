@@ -21,6 +21,8 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("lib/sampling.glsl", include_str!("../shaders/lib/sampling.glsl")),
     ("lib/bsdf.glsl", include_str!("../shaders/lib/bsdf.glsl")),
     ("lib/environment.glsl", include_str!("../shaders/lib/environment.glsl")),
+    ("lib/lights.glsl", include_str!("../shaders/lib/lights.glsl")),
+    ("lib/mis.glsl", include_str!("../shaders/lib/mis.glsl")),
     ("raygen.rgen.glsl", include_str!("../shaders/raygen.rgen.glsl")),
     ("miss_path.rmiss.glsl", include_str!("../shaders/miss_path.rmiss.glsl")),
     ("miss_shadow.rmiss.glsl", include_str!("../shaders/miss_shadow.rmiss.glsl")),
@@ -167,6 +169,23 @@ mod tests {
         assert!(s.contains("struct GpuFrameParams"));
         assert_eq!(s.matches("struct GpuFrameParams").count(), 1);
         assert!(s.contains("#line 1 \"common.glsl\""));
+    }
+
+    #[test]
+    fn every_shader_file_is_embedded() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+        let mut stack = vec![root.clone()];
+        while let Some(dir) = stack.pop() {
+            for entry in std::fs::read_dir(dir).unwrap() {
+                let path = entry.unwrap().path();
+                if path.is_dir() {
+                    stack.push(path);
+                } else if path.extension().is_some_and(|e| e == "glsl") {
+                    let rel = path.strip_prefix(&root).unwrap().to_string_lossy().replace('\\', "/");
+                    assert!(EMBEDDED.iter().any(|(n, _)| *n == rel), "{rel} is not in EMBEDDED");
+                }
+            }
+        }
     }
 
     #[test]

@@ -54,7 +54,111 @@ float pdf_area_to_solid_angle(float pdf_area, float distance_sq, float cos_light
     return c < min_cos ? 0.0 : pdf_area * distance_sq / c;
 }
 
-// Moves a ray origin off the surface along the geometric normal on the side of the new ray.
-vec3 offset_ray_origin(vec3 p, vec3 n_towards_ray, float offset) {
-    return p + n_towards_ray * offset;
+
+vec3 sample_uniform_sphere(vec2 u, out float pdf_sa) {
+    float z = 1.0 - 2.0 * u.x;
+    float r = sqrt(max(1.0 - z * z, 0.0));
+    float phi = 2.0 * PI * u.y;
+    pdf_sa = 1.0 / (4.0 * PI);
+    return vec3(r * cos(phi), r * sin(phi), z);
+}
+
+// --- spherical triangles (Arvo 1995; twin of src/sampling/spherical_triangle.rs) ---
+
+const float MIN_SPHERICAL_SOLID_ANGLE = 3e-4;
+const float MAX_SPHERICAL_SOLID_ANGLE = 6.22;
+
+float spherical_triangle_solid_angle(vec3 p, vec3 v0, vec3 v1, vec3 v2) {
+    vec3 a = v0 - p, b = v1 - p, c = v2 - p;
+    if (dot(a, a) == 0.0 || dot(b, b) == 0.0 || dot(c, c) == 0.0) return 0.0;
+    a = normalize(a); b = normalize(b); c = normalize(c);
+    float num = abs(dot(a, cross(b, c)));
+    float den = 1.0 + dot(a, b) + dot(b, c) + dot(c, a);
+    return 2.0 * atan(num, den);
+}
+
+bool spherical_sampling_is_safe(float solid_angle) {
+    return solid_angle >= MIN_SPHERICAL_SOLID_ANGLE && solid_angle <= MAX_SPHERICAL_SOLID_ANGLE;
+}
+
+float pdf_spherical_triangle_solid_angle(float solid_angle) { return solid_angle > 0.0 ? 1.0 / solid_angle : 0.0; }
+
+float angle_between(vec3 a, vec3 b) {
+    if (dot(a, b) < 0.0) return PI - 2.0 * asin(clamp(length(a + b) * 0.5, -1.0, 1.0));
+    return 2.0 * asin(clamp(length(b - a) * 0.5, -1.0, 1.0));
+}
+
+bool safe_normalize(vec3 v, out vec3 n) {
+    float l2 = dot(v, v);
+    n = l2 > 0.0 ? v * inversesqrt(l2) : vec3(0.0);
+    return l2 > 0.0 && !isinf(1.0 / l2);
+}
+
+// Returns false for degenerate configurations.
+bool sample_spherical_triangle(vec2 u, vec3 p, vec3 v0, vec3 v1, vec3 v2, out vec3 w, out float pdf_sa) {
+    w = vec3(0.0);
+    pdf_sa = 0.0;
+    vec3 a, b, c, n_ab, n_bc, n_ca;
+    if (!safe_normalize(v0 - p, a) || !safe_normalize(v1 - p, b) || !safe_normalize(v2 - p, c)) return false;
+    if (!safe_normalize(cross(a, b), n_ab) || !safe_normalize(cross(b, c), n_bc) || !safe_normalize(cross(c, a), n_ca)) return false;
+    float alpha = angle_between(n_ab, -n_ca);
+    float beta = angle_between(n_bc, -n_ab);
+    float gamma = angle_between(n_ca, -n_bc);
+    float a_pi = alpha + beta + gamma;
+    float ap_pi = PI + u.x * (a_pi - PI);
+    if (a_pi - PI <= 0.0) return false;
+    float sin_alpha = sin(alpha), cos_alpha = cos(alpha);
+    float sin_ap = sin(ap_pi), cos_ap = cos(ap_pi);
+    float sin_phi = sin_ap * cos_alpha - cos_ap * sin_alpha;
+    float cos_phi = cos_ap * cos_alpha + sin_ap * sin_alpha;
+    float k1 = cos_phi + cos_alpha;
+    float k2 = sin_phi - sin_alpha * dot(a, b);
+    float denom = (k2 * sin_phi + k1 * cos_phi) * sin_alpha;
+    float cos_bp = denom != 0.0 ? clamp((k2 + (k2 * cos_phi - k1 * sin_phi) * cos_alpha) / denom, -1.0, 1.0) : 1.0;
+    float sin_bp = sqrt(max(1.0 - cos_bp * cos_bp, 0.0));
+    vec3 c_perp;
+    if (!safe_normalize(c - dot(c, a) * a, c_perp)) return false;
+    vec3 cp = cos_bp * a + sin_bp * c_perp;
+    float cos_theta = 1.0 - u.y * (1.0 - dot(cp, b));
+    float sin_theta = sqrt(max(1.0 - cos_theta * cos_theta, 0.0));
+    vec3 cp_perp;
+    safe_normalize(cp - dot(cp, b) * b, cp_perp);
+    if (!safe_normalize(cos_theta * b + sin_theta * cp_perp, w)) return false;
+    pdf_sa = pdf_spherical_triangle_solid_angle(spherical_triangle_solid_angle(p, v0, v1, v2));
+    return true;
+}
+
+// Distance along dir from p to the plane through v0 with normal n (<= 0: none).
+float distance_to_triangle_plane(vec3 p, vec3 dir, vec3 v0, vec3 n) {
+    float denom = dot(dir, n);
+    if (abs(denom) < 1e-12) return 0.0;
+    float t = dot(v0 - p, n) / denom;
+    return (t > 0.0 && !isinf(t)) ? t : 0.0;
+}
+
+// --- ray origins ---
+
+// Wächter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
+// Gems, ch. 6): move p a few ulps along n (integer steps on the float bits), or by a tiny
+// absolute amount near the origin where ulps are too small.
+vec3 offset_ray_origin_robust(vec3 p, vec3 n) {
+    const float origin = 1.0 / 32.0;
+    const float float_scale = 1.0 / 65536.0;
+    const float int_scale = 256.0;
+    ivec3 of_i = ivec3(int_scale * n);
+    vec3 p_i = vec3(
+        intBitsToFloat(floatBitsToInt(p.x) + (p.x < 0.0 ? -of_i.x : of_i.x)),
+        intBitsToFloat(floatBitsToInt(p.y) + (p.y < 0.0 ? -of_i.y : of_i.y)),
+        intBitsToFloat(floatBitsToInt(p.z) + (p.z < 0.0 ? -of_i.z : of_i.z)));
+    return vec3(
+        abs(p.x) < origin ? p.x + float_scale * n.x : p_i.x,
+        abs(p.y) < origin ? p.y + float_scale * n.y : p_i.y,
+        abs(p.z) < origin ? p.z + float_scale * n.z : p_i.z);
+}
+
+// Moves a ray origin off the surface along the geometric normal on the side of the new ray,
+// by the run-time offset mode (fixed: frame.ray_offset world units; robust: a few ulps).
+vec3 offset_ray_origin(vec3 p, vec3 n_towards_ray) {
+    if (frame.offset_mode == OFFSET_MODE_ROBUST) return offset_ray_origin_robust(p, n_towards_ray);
+    return p + n_towards_ray * frame.ray_offset;
 }

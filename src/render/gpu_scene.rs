@@ -1,6 +1,7 @@
 //! A scene uploaded to the device: mesh buffers, one BLAS per mesh, the TLAS, materials and
 //! environment texels. Built once per scene; settings changes never rebuild it.
-use crate::gpu_types::{GpuInstance, GpuMaterial};
+use crate::gpu_types::{GpuInstance, GpuLight, GpuMaterial};
+use crate::lights::{EnvironmentDistribution, LightList};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
     build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device, TlasInstance, VkError,
@@ -23,6 +24,10 @@ pub struct GpuScene {
     pub instances: Buffer,
     pub materials: Buffer,
     pub environment: Buffer,
+    pub lights: Buffer,
+    pub light_cdf: Buffer,
+    pub environment_cdf: Buffer,
+    _light_ids: Vec<Option<Buffer>>,
 }
 
 fn row_major_3x4(m: &Mat4) -> [f32; 12] {
@@ -32,7 +37,7 @@ fn row_major_3x4(m: &Mat4) -> [f32; 12] {
 }
 
 impl GpuScene {
-    pub fn upload(device: &Arc<Device>, scene: &Scene) -> Result<GpuScene, VkError> {
+    pub fn upload(device: &Arc<Device>, scene: &Scene, light_list: &LightList) -> Result<GpuScene, VkError> {
         let geometry_usage =
             BufferUsage::STORAGE_BUFFER | BufferUsage::ACCELERATION_STRUCTURE_BUILD_INPUT_READ_ONLY_KHR;
         let mut meshes = Vec::new();
@@ -77,16 +82,27 @@ impl GpuScene {
             .collect();
         let tlas = build_tlas(device, &tlas_instances)?;
 
+        let light_ids: Vec<Option<Buffer>> = light_list
+            .triangle_light_ids
+            .iter()
+            .map(|ids| {
+                (!ids.is_empty())
+                    .then(|| Buffer::from_slice(device, ids, BufferUsage::STORAGE_BUFFER, "light ids"))
+                    .transpose()
+            })
+            .collect::<Result<_, _>>()?;
         let gpu_instances: Vec<GpuInstance> = scene
             .instances
             .iter()
-            .map(|inst| {
+            .zip(&light_ids)
+            .map(|(inst, ids)| {
                 let b = &meshes[inst.mesh];
                 GpuInstance {
                     positions: b.positions.address(),
                     indices: b.indices.address(),
                     normals: b.normals.as_ref().map_or(0, |n| n.address()),
                     material_ids: b.material_ids.address(),
+                    light_ids: ids.as_ref().map_or(0, |b| b.address()),
                     triangle_count: scene.meshes[inst.mesh].indices.len() as u32,
                     _reserved: 0,
                 }
@@ -100,6 +116,29 @@ impl GpuScene {
             Environment::Color(_) => vec![Vec3::ZERO],
         };
         let environment = Buffer::from_slice(device, &texels, BufferUsage::STORAGE_BUFFER, "environment texels")?;
-        Ok(GpuScene { tlas, _blases: blases, _meshes: meshes, instances, materials, environment })
+        let gpu_lights: Vec<GpuLight> = light_list.lights.iter().map(|l| l.to_gpu()).collect();
+        let lights = Buffer::from_slice(device, &gpu_lights, BufferUsage::STORAGE_BUFFER, "lights")?;
+        let light_cdf =
+            Buffer::from_slice(device, &light_list.selection().power_cdf, BufferUsage::STORAGE_BUFFER, "light CDF")?;
+        // Marginal CDF over rows, then the conditional CDF of each row.
+        let env_cdf: Vec<f32> = match &light_list.environment {
+            Some(EnvironmentDistribution::Map { marginal_cdf, conditional_cdf, .. }) => {
+                marginal_cdf.iter().chain(conditional_cdf).copied().collect()
+            }
+            _ => vec![0.0, 1.0],
+        };
+        let environment_cdf = Buffer::from_slice(device, &env_cdf, BufferUsage::STORAGE_BUFFER, "environment CDF")?;
+        Ok(GpuScene {
+            tlas,
+            _blases: blases,
+            _meshes: meshes,
+            instances,
+            materials,
+            environment,
+            lights,
+            light_cdf,
+            environment_cdf,
+            _light_ids: light_ids,
+        })
     }
 }

@@ -11,4 +11,4 @@ mod settings;
 
 pub use gpu_scene::GpuScene;
 pub use renderer::{RenderError, RenderTotals, Renderer};
-pub use settings::{Integrator, RenderOverrides, RenderSettings, ShaderFeatures};
+pub use settings::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, TriangleSampling};

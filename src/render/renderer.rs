@@ -1,6 +1,8 @@
 use super::gpu_scene::GpuScene;
+use super::settings::{OffsetMode, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
-use crate::gpu_types::{binding, GpuCounters, GpuFrameParams, GpuPassConstants, BINDINGS};
+use crate::gpu_types::{binding, GpuCounters, GpuFrameParams, GpuPassConstants, BINDINGS, NO_LIGHT};
+use crate::lights::LightList;
 use crate::output::Image;
 use crate::scene::{Camera, Environment, Scene};
 use crate::shaders::{ShaderError, ShaderSources, Stage};
@@ -34,6 +36,11 @@ pub struct RenderTotals {
     pub render_time: Duration,
 }
 
+/// Light points whose |cos θ_light| is below this are rejected by NEE and get zero light pdf on
+/// the MIS side (consistently, so MIS stays unbiased): their solid-angle pdf r²/(A |cos θ|)
+/// would overflow, and they carry at most a 1e-6 fraction of the light's energy.
+pub const MIN_LIGHT_COS: f32 = 1e-6;
+
 /// The shader defines a pipeline variant is compiled with.
 type VariantKey = Vec<(String, String)>;
 
@@ -45,6 +52,8 @@ pub struct Renderer {
     camera: Camera,
     scene_extent: f32,
     environment: Environment,
+    light_count: u32,
+    environment_light: u32,
     settings: RenderSettings,
     sources: ShaderSources,
     layout: Arc<DescriptorLayout>,
@@ -66,7 +75,8 @@ impl Renderer {
         sources: ShaderSources,
     ) -> Result<Renderer, RenderError> {
         settings.validate().map_err(RenderError::Settings)?;
-        let gpu_scene = GpuScene::upload(device, scene)?;
+        let light_list = LightList::build(scene);
+        let gpu_scene = GpuScene::upload(device, scene, &light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
         let layout = DescriptorLayout::new(device, &bindings, std::mem::size_of::<GpuPassConstants>() as u32)?;
         let descriptors = DescriptorSet::new(&layout)?;
@@ -92,6 +102,8 @@ impl Renderer {
             camera: scene.camera_or_default(),
             scene_extent: scene.extent(),
             environment: scene.environment.clone(),
+            light_count: light_list.lights.len() as u32,
+            environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
             settings,
             sources,
             layout,
@@ -109,7 +121,8 @@ impl Renderer {
     }
 
     fn make_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
-        let size = s.width as u64 * s.height as u64 * 16;
+        // Two vec4 per pixel: (Σ L, n) and (Σ L², 0).
+        let size = s.width as u64 * s.height as u64 * 32;
         Buffer::new(
             device,
             size,
@@ -128,6 +141,9 @@ impl Renderer {
         d.write_buffer(binding::MATERIALS, &self.scene.materials)?;
         d.write_buffer(binding::ENVIRONMENT, &self.scene.environment)?;
         d.write_buffer(binding::COUNTERS, &self.counters)?;
+        d.write_buffer(binding::LIGHTS, &self.scene.lights)?;
+        d.write_buffer(binding::LIGHT_CDF, &self.scene.light_cdf)?;
+        d.write_buffer(binding::ENVIRONMENT_CDF, &self.scene.environment_cdf)?;
         Ok(())
     }
 
@@ -237,7 +253,19 @@ impl Renderer {
             env_width,
             env_height,
             tmax_epsilon: s.tmax_epsilon,
-            _reserved: 0,
+            light_count: self.light_count,
+            light_sampler: s.light_sampler.gpu_value(),
+            triangle_sampling: match s.triangle_sampling {
+                TriangleSampling::Area => 0,
+                TriangleSampling::SolidAngle => 1,
+            },
+            mis_heuristic: s.mis_heuristic.gpu_value(),
+            offset_mode: match s.offset_mode {
+                OffsetMode::Fixed => 0,
+                OffsetMode::Robust => 1,
+            },
+            environment_light: self.environment_light,
+            min_light_cos: MIN_LIGHT_COS,
         }
     }
 
@@ -274,9 +302,23 @@ impl Renderer {
 
     /// The current estimate: the mean of the finite samples of each pixel.
     pub fn image(&self) -> Result<Image, RenderError> {
+        Ok(self.image_with_variance()?.0)
+    }
+
+    /// The mean image and the per-pixel sample variance of the radiance (unbiased, n − 1;
+    /// 0 where fewer than 2 samples). The variance of a pixel's mean is variance / spp.
+    pub fn image_with_variance(&self) -> Result<(Image, Image), RenderError> {
         let sums: Vec<[f32; 4]> = self.accumulation.read()?;
-        let pixels =
-            sums.iter().map(|s| if s[3] > 0.0 { [s[0] / s[3], s[1] / s[3], s[2] / s[3]] } else { [0.0; 3] }).collect();
-        Ok(Image { width: self.settings.width, height: self.settings.height, pixels })
+        let (mut mean, mut var) = (Vec::with_capacity(sums.len() / 2), Vec::with_capacity(sums.len() / 2));
+        for px in sums.chunks_exact(2) {
+            let (s, sq) = (px[0], px[1]);
+            let n = s[3] as f64;
+            let m = |c: usize| if n > 0.0 { s[c] as f64 / n } else { 0.0 };
+            let v = |c: usize| if n > 1.0 { ((sq[c] as f64 - n * m(c) * m(c)) / (n - 1.0)).max(0.0) } else { 0.0 };
+            mean.push([m(0) as f32, m(1) as f32, m(2) as f32]);
+            var.push([v(0) as f32, v(1) as f32, v(2) as f32]);
+        }
+        let (w, h) = (self.settings.width, self.settings.height);
+        Ok((Image { width: w, height: h, pixels: mean }, Image { width: w, height: h, pixels: var }))
     }
 }

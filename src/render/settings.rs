@@ -1,25 +1,70 @@
 use crate::scene::RenderConfig;
 
-/// Which estimator the shaders run (`--integrator`).
+/// Which estimator the shaders run (`--integrator`). Each is its own shader variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
 pub enum Integrator {
     /// Pure path tracing: emission counts only when a path hits an emitter or escapes.
+    #[value(name = "bsdf")]
+    #[serde(rename = "bsdf")]
     Bsdf,
+    /// NEE at every non-delta vertex; emission found by BSDF rays is never counted after the
+    /// camera vertex (NEE-NOTES "Solution 1"): biased, misses mirror reflections of lights.
+    #[value(name = "nee")]
+    #[serde(rename = "nee")]
+    Nee,
+    /// NEE plus all emission found by BSDF rays, unweighted: the double-counting mistake,
+    /// kept on purpose for debugging. WRONG by design (≈ twice the direct light).
+    #[value(name = "nee+bsdf")]
+    #[serde(rename = "nee+bsdf")]
+    NeeBsdf,
+    /// One NEE and one BSDF sample per vertex combined by MIS (`--mis-heuristic`).
+    #[value(name = "mis")]
+    #[serde(rename = "mis")]
+    Mis,
 }
 
 impl Integrator {
+    pub const ALL: [Integrator; 4] = [Integrator::Bsdf, Integrator::Nee, Integrator::NeeBsdf, Integrator::Mis];
+
     pub fn define(self) -> &'static str {
         match self {
             Integrator::Bsdf => "INTEGRATOR_BSDF",
+            Integrator::Nee => "INTEGRATOR_NEE",
+            Integrator::NeeBsdf => "INTEGRATOR_NEE_BSDF",
+            Integrator::Mis => "INTEGRATOR_MIS",
         }
     }
 
     pub fn name(self) -> &'static str {
         match self {
             Integrator::Bsdf => "bsdf",
+            Integrator::Nee => "nee",
+            Integrator::NeeBsdf => "nee+bsdf",
+            Integrator::Mis => "mis",
         }
     }
+}
+
+/// How NEE picks a point on a triangle light (`--triangle-sampling`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TriangleSampling {
+    /// Uniform by area (pdf 1/area, converted to solid angle r²/|cos θ_light|).
+    Area,
+    /// Uniform over the subtended solid angle (Arvo 1995, pdf 1/Ω) where that is numerically
+    /// safe (3e-4 ≤ Ω ≤ 6.22 sr), area sampling elsewhere.
+    SolidAngle,
+}
+
+/// How ray origins leave a surface (`--offset-mode`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OffsetMode {
+    /// p + n × (shadow offset × scene extent).
+    Fixed,
+    /// The floating-point-error-aware offset of Wächter & Binder (Ray Tracing Gems, ch. 6):
+    /// a few ulps along n, scale-independent; the shadow offset setting is unused.
+    Robust,
 }
 
 /// The shader features a scene needs; what is false is compiled out (`#define FEATURE_*`).
@@ -29,6 +74,8 @@ pub struct ShaderFeatures {
     pub metal_rough: bool,
     pub vertex_normals: bool,
     pub environment_map: bool,
+    /// A non-black environment (constant or map): a light NEE samples.
+    pub environment: bool,
     pub emissive_triangles: bool,
     pub point_lights: bool,
     pub spot_lights: bool,
@@ -37,12 +84,13 @@ pub struct ShaderFeatures {
 
 impl ShaderFeatures {
     /// (define, enabled) for every feature.
-    pub fn all(&self) -> [(&'static str, bool); 8] {
+    pub fn all(&self) -> [(&'static str, bool); 9] {
         [
             ("FEATURE_MIRROR", self.mirror),
             ("FEATURE_METAL_ROUGH", self.metal_rough),
             ("FEATURE_VERTEX_NORMALS", self.vertex_normals),
             ("FEATURE_ENV_MAP", self.environment_map),
+            ("FEATURE_ENVIRONMENT", self.environment),
             ("FEATURE_EMISSIVE_TRIANGLES", self.emissive_triangles),
             ("FEATURE_POINT_LIGHTS", self.point_lights),
             ("FEATURE_SPOT_LIGHTS", self.spot_lights),
@@ -85,6 +133,10 @@ pub struct RenderSettings {
     pub ray_offset: f32,
     /// Shadow rays end at distance × (1 − tmax_epsilon).
     pub tmax_epsilon: f32,
+    pub light_sampler: crate::lights::LightSamplerKind,
+    pub triangle_sampling: TriangleSampling,
+    pub mis_heuristic: crate::sampling::mis::MisHeuristic,
+    pub offset_mode: OffsetMode,
 }
 
 impl RenderSettings {
@@ -135,11 +187,15 @@ impl Default for RenderSettings {
             spp: Self::DEFAULT_SPP,
             max_bounces: Self::DEFAULT_MAX_BOUNCES,
             seed: Self::DEFAULT_SEED,
-            integrator: Integrator::Bsdf,
+            integrator: Integrator::Mis,
             samples_per_pass: 1,
             rr_start_bounce: 3,
             ray_offset: 1e-4,
             tmax_epsilon: 1e-3,
+            light_sampler: crate::lights::LightSamplerKind::Power,
+            triangle_sampling: TriangleSampling::Area,
+            mis_heuristic: crate::sampling::mis::MisHeuristic::Power,
+            offset_mode: OffsetMode::Fixed,
         }
     }
 }

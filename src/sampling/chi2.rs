@@ -104,7 +104,7 @@ pub fn chi2_test_sphere(dirs: &[Vec3], pdf: impl Fn(Vec3) -> f64, n_theta: usize
 
 /// Pearson's test of observed against expected bin counts; `impossible` counts samples
 /// already known to be outside the support.
-pub fn chi2_from_bins(observed: &[f64], expected: &[f64], mut impossible: usize) -> Chi2Outcome {
+pub fn chi2_from_bins(observed: &[f64], expected: &[f64], impossible: usize) -> Chi2Outcome {
     let mut statistic = 0.0;
     let mut bins = 0usize;
     let (mut pool_obs, mut pool_exp) = (0.0, 0.0);

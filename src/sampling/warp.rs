@@ -77,6 +77,41 @@ pub fn sample_uniform_sphere(u: [f32; 2]) -> (Vec3, f32) {
     (Vec3::new(r * phi.cos(), r * phi.sin(), z), 1.0 / (4.0 * PI))
 }
 
+/// Inverse-CDF sampling of a discrete distribution given as a CDF of n + 1 entries (first 0,
+/// last 1): the i with cdf[i] <= u < cdf[i+1], its probability cdf[i+1] − cdf[i], and u
+/// remapped to [0, 1) within the bin (for a continuous offset). Entries with zero probability
+/// are never chosen. Twin of `sample_discrete_cdf` in `shaders/lib/sampling.glsl`.
+pub fn sample_discrete_cdf(cdf: &[f32], u: f32) -> (usize, f32, f32) {
+    let n = cdf.len() - 1;
+    let (mut lo, mut hi) = (0usize, n - 1);
+    while lo < hi {
+        let mid = (lo + hi) / 2;
+        if cdf[mid + 1] <= u {
+            lo = mid + 1;
+        } else {
+            hi = mid;
+        }
+    }
+    let pmf = cdf[lo + 1] - cdf[lo];
+    let remapped = if pmf > 0.0 { ((u - cdf[lo]) / pmf).clamp(0.0, 1.0 - f32::EPSILON / 2.0) } else { 0.0 };
+    (lo, pmf, remapped)
+}
+
+/// Builds a CDF of n + 1 f32 entries from non-negative weights (in f64; last entry exactly
+/// 1; all-zero weights give a uniform CDF).
+pub fn build_cdf(weights: &[f64]) -> Vec<f32> {
+    let n = weights.len();
+    let total: f64 = weights.iter().map(|w| w.max(0.0)).sum();
+    let mut cdf = Vec::with_capacity(n + 1);
+    let mut acc = 0.0f64;
+    cdf.push(0.0f32);
+    for (i, w) in weights.iter().enumerate() {
+        acc += if total > 0.0 { w.max(0.0) / total } else { 1.0 / n as f64 };
+        cdf.push(if i + 1 == n { 1.0 } else { acc.min(1.0) as f32 });
+    }
+    cdf
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -245,6 +245,10 @@ impl Scene {
             metal_rough: used(MaterialKind::MetalRough),
             vertex_normals: self.instances.iter().any(|i| self.meshes[i.mesh].normals.is_some()),
             environment_map: matches!(self.environment, Environment::Map { .. }),
+            environment: match &self.environment {
+                Environment::Color(c) => c.max_element() > 0.0,
+                Environment::Map { scale, .. } => *scale > 0.0,
+            },
             emissive_triangles: self.emissive_triangle_count() > 0,
             point_lights: !self.point_lights.is_empty(),
             spot_lights: !self.spot_lights.is_empty(),

@@ -1,0 +1,260 @@
+//! Lights for next event estimation: the light list built from a scene at load (emissive
+//! triangles in world space, punctual lights, the environment), their powers, light
+//! selection and environment-map importance sampling. CPU twins of `shaders/lib/lights.glsl`.
+#![forbid(unsafe_code)]
+
+mod environment;
+mod selection;
+
+pub use environment::EnvironmentDistribution;
+pub use selection::{LightSamplerKind, LightSelection, ShadingContext};
+
+use crate::gpu_types::{GpuLight, LIGHT_DIRECTIONAL, LIGHT_ENVIRONMENT, LIGHT_POINT, LIGHT_SPOT, LIGHT_TRIANGLE};
+use crate::scene::{Environment, Scene, TriangleFilter};
+use glam::{Mat3, Vec3};
+use std::f64::consts::PI;
+
+/// Rec. 709 luminance.
+pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// A light NEE can sample.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Light {
+    /// An emissive triangle in world space; `normal` is the unit front (emitting) normal.
+    Triangle {
+        v0: Vec3,
+        v1: Vec3,
+        v2: Vec3,
+        normal: Vec3,
+        area: f32,
+        emission: Vec3,
+        instance: u32,
+        primitive: u32,
+    },
+    Point {
+        position: Vec3,
+        intensity: Vec3,
+    },
+    Spot {
+        position: Vec3,
+        direction: Vec3,
+        intensity: Vec3,
+        cos_inner: f32,
+        cos_outer: f32,
+    },
+    /// `direction` is the way the light travels.
+    Directional {
+        direction: Vec3,
+        irradiance: Vec3,
+    },
+    Environment,
+}
+
+impl Light {
+    pub fn is_delta(&self) -> bool {
+        matches!(self, Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. })
+    }
+
+    pub fn kind_name(&self) -> &'static str {
+        match self {
+            Light::Triangle { .. } => "triangle",
+            Light::Point { .. } => "point",
+            Light::Spot { .. } => "spot",
+            Light::Directional { .. } => "directional",
+            Light::Environment => "environment",
+        }
+    }
+
+    pub fn to_gpu(&self) -> GpuLight {
+        let z = [0.0; 3];
+        match *self {
+            Light::Triangle { v0, v1, v2, normal, area, emission, .. } => GpuLight {
+                p0: v0.to_array(),
+                kind: LIGHT_TRIANGLE,
+                p1: v1.to_array(),
+                area,
+                p2: v2.to_array(),
+                cos_inner: 0.0,
+                emission: emission.to_array(),
+                cos_outer: 0.0,
+                normal: normal.to_array(),
+                _reserved: 0,
+            },
+            Light::Point { position, intensity } => GpuLight {
+                p0: position.to_array(),
+                kind: LIGHT_POINT,
+                emission: intensity.to_array(),
+                ..Default::default()
+            },
+            Light::Spot { position, direction, intensity, cos_inner, cos_outer } => GpuLight {
+                p0: position.to_array(),
+                kind: LIGHT_SPOT,
+                emission: intensity.to_array(),
+                normal: direction.to_array(),
+                cos_inner,
+                cos_outer,
+                p1: z,
+                p2: z,
+                area: 0.0,
+                _reserved: 0,
+            },
+            Light::Directional { direction, irradiance } => GpuLight {
+                kind: LIGHT_DIRECTIONAL,
+                emission: irradiance.to_array(),
+                normal: direction.to_array(),
+                ..Default::default()
+            },
+            Light::Environment => GpuLight { kind: LIGHT_ENVIRONMENT, ..Default::default() },
+        }
+    }
+}
+
+/// The glTF (KHR_lights_punctual) spot falloff: t = clamp((cos − cos_outer) / (cos_inner −
+/// cos_outer), 0, 1), attenuation t². Twin of `spot_attenuation` in the shaders.
+pub fn spot_attenuation(cos_angle: f32, cos_inner: f32, cos_outer: f32) -> f32 {
+    let scale = 1.0 / (cos_inner - cos_outer).max(1e-3);
+    let t = ((cos_angle - cos_outer) * scale).clamp(0.0, 1.0);
+    t * t
+}
+
+/// What NEE samples: the lights, their powers, the per-instance triangle → light map and the
+/// environment's sampling distribution.
+#[derive(Debug, Clone)]
+pub struct LightList {
+    pub lights: Vec<Light>,
+    /// Power (W, luminance-weighted) of each light, for `--light-sampler power`:
+    /// triangle area·lum(Le)·π; point 4π·lum(I); spot 2π(1 − (cos_inner + cos_outer)/2)·lum(I)
+    /// (the cone at the falloff's midpoint); directional πr²·lum(E) and environment
+    /// πr²·Σ lum(L)ΔΩ over the scene's bounding sphere of radius r (pbrt-v4's estimates).
+    pub powers: Vec<f64>,
+    /// For each scene instance, the light index of each triangle (`u32::MAX` = not a light);
+    /// empty for instances without emissive triangles.
+    pub triangle_light_ids: Vec<Vec<u32>>,
+    pub environment_index: Option<usize>,
+    pub environment: Option<EnvironmentDistribution>,
+    /// Emissive triangles left out because their world-space area is degenerate.
+    pub dropped_zero_area: usize,
+}
+
+impl LightList {
+    pub fn build(scene: &Scene) -> LightList {
+        let (lo, hi) = scene.bounds();
+        let radius = 0.5 * (hi - lo).length().max(1e-6) as f64;
+        let mut lights = Vec::new();
+        let mut powers = Vec::new();
+        let mut triangle_light_ids = Vec::new();
+        let mut dropped_zero_area = 0;
+        for (instance_index, inst) in scene.instances.iter().enumerate() {
+            let mesh = &scene.meshes[inst.mesh];
+            let emissive = |t: usize| scene.materials[mesh.material_ids[t] as usize].emission;
+            if !(0..mesh.indices.len()).any(|t| emissive(t).max_element() > 0.0) {
+                triangle_light_ids.push(Vec::new());
+                continue;
+            }
+            // Normals transform by the inverse transpose, exactly as the closest-hit shader
+            // does, so the emitting side agrees with what BSDF rays see.
+            let normal_matrix = Mat3::from_mat4(inst.transform).inverse().transpose();
+            let mut ids = vec![u32::MAX; mesh.indices.len()];
+            for (t, tri) in mesh.indices.iter().enumerate() {
+                let emission = emissive(t);
+                if emission.max_element() <= 0.0 {
+                    continue;
+                }
+                let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
+                let [v0, v1, v2] = [a, b, c].map(|p| inst.transform.transform_point3(p));
+                if TriangleFilter::is_degenerate(v0, v1, v2) {
+                    dropped_zero_area += 1;
+                    continue;
+                }
+                let normal = (normal_matrix * (b - a).cross(c - a)).normalize();
+                let area = 0.5 * (v1 - v0).cross(v2 - v0).length();
+                ids[t] = lights.len() as u32;
+                powers.push(area as f64 * luminance(emission) as f64 * PI);
+                lights.push(Light::Triangle {
+                    v0,
+                    v1,
+                    v2,
+                    normal,
+                    area,
+                    emission,
+                    instance: instance_index as u32,
+                    primitive: t as u32,
+                });
+            }
+            triangle_light_ids.push(ids);
+        }
+        for p in &scene.point_lights {
+            if p.intensity.max_element() > 0.0 {
+                powers.push(4.0 * PI * luminance(p.intensity) as f64);
+                lights.push(Light::Point { position: p.position, intensity: p.intensity });
+            }
+        }
+        for s in &scene.spot_lights {
+            if s.intensity.max_element() > 0.0 {
+                let (cos_inner, cos_outer) = (s.inner_cone_angle.cos(), s.outer_cone_angle.cos());
+                powers.push(2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer) as f64) * luminance(s.intensity) as f64);
+                lights.push(Light::Spot {
+                    position: s.position,
+                    direction: s.direction,
+                    intensity: s.intensity,
+                    cos_inner,
+                    cos_outer,
+                });
+            }
+        }
+        for d in &scene.directional_lights {
+            if d.irradiance.max_element() > 0.0 {
+                powers.push(PI * radius * radius * luminance(d.irradiance) as f64);
+                lights.push(Light::Directional { direction: d.direction, irradiance: d.irradiance });
+            }
+        }
+        let (environment, env_power) = match &scene.environment {
+            Environment::Color(c) if c.max_element() > 0.0 => {
+                (Some(EnvironmentDistribution::constant(*c)), 4.0 * PI * luminance(*c) as f64)
+            }
+            Environment::Map { map, scale } if *scale > 0.0 => {
+                let dist = EnvironmentDistribution::from_map(map, *scale);
+                let power = dist.integral_luminance();
+                (dist.has_energy().then_some(dist), power)
+            }
+            _ => (None, 0.0),
+        };
+        let environment_index = environment.as_ref().map(|_| {
+            powers.push(PI * radius * radius * env_power);
+            lights.push(Light::Environment);
+            lights.len() - 1
+        });
+        LightList { lights, powers, triangle_light_ids, environment_index, environment, dropped_zero_area }
+    }
+
+    pub fn selection(&self) -> LightSelection {
+        LightSelection::new(&self.powers)
+    }
+
+    /// How many lights of each kind (for `neelab info`).
+    pub fn count_by_kind(&self) -> Vec<(&'static str, usize)> {
+        let mut out: Vec<(&'static str, usize)> = Vec::new();
+        for l in &self.lights {
+            match out.iter_mut().find(|(k, _)| *k == l.kind_name()) {
+                Some(e) => e.1 += 1,
+                None => out.push((l.kind_name(), 1)),
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spot_falloff_matches_gltf() {
+        let (ci, co) = (0.9f32, 0.8f32);
+        assert_eq!(spot_attenuation(0.95, ci, co), 1.0);
+        assert_eq!(spot_attenuation(0.7, ci, co), 0.0);
+        assert!((spot_attenuation(0.85, ci, co) - 0.25).abs() < 1e-5);
+    }
+}
