@@ -24,6 +24,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("lib/lights.glsl", include_str!("../shaders/lib/lights.glsl")),
     ("lib/mis.glsl", include_str!("../shaders/lib/mis.glsl")),
     ("raygen.rgen.glsl", include_str!("../shaders/raygen.rgen.glsl")),
+    ("twin_tests.rgen.glsl", include_str!("../shaders/twin_tests.rgen.glsl")),
     ("miss_path.rmiss.glsl", include_str!("../shaders/miss_path.rmiss.glsl")),
     ("miss_shadow.rmiss.glsl", include_str!("../shaders/miss_shadow.rmiss.glsl")),
     ("closest_hit.rchit.glsl", include_str!("../shaders/closest_hit.rchit.glsl")),

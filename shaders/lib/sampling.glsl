@@ -29,7 +29,10 @@ float pdf_cosine_hemisphere_solid_angle(vec3 w) { return max(w.z, 0.0) * INV_PI;
 // Returns the direction; pdf_sa = its density per steradian.
 vec3 sample_cosine_hemisphere(vec2 u, out float pdf_sa) {
     vec2 d = square_to_concentric_disk(u);
-    float z = sqrt(max(1.0 - dot(d, d), 0.0));
+    // The disk radius is exactly max(|2u−1|); (1 − r)(1 + r) avoids the cancellation of
+    // 1 − |d|² near the horizon.
+    float r = max(abs(2.0 * u.x - 1.0), abs(2.0 * u.y - 1.0));
+    float z = sqrt(max((1.0 - r) * (1.0 + r), 0.0));
     vec3 w = vec3(d, z);
     pdf_sa = pdf_cosine_hemisphere_solid_angle(w);
     return w;
@@ -83,9 +86,10 @@ bool spherical_sampling_is_safe(float solid_angle) {
 
 float pdf_spherical_triangle_solid_angle(float solid_angle) { return solid_angle > 0.0 ? 1.0 / solid_angle : 0.0; }
 
+// atan2 form: Vulkan lets asin be imprecise, and lavapipe's asin-based form put sampled
+// directions 1e-3 away from the CPU twin (tests/shader_twins.rs); this one agrees to 1e-4.
 float angle_between(vec3 a, vec3 b) {
-    if (dot(a, b) < 0.0) return PI - 2.0 * asin(clamp(length(a + b) * 0.5, -1.0, 1.0));
-    return 2.0 * asin(clamp(length(b - a) * 0.5, -1.0, 1.0));
+    return atan(length(cross(a, b)), dot(a, b));
 }
 
 bool safe_normalize(vec3 v, out vec3 n) {

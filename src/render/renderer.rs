@@ -41,8 +41,17 @@ pub struct RenderTotals {
 /// would overflow, and they carry at most a 1e-6 fraction of the light's energy.
 pub const MIN_LIGHT_COS: f32 = 1e-6;
 
-/// The shader defines a pipeline variant is compiled with.
-type VariantKey = Vec<(String, String)>;
+/// What a pipeline variant is compiled from: the raygen shader and the defines.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+struct VariantKey {
+    raygen: &'static str,
+    defines: Vec<(String, String)>,
+}
+
+/// The raygen shader of renders.
+const RAYGEN: &str = "raygen.rgen.glsl";
+/// The raygen shader of the shader-twin test entry point.
+const TWIN_RAYGEN: &str = "twin_tests.rgen.glsl";
 
 /// A scene on the device plus accumulation state; see the module docs.
 pub struct Renderer {
@@ -186,28 +195,33 @@ impl Renderer {
 
     /// The shader defines of the current settings.
     fn variant_key(&self) -> VariantKey {
-        let mut defines: VariantKey =
+        let mut defines: Vec<(String, String)> =
             self.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
         defines.push((self.settings.integrator.define().to_string(), "1".to_string()));
-        defines
+        VariantKey { raygen: RAYGEN, defines }
+    }
+
+    fn ensure_pipeline(&mut self, key: &VariantKey) -> Result<(), RenderError> {
+        if !self.pipelines.contains_key(key) {
+            let start = Instant::now();
+            let pipeline = self.build_pipeline(key)?;
+            self.pipelines.insert(key.clone(), pipeline);
+            self.pipeline_time += start.elapsed();
+        }
+        Ok(())
     }
 
     fn apply_settings(&mut self) -> Result<(), RenderError> {
-        let key = self.variant_key();
-        if !self.pipelines.contains_key(&key) {
-            let start = Instant::now();
-            let pipeline = self.build_pipeline(&key)?;
-            self.pipelines.insert(key, pipeline);
-            self.pipeline_time += start.elapsed();
-        }
+        self.ensure_pipeline(&self.variant_key())?;
         let params = self.frame_params();
         self.frame_params.write(&[params])?;
         self.reset()?;
         Ok(())
     }
 
-    fn build_pipeline(&self, defines: &VariantKey) -> Result<RayTracingPipeline, RenderError> {
-        let raygen = self.sources.compile("raygen.rgen.glsl", Stage::RayGen, defines)?;
+    fn build_pipeline(&self, key: &VariantKey) -> Result<RayTracingPipeline, RenderError> {
+        let defines = &key.defines;
+        let raygen = self.sources.compile(key.raygen, Stage::RayGen, defines)?;
         let miss_path = self.sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
         let miss_shadow = self.sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
         let closest_hit = self.sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
@@ -267,6 +281,27 @@ impl Renderer {
             environment_light: self.environment_light,
             min_light_cos: MIN_LIGHT_COS,
         }
+    }
+
+    /// Test entry point: runs `routine` of `shaders/twin_tests.rgen.glsl` (e.g. "COSINE",
+    /// see that file) over `count` launches with parameter `parameter`, and returns the 8
+    /// floats each launch wrote, for comparison with the CPU twins. Resets accumulation.
+    pub fn run_shader_twin(&mut self, routine: &str, parameter: u32, count: u32) -> Result<Vec<[f32; 8]>, RenderError> {
+        let mut defines = self.variant_key().defines;
+        defines.push((format!("TWIN_{routine}"), "1".into()));
+        let key = VariantKey { raygen: TWIN_RAYGEN, defines };
+        self.ensure_pipeline(&key)?;
+        let mut s = self.settings.clone();
+        (s.width, s.height) = (count, 1);
+        self.set_settings(s)?;
+        let push = GpuPassConstants { first_sample: parameter, sample_count: 1 };
+        let pipeline = &self.pipelines[&key];
+        let descriptors = &self.descriptors;
+        self.device
+            .submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), count, 1))?;
+        let out: Vec<[f32; 8]> = self.accumulation.read()?;
+        self.reset()?;
+        Ok(out)
     }
 
     /// Clears accumulation and totals.

@@ -38,12 +38,9 @@ pub fn pdf_spherical_triangle_solid_angle(solid_angle: f32) -> f32 {
 }
 
 fn angle_between(a: Vec3, b: Vec3) -> f32 {
-    // Numerically robust for nearly (anti)parallel vectors.
-    if a.dot(b) < 0.0 {
-        PI - 2.0 * ((a + b).length() * 0.5).clamp(-1.0, 1.0).asin()
-    } else {
-        2.0 * ((b - a).length() * 0.5).clamp(-1.0, 1.0).asin()
-    }
+    // atan2 form, robust for nearly (anti)parallel vectors and accurate on GPUs too (see
+    // `angle_between` in shaders/lib/sampling.glsl).
+    a.cross(b).length().atan2(a.dot(b))
 }
 
 fn gram_schmidt(v: Vec3, w: Vec3) -> Vec3 {

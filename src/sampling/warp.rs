@@ -17,7 +17,10 @@ pub fn square_to_concentric_disk(u: [f32; 2]) -> Vec2 {
 /// Cosine-weighted direction about local +z (Malley's method). Returns (direction, pdf per sr).
 pub fn sample_cosine_hemisphere(u: [f32; 2]) -> (Vec3, f32) {
     let d = square_to_concentric_disk(u);
-    let z = (1.0 - d.length_squared()).max(0.0).sqrt();
+    // The disk radius is exactly max(|2u−1|); (1 − r)(1 + r) avoids the cancellation of
+    // 1 − |d|² near the horizon.
+    let r = (2.0 * u[0] - 1.0).abs().max((2.0 * u[1] - 1.0).abs());
+    let z = ((1.0 - r) * (1.0 + r)).max(0.0).sqrt();
     let w = Vec3::new(d.x, d.y, z);
     (w, pdf_cosine_hemisphere_solid_angle(w))
 }

@@ -1,0 +1,70 @@
+#version 460
+// Test entry point (Renderer::run_shader_twin): launch i draws its random numbers exactly as
+// the CPU twin does (Rng(i, 0, seed): u = next_2d, u3 = next) and runs one routine of the
+// shader library, chosen by a TWIN_* define, writing 8 floats to accumulation[2i .. 2i+1].
+// `pass.first_sample` carries the routine's parameter (a material index for TWIN_BSDF).
+// tests/shader_twins.rs compares the results with src/sampling, src/materials, src/lights.
+#include "common.glsl"
+#include "lib/rng.glsl"
+#include "lib/sampling.glsl"
+#include "lib/bsdf.glsl"
+#include "lib/environment.glsl"
+#include "lib/lights.glsl"
+#include "lib/mis.glsl"
+
+layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
+layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
+layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
+
+// Fixed inputs shared with tests/shader_twins.rs.
+const vec3 TWIN_POINT = vec3(0.1, 0.2, 0.3);
+const vec3 TWIN_WO = vec3(0.4, -0.2, 0.8) * inversesqrt(0.84);
+
+void main() {
+    uint i = gl_LaunchIDEXT.x;
+    Rng rng = rng_new(i, 0u, frame.seed);
+    vec2 u = rng_next_2d(rng);
+    float u3 = rng_next(rng);
+    vec4 a = vec4(0.0), b = vec4(0.0);
+#if defined(TWIN_COSINE)
+    float pdf;
+    vec3 w = sample_cosine_hemisphere(u, pdf);
+    a = vec4(w, pdf);
+    b = vec4(pdf_cosine_hemisphere_solid_angle(w), 0.0, 0.0, 0.0);
+#elif defined(TWIN_TRIANGLE_AREA)
+    GpuLight l = lights[0];
+    vec2 bary;
+    float pdf;
+    vec3 y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf);
+    a = vec4(y, pdf);
+    b = vec4(bary, pdf_triangle_area(l.p0, l.p1, l.p2), 0.0);
+#elif defined(TWIN_SPHERICAL_TRIANGLE)
+    GpuLight l = lights[0];
+    vec3 w;
+    float pdf;
+    bool ok = sample_spherical_triangle(u, TWIN_POINT, l.p0, l.p1, l.p2, w, pdf);
+    a = vec4(w, pdf);
+    b = vec4(ok ? 1.0 : 0.0, spherical_triangle_solid_angle(TWIN_POINT, l.p0, l.p1, l.p2), 0.0, 0.0);
+#elif defined(TWIN_BSDF)
+    GpuMaterial m = materials[pass.first_sample];
+    BsdfSample s;
+    bool ok = bsdf_sample(m, TWIN_WO, vec3(u, u3), s);
+    a = vec4(s.wi, ok ? s.pdf_solid_angle : -1.0);
+    b = vec4(s.weight, ok ? bsdf_pdf_solid_angle(m, TWIN_WO, s.wi) : -1.0);
+#elif defined(TWIN_ENVIRONMENT)
+    float pdf;
+    vec3 w = sample_environment(u, pdf);
+    a = vec4(w, pdf);
+    b = vec4(environment_pdf_solid_angle(w), environment_radiance(w).x, 0.0, 0.0);
+#elif defined(TWIN_LIGHT_SELECTION)
+    float pmf;
+    uint k = light_select(u.x, pmf);
+    a = vec4(float(k), pmf, light_pmf(k), 0.0);
+#elif defined(TWIN_MIS)
+    // Weights of the two strategies for a light-sampled direction: must sum to 1.
+    float p_light = 0.1 + 10.0 * u.x, p_bsdf = 0.1 + 10.0 * u.y;
+    a = vec4(mis_weight(p_light, p_bsdf), mis_weight(p_bsdf, p_light), p_light, p_bsdf);
+#endif
+    accumulation[2u * i] = a;
+    accumulation[2u * i + 1u] = b;
+}

@@ -1,0 +1,217 @@
+//! The GLSL sampling library run on the device (through the twin-test raygen entry point)
+//! against its CPU twins, which the unit tests check against their pdfs by chi-square.
+mod common;
+
+use common::*;
+use glam::Vec3;
+use neelab::lights::{Light, LightList, LightSamplerKind, LightSelection, ShadingContext};
+use neelab::render::{RenderSettings, Renderer, TriangleSampling};
+use neelab::sampling::mis::MisHeuristic;
+use neelab::sampling::rng::Rng;
+use neelab::sampling::spherical_triangle::{sample_spherical_triangle, spherical_triangle_solid_angle};
+use neelab::sampling::warp::{pdf_cosine_hemisphere_solid_angle, sample_cosine_hemisphere, sample_triangle_area};
+use neelab::scene::{EnvironmentMap, Scene};
+use neelab::shaders::ShaderSources;
+use std::path::Path;
+
+const COUNT: u32 = 4096;
+const SEED: u32 = 17;
+const TWIN_POINT: Vec3 = Vec3::new(0.1, 0.2, 0.3);
+
+fn twin_wo() -> Vec3 {
+    Vec3::new(0.4, -0.2, 0.8) / 0.84f32.sqrt()
+}
+
+/// The random numbers launch i of the twin raygen uses.
+fn inputs(i: u32) -> ([f32; 2], f32) {
+    let mut rng = Rng::new(i, 0, SEED);
+    let u = rng.next_2d();
+    (u, rng.next_f32())
+}
+
+/// Equal up to a relative tolerance, plus 1e-6 absolute for values that come out of
+/// cancellation (cos θ near the horizon, pdfs near 0): GPU and CPU transcendentals differ by ulps.
+fn close(a: f32, b: f32, rel: f32) -> bool {
+    (a - b).abs() <= rel * a.abs().max(b.abs()) + 1e-6
+}
+
+fn vclose(a: Vec3, b: Vec3, tol: f32) -> bool {
+    (a - b).abs().max_element() <= tol
+}
+
+/// Two emissive triangles, three point lights, a glTF metal/rough quad and an environment map.
+fn twin_scene(dir: &Path) -> Scene {
+    let mut obj = neelab::scene::ObjWriter::default();
+    obj.object("light_a", "lamp_a");
+    obj.triangle([[-1.0, 2.0, -1.0], [1.0, 2.2, -1.0], [0.2, 2.0, 1.0]]);
+    obj.object("light_b", "lamp_b");
+    obj.triangle([[2.0, 0.0, 0.0], [2.0, 0.5, 0.0], [2.0, 0.0, 0.5]]);
+    write(dir, "lights.obj", &obj.finish("", "lights.mtl"));
+    write(dir, "lights.mtl", "newmtl lamp_a\nKd 0 0 0\nKe 5 4 3\nnewmtl lamp_b\nKd 0 0 0\nKe 50 50 50\n");
+    let quad = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0,"translation":[0,-3,0]}],
+      "materials":[{"pbrMetallicRoughness":{"baseColorFactor":[0.9,0.6,0.3,1],"metallicFactor":0.3,"roughnessFactor":0.6}}],
+      "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]}],
+      "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,0,1]}],
+      "bufferViews":[{"buffer":0,"byteLength":36}],
+      "buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAAAAAAIA/"}]}"#;
+    write(dir, "metal.gltf", quad);
+    exr::prelude::write_rgb_file(dir.join("env.exr"), 16, 8, |i, j| {
+        let v = if (i, j) == (5, 2) {
+            100.0
+        } else if i == 9 {
+            0.0
+        } else {
+            0.1 + (i * j) as f32 * 0.05
+        };
+        (v, v * 0.5, 1.0)
+    })
+    .unwrap();
+    let toml = write(
+        dir,
+        "twins.toml",
+        "[[mesh]]\npath = \"lights.obj\"\n[[mesh]]\npath = \"metal.gltf\"\n\
+         [[light]]\ntype = \"point\"\nposition = [0, 1, 0]\nintensity = [1, 1, 1]\n\
+         [[light]]\ntype = \"point\"\nposition = [0, 1, 1]\nintensity = [20, 2, 2]\n\
+         [[light]]\ntype = \"point\"\nposition = [1, 1, 0]\nintensity = [0.01, 0.01, 0.01]\n\
+         [environment]\npath = \"env.exr\"\nscale = 3\n",
+    );
+    Scene::load(&toml).unwrap()
+}
+
+struct Fixture {
+    scene: Scene,
+    lights: LightList,
+    renderer: Renderer,
+    device: std::sync::Arc<neelab::vk::Device>,
+}
+
+fn fixture(dir: &Path) -> Fixture {
+    let scene = twin_scene(dir);
+    let lights = LightList::build(&scene);
+    let device = device();
+    let settings = RenderSettings { seed: SEED, ..RenderSettings::default() };
+    let renderer = Renderer::new(&device, &scene, settings, ShaderSources::default()).unwrap();
+    Fixture { scene, lights, renderer, device }
+}
+
+impl Drop for Fixture {
+    fn drop(&mut self) {
+        assert_eq!(self.device.validation_error_count(), 0, "validation messages");
+    }
+}
+
+fn triangle(lights: &LightList, k: usize) -> (Vec3, Vec3, Vec3) {
+    match lights.lights[k] {
+        Light::Triangle { v0, v1, v2, .. } => (v0, v1, v2),
+        ref other => panic!("light {k} is {other:?}"),
+    }
+}
+
+#[test]
+fn warps_match_their_cpu_twins() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let out = f.renderer.run_shader_twin("COSINE", 0, COUNT).unwrap();
+    for (i, o) in out.iter().enumerate() {
+        let (u, _) = inputs(i as u32);
+        let (w, pdf) = sample_cosine_hemisphere(u);
+        assert!(
+            vclose(Vec3::new(o[0], o[1], o[2]), w, 1e-5) && close(o[3], pdf, 1e-5),
+            "cosine {i}: {o:?} vs {w} {pdf}"
+        );
+        assert!(close(o[4], pdf_cosine_hemisphere_solid_angle(w), 1e-5));
+    }
+    let (v0, v1, v2) = triangle(&f.lights, 0);
+    let out = f.renderer.run_shader_twin("TRIANGLE_AREA", 0, COUNT).unwrap();
+    for (i, o) in out.iter().enumerate() {
+        let (y, b, pdf) = sample_triangle_area(inputs(i as u32).0, v0, v1, v2);
+        assert!(vclose(Vec3::new(o[0], o[1], o[2]), y, 1e-5) && close(o[3], pdf, 1e-5), "triangle {i}");
+        assert!((o[4] - b[0]).abs() < 1e-6 && (o[5] - b[1]).abs() < 1e-6 && close(o[6], pdf, 1e-6));
+    }
+    let out = f.renderer.run_shader_twin("SPHERICAL_TRIANGLE", 0, COUNT).unwrap();
+    let omega = spherical_triangle_solid_angle(TWIN_POINT, v0, v1, v2);
+    for (i, o) in out.iter().enumerate() {
+        let (w, pdf) = sample_spherical_triangle(inputs(i as u32).0, TWIN_POINT, v0, v1, v2).unwrap();
+        assert_eq!(o[4], 1.0, "GPU sampler failed at {i}");
+        // Arvo's construction is ill-conditioned in f32 where the chosen sub-triangle is tiny
+        // (u0 → 0): against an f64 evaluation both twins are off by up to ~2e-4 there.
+        assert!(vclose(Vec3::new(o[0], o[1], o[2]), w, 5e-4), "spherical {i}: {o:?} vs {w}");
+        assert!(close(o[3], pdf, 1e-4) && close(o[5], omega, 1e-4), "spherical pdf {i}");
+    }
+}
+
+#[test]
+fn bsdf_sampling_matches_its_cpu_twin() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let metal = f.scene.materials.iter().position(|m| m.kind == neelab::materials::MaterialKind::MetalRough).unwrap();
+    let bsdf = f.scene.materials[metal].bsdf();
+    let out = f.renderer.run_shader_twin("BSDF", metal as u32, COUNT).unwrap();
+    let mut compared = 0;
+    for (i, o) in out.iter().enumerate() {
+        let (u, u3) = inputs(i as u32);
+        match bsdf.sample(twin_wo(), [u[0], u[1], u3]) {
+            Some(s) => {
+                assert!(vclose(Vec3::new(o[0], o[1], o[2]), s.wi, 2e-4), "bsdf {i}: {o:?} vs {s:?}");
+                assert!(close(o[3], s.pdf_solid_angle, 1e-3) && close(o[7], s.pdf_solid_angle, 1e-3), "bsdf pdf {i}");
+                assert!(
+                    vclose(Vec3::new(o[4], o[5], o[6]), s.weight, 1e-3 * s.weight.max_element().max(1.0)),
+                    "bsdf weight {i}"
+                );
+                compared += 1;
+            }
+            None => assert_eq!(o[3], -1.0, "CPU absorbed sample {i}, GPU did not: {o:?}"),
+        }
+    }
+    assert!(compared > COUNT as usize * 9 / 10);
+}
+
+#[test]
+fn environment_sampling_matches_its_cpu_twin() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let env = f.lights.environment.clone().unwrap();
+    let (w, h) = (16.0f32, 8.0f32);
+    let out = f.renderer.run_shader_twin("ENVIRONMENT", 0, COUNT).unwrap();
+    for (i, o) in out.iter().enumerate() {
+        let (d, pdf) = env.sample(inputs(i as u32).0).unwrap();
+        let gd = Vec3::new(o[0], o[1], o[2]);
+        assert!(vclose(gd, d, 2e-4), "env {i}: {gd} vs {d}");
+        assert!(close(o[3], pdf, 1e-3) && close(o[4], env.pdf_solid_angle(d), 1e-3), "env pdf {i}: {o:?} vs {pdf}");
+        // Radiance by texel lookup: exact unless the direction sits on a texel edge.
+        let (uu, vv) = EnvironmentMap::direction_to_uv(d);
+        let near_edge = |x: f32, n: f32| ((x * n) - (x * n).round()).abs() < 1e-3;
+        if !near_edge(uu, w) && !near_edge(vv, h) {
+            assert_eq!(o[5], env.radiance(d).x, "env radiance {i}");
+        }
+    }
+}
+
+#[test]
+fn light_selection_and_mis_match_their_cpu_twins() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let selection: LightSelection = f.lights.selection();
+    assert_eq!(f.lights.lights.len(), 6, "2 triangles, 3 points, 1 environment");
+    for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        let s = RenderSettings { light_sampler: kind, ..f.renderer.settings().clone() };
+        f.renderer.set_settings(s).unwrap();
+        let out = f.renderer.run_shader_twin("LIGHT_SELECTION", 0, COUNT).unwrap();
+        for (i, o) in out.iter().enumerate() {
+            let (u, _) = inputs(i as u32);
+            let (k, pmf) = selection.sample(kind, &ShadingContext::default(), u[0]).unwrap();
+            assert_eq!((o[0] as usize, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
+        }
+    }
+    for h in [MisHeuristic::Power, MisHeuristic::Balance] {
+        let s = RenderSettings { mis_heuristic: h, ..f.renderer.settings().clone() };
+        f.renderer.set_settings(s).unwrap();
+        for o in f.renderer.run_shader_twin("MIS", 0, 256).unwrap() {
+            assert!((o[0] + o[1] - 1.0).abs() < 1e-6, "{h:?}: weights {o:?} do not sum to 1");
+            assert!(close(o[0], h.weight(o[2], o[3]), 1e-6));
+        }
+    }
+    // Solid-angle mode changes nothing in the sampler routines, only in the integrator.
+    let s = RenderSettings { triangle_sampling: TriangleSampling::SolidAngle, ..f.renderer.settings().clone() };
+    f.renderer.set_settings(s).unwrap();
+}
