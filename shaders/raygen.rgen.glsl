@@ -75,9 +75,19 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, vec3 po
     vec3 f = bsdf_eval(material, wo_local, wi_local);
     if (!(max3(f) > 0.0)) return vec3(0.0);
     float light_pdf = pmf * ls.pdf;
-    float tmax = ls.distance >= RAY_TMAX ? RAY_TMAX : ls.distance * (1.0 - frame.tmax_epsilon);
+    // --- shadow ray: from the offset origin towards the light point, stopping short of it
+    // by tmax_epsilon (the offset must not carry it past the light) ---
+    vec3 origin = offset_ray_origin(position, ng);
+    vec3 shadow_dir = ls.wi;
+    float tmax = RAY_TMAX;
+    if (ls.distance < RAY_TMAX) {
+        vec3 to_light = position + ls.wi * ls.distance - origin;
+        float len = length(to_light);
+        shadow_dir = to_light / len;
+        tmax = len * (1.0 - frame.tmax_epsilon);
+    }
     rays += 1u;
-    if (!shadow_ray_unoccluded(offset_ray_origin(position, ng), ls.wi, tmax)) return vec3(0.0);
+    if (!shadow_ray_unoccluded(origin, shadow_dir, tmax)) return vec3(0.0);
 #ifdef INTEGRATOR_MIS
     // A delta light cannot be hit by BSDF sampling: weight 1.
     float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, wi_local));

@@ -21,7 +21,7 @@ const vec3 TWIN_POINT = vec3(0.1, 0.2, 0.3);
 const vec3 TWIN_WO = vec3(0.4, -0.2, 0.8) * inversesqrt(0.84);
 
 void main() {
-    uint i = gl_LaunchIDEXT.x;
+    uint i = gl_LaunchIDEXT.y * gl_LaunchSizeEXT.x + gl_LaunchIDEXT.x;
     Rng rng = rng_new(i, 0u, frame.seed);
     vec2 u = rng_next_2d(rng);
     float u3 = rng_next(rng);

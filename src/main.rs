@@ -66,7 +66,7 @@ struct RenderArgs {
     /// MIS heuristic of the `mis` integrator.
     #[arg(long, value_enum, default_value_t = MisHeuristic::Power)]
     mis_heuristic: MisHeuristic,
-    /// fixed: origin + n × shadow offset × scene extent; robust: Wächter & Binder's ulp offset.
+    /// fixed: origin + n × shadow offset; robust: Wächter & Binder's ulp offset.
     #[arg(long, value_enum, default_value_t = OffsetMode::Fixed)]
     offset_mode: OffsetMode,
     /// Samples per pixel per pass (one ray-tracing launch).
@@ -75,7 +75,7 @@ struct RenderArgs {
     /// Russian roulette after this many scattering events.
     #[arg(long, default_value_t = 3)]
     rr_start: u32,
-    /// Ray origin offset along the geometric normal, relative to the scene's bounding-box diagonal.
+    /// Ray origin offset along the geometric normal, in world units (--offset-mode fixed).
     #[arg(long, default_value_t = 1e-4)]
     shadow_offset: f32,
     /// Shadow rays end at distance × (1 − E).

@@ -2,7 +2,7 @@
 mod common;
 
 use common::*;
-use neelab::render::RenderSettings;
+use neelab::render::{Integrator, RenderSettings};
 use neelab::scene::Scene;
 
 fn settings(width: u32, height: u32, spp: u32, max_bounces: u32) -> RenderSettings {
@@ -17,7 +17,7 @@ fn closed_box_max_bounces_are_exact() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::load(&closed_box_scene(dir.path(), 0.5, 1.0)).unwrap();
     for (bounces, expected) in [(0u32, 1.0f32), (1, 1.5), (2, 1.75), (4, 1.9375)] {
-        let s = RenderSettings { rr_start_bounce: 100, ..settings(16, 16, 2, bounces) };
+        let s = RenderSettings { rr_start_bounce: 100, integrator: Integrator::Bsdf, ..settings(16, 16, 2, bounces) };
         let (image, _) = render(&scene, s);
         for p in &image.pixels {
             for c in p {
@@ -28,20 +28,26 @@ fn closed_box_max_bounces_are_exact() {
 }
 
 /// With Russian roulette (unbiased) and many bounces the same box converges to
-/// L = Le / (1 − ρ) = 2 (less 0.5^B); checked within 4 standard errors of the image mean.
+/// L = Le / (1 − ρ) = 2 (less 0.5^(B+1)) for every unbiased integrator (every wall is a light,
+/// so NEE and MIS do real work); checked within 4 standard errors of the image mean.
 #[test]
 fn closed_box_converges_to_le_over_one_minus_albedo() {
     let dir = tempfile::tempdir().unwrap();
     let scene = Scene::load(&closed_box_scene(dir.path(), 0.5, 1.0)).unwrap();
     let bounces = 24;
-    let (image, totals) = render(&scene, settings(32, 32, 8, bounces));
     let expected = 2.0 - 0.5f64.powi(bounces as i32 + 1);
-    for c in 0..3 {
-        let (mean, se) = mean_and_standard_error(&image, c);
-        assert!(se > 0.0, "roulette must make the estimate noisy");
-        assert!((mean - expected).abs() < 4.0 * se, "channel {c}: {mean} ± {se}, expected {expected}");
+    for integrator in [Integrator::Bsdf, Integrator::Nee, Integrator::Mis] {
+        let r = render_with_variance(&scene, RenderSettings { integrator, ..settings(32, 32, 8, bounces) });
+        let z = image_z(&r, &vec![[expected; 3]; 32 * 32]);
+        assert!(z.abs() < 4.0, "{}: z = {z:.2}, mean {:?}, expected {expected}", integrator.name(), r.mean.mean());
+        assert!(r.totals.rays_traced > 32 * 32 * 8 * 3);
     }
-    assert!(totals.rays_traced > 32 * 32 * 8 * 3);
+    // Double counting is visible here too: every bounce's direct light counts twice.
+    let r = render_with_variance(
+        &scene,
+        RenderSettings { integrator: Integrator::NeeBsdf, ..settings(32, 32, 8, bounces) },
+    );
+    assert!(image_z(&r, &vec![[expected; 3]; 32 * 32]) > 10.0, "nee+bsdf must overshoot");
 }
 
 #[test]

@@ -140,6 +140,59 @@ fn warps_match_their_cpu_twins() {
     }
 }
 
+/// The device's samples themselves, not just their agreement with the twin: a chi-square test
+/// of GPU spherical-triangle and environment samples against the pdfs.
+#[test]
+fn device_samples_pass_chi_square() {
+    use neelab::sampling::chi2::chi2_test_sphere;
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let n = 200_000;
+    let (v0, v1, v2) = triangle(&f.lights, 0);
+    let omega = spherical_triangle_solid_angle(TWIN_POINT, v0, v1, v2) as f64;
+    let dirs: Vec<Vec3> = f
+        .renderer
+        .run_shader_twin("SPHERICAL_TRIANGLE", 0, n)
+        .unwrap()
+        .iter()
+        .map(|o| Vec3::new(o[0], o[1], o[2]))
+        .collect();
+    let inside = |w: Vec3| {
+        // Where the ray from TWIN_POINT along w meets the triangle's plane, inside the triangle.
+        let n = (v1 - v0).cross(v2 - v0);
+        let t = (v0 - TWIN_POINT).dot(n) / w.dot(n);
+        let p = TWIN_POINT + w * t - v0;
+        let (d00, d01, d11) = ((v1 - v0).dot(v1 - v0), (v1 - v0).dot(v2 - v0), (v2 - v0).dot(v2 - v0));
+        let (d20, d21) = (p.dot(v1 - v0), p.dot(v2 - v0));
+        let den = d00 * d11 - d01 * d01;
+        let (b1, b2) = ((d11 * d20 - d01 * d21) / den, (d00 * d21 - d01 * d20) / den);
+        t > 0.0 && b1 >= -1e-4 && b2 >= -1e-4 && b1 + b2 <= 1.0 + 1e-4
+    };
+    chi2_test_sphere(&dirs, |w| if inside(w) { 1.0 / omega } else { 0.0 }, 64, 128)
+        .assert_passes("GPU spherical triangle");
+    let env = f.lights.environment.clone().unwrap();
+    let dirs: Vec<Vec3> =
+        f.renderer.run_shader_twin("ENVIRONMENT", 0, n).unwrap().iter().map(|o| Vec3::new(o[0], o[1], o[2])).collect();
+    // Directions on a texel edge may round into a black neighbour: the support is judged
+    // within 1e-4 in (u, v).
+    let support = |w: Vec3| {
+        let (u, v) = EnvironmentMap::direction_to_uv(w);
+        [(0.0, 0.0), (1e-4, 0.0), (-1e-4, 0.0), (0.0, 1e-4), (0.0, -1e-4)]
+            .iter()
+            .map(|(du, dv)| {
+                env.pdf_solid_angle(neelab::lights::uv_to_direction((u + du).rem_euclid(1.0), (v + dv).clamp(0.0, 1.0)))
+            })
+            .fold(0.0f32, f32::max) as f64
+    };
+    chi2_test_sphere(
+        &dirs,
+        |w| if env.pdf_solid_angle(w) > 0.0 { env.pdf_solid_angle(w) as f64 } else { support(w).min(1e-30) },
+        32,
+        64,
+    )
+    .assert_passes("GPU environment");
+}
+
 #[test]
 fn bsdf_sampling_matches_its_cpu_twin() {
     let dir = tempfile::tempdir().unwrap();

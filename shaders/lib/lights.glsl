@@ -55,7 +55,8 @@ float environment_pdf_solid_angle(vec3 d) {
 #ifdef FEATURE_ENV_MAP
     uint w = frame.env_width, h = frame.env_height;
     vec2 uv = env_direction_to_uv(d);
-    float sin_theta = sin(uv.y * PI);
+    // sin θ from the direction itself: sin(acos(y)) loses precision at the poles.
+    float sin_theta = length(d.xz);
     if (sin_theta <= 0.0) return 0.0;
     uint i = min(uint(uv.x * float(w)), w - 1u);
     uint j = min(uint(uv.y * float(h)), h - 1u);

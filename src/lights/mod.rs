@@ -6,7 +6,7 @@
 mod environment;
 mod selection;
 
-pub use environment::EnvironmentDistribution;
+pub use environment::{uv_to_direction, EnvironmentDistribution};
 pub use selection::{LightSamplerKind, LightSelection, ShadingContext};
 
 use crate::gpu_types::{GpuLight, LIGHT_DIRECTIONAL, LIGHT_ENVIRONMENT, LIGHT_POINT, LIGHT_SPOT, LIGHT_TRIANGLE};

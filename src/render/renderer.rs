@@ -59,7 +59,6 @@ pub struct Renderer {
     scene: GpuScene,
     features: ShaderFeatures,
     camera: Camera,
-    scene_extent: f32,
     environment: Environment,
     light_count: u32,
     environment_light: u32,
@@ -109,7 +108,6 @@ impl Renderer {
             scene: gpu_scene,
             features: scene.features(),
             camera: scene.camera_or_default(),
-            scene_extent: scene.extent(),
             environment: scene.environment.clone(),
             light_count: light_list.lights.len() as u32,
             environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
@@ -261,7 +259,7 @@ impl Renderer {
             width: s.width,
             height: s.height,
             rr_start_bounce: s.rr_start_bounce,
-            ray_offset: s.ray_offset * self.scene_extent,
+            ray_offset: s.ray_offset,
             env_color: env_color.to_array(),
             env_scale,
             env_width,
@@ -291,15 +289,18 @@ impl Renderer {
         defines.push((format!("TWIN_{routine}"), "1".into()));
         let key = VariantKey { raygen: TWIN_RAYGEN, defines };
         self.ensure_pipeline(&key)?;
+        // Launch i is (i mod width, i / width) of a 2D launch within the resolution limit.
         let mut s = self.settings.clone();
-        (s.width, s.height) = (count, 1);
+        s.width = count.clamp(1, 4096);
+        s.height = count.div_ceil(s.width);
+        let (w, h) = (s.width, s.height);
         self.set_settings(s)?;
         let push = GpuPassConstants { first_sample: parameter, sample_count: 1 };
         let pipeline = &self.pipelines[&key];
         let descriptors = &self.descriptors;
-        self.device
-            .submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), count, 1))?;
-        let out: Vec<[f32; 8]> = self.accumulation.read()?;
+        self.device.submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h))?;
+        let mut out: Vec<[f32; 8]> = self.accumulation.read()?;
+        out.truncate(count as usize);
         self.reset()?;
         Ok(out)
     }

@@ -60,7 +60,7 @@ pub enum TriangleSampling {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OffsetMode {
-    /// p + n × (shadow offset × scene extent).
+    /// p + n × shadow offset (world units).
     Fixed,
     /// The floating-point-error-aware offset of Wächter & Binder (Ray Tracing Gems, ch. 6):
     /// a few ulps along n, scale-independent; the shadow offset setting is unused.
@@ -128,8 +128,11 @@ pub struct RenderSettings {
     pub samples_per_pass: u32,
     /// Russian roulette applies after this many scattering events.
     pub rr_start_bounce: u32,
-    /// Ray origin offset along the geometric normal, relative to the scene extent (the
-    /// bounding-box diagonal): world offset = ray_offset × extent.
+    /// Ray origin offset along the geometric normal in world units (`OffsetMode::Fixed`).
+    /// Absolute, as NEE-NOTES states it: an offset is a length, and its bias is one too —
+    /// BSDF rays leaving from 1e-3 above a floor see a light 1 m overhead 0.2% larger
+    /// (tests/nee.rs measured exactly that with an extent-relative offset). Scenes at other
+    /// scales set it, or use `OffsetMode::Robust`.
     pub ray_offset: f32,
     /// Shadow rays end at distance × (1 − tmax_epsilon).
     pub tmax_epsilon: f32,

@@ -28,7 +28,7 @@ impl Chi2Outcome {
 }
 
 /// Tests 2D samples on [0,1]² against `pdf` (density per unit area of the square), on a
-/// `nx × ny` grid with the expected counts integrated by 24×24 midpoint quadrature per bin.
+/// `nx × ny` grid with the expected counts integrated by adaptive midpoint quadrature per bin.
 pub fn chi2_test_unit_square(samples: &[[f64; 2]], pdf: impl Fn([f64; 2]) -> f64, nx: usize, ny: usize) -> Chi2Outcome {
     let in_support: Vec<bool> = samples.iter().map(|s| pdf(*s) > 0.0).collect();
     chi2_grid(samples, &in_support, pdf, nx, ny)
@@ -57,22 +57,36 @@ fn chi2_grid(
         let iy = ((s[1] * ny as f64) as usize).min(ny - 1);
         observed[iy * nx + ix] += 1.0;
     }
-    // Midpoint quadrature per bin, fine enough that bins cut by the edge of a discontinuous
-    // support get expected counts accurate to well under a percent.
-    const Q: usize = 24;
+    // Midpoint quadrature per bin: 8×8 where the pdf is smooth over the bin, 64×64 where it
+    // varies by more than 0.1% (edges of a support, texel edges of an environment map), so
+    // bins cut by a discontinuity still get expected counts accurate to well under a percent.
     let n = samples.len() as f64;
+    let bin_integral = |ix: usize, iy: usize, q: usize| -> (f64, f64, f64) {
+        let (mut sum, mut lo, mut hi) = (0.0f64, f64::INFINITY, f64::NEG_INFINITY);
+        for qy in 0..q {
+            for qx in 0..q {
+                let x = (ix as f64 + (qx as f64 + 0.5) / q as f64) / nx as f64;
+                let y = (iy as f64 + (qy as f64 + 0.5) / q as f64) / ny as f64;
+                let p = pdf([x, y]);
+                sum += p;
+                lo = lo.min(p);
+                hi = hi.max(p);
+            }
+        }
+        (sum / (q * q) as f64, lo, hi)
+    };
+    let coarse: Vec<(f64, f64, f64)> = (0..nx * ny).map(|k| bin_integral(k % nx, k / nx, 8)).collect();
     let mut expected = vec![0.0f64; nx * ny];
     for iy in 0..ny {
         for ix in 0..nx {
-            let mut integral = 0.0;
-            for qy in 0..Q {
-                for qx in 0..Q {
-                    let x = (ix as f64 + (qx as f64 + 0.5) / Q as f64) / nx as f64;
-                    let y = (iy as f64 + (qy as f64 + 0.5) / Q as f64) / ny as f64;
-                    integral += pdf([x, y]);
-                }
+            let (mut mean, lo, hi) = coarse[iy * nx + ix];
+            // A bin the coarse grid saw as empty may still hold a sliver of a neighbour's support.
+            let neighbour_nonzero = (iy.saturating_sub(1)..(iy + 2).min(ny))
+                .any(|y| (ix.saturating_sub(1)..(ix + 2).min(nx)).any(|x| coarse[y * nx + x].2 > 0.0));
+            if hi - lo > 1e-3 * hi || (hi == 0.0 && neighbour_nonzero) {
+                mean = bin_integral(ix, iy, 64).0;
             }
-            expected[iy * nx + ix] = n * integral / (Q * Q * nx * ny) as f64;
+            expected[iy * nx + ix] = n * mean / (nx * ny) as f64;
         }
     }
     chi2_from_bins(&observed, &expected, impossible)

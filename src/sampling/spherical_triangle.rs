@@ -171,3 +171,46 @@ mod tests {
             .is_none());
     }
 }
+
+#[cfg(test)]
+mod irradiance_tests {
+    use super::*;
+    use crate::sampling::rng::Rng;
+
+    /// ∫ cos θ dω over the light by solid-angle sampling equals π × the closed-form form factor
+    /// of a rectangle (split into two triangles) above the point.
+    #[test]
+    fn solid_angle_sampling_estimates_rectangle_irradiance() {
+        let (x1, x2, z1, z2, h) = (-0.5f32, 0.5f32, -0.25f32, 0.25f32, 1.0f32);
+        let p = Vec3::new(0.1, 0.0, 0.05);
+        let quad = [Vec3::new(x1, h, z1), Vec3::new(x2, h, z1), Vec3::new(x2, h, z2), Vec3::new(x1, h, z2)];
+        let corner = |a: f64, b: f64| {
+            let (x, y) = (a / h as f64, b / h as f64);
+            let (sx, sy) = ((1.0 + x * x).sqrt(), (1.0 + y * y).sqrt());
+            (x / sx * (y / sx).atan() + y / sy * (x / sy).atan()) / (2.0 * std::f64::consts::PI)
+        };
+        let (px, pz) = (p.x as f64, p.z as f64);
+        let ff = corner(x2 as f64 - px, z2 as f64 - pz)
+            - corner(x1 as f64 - px, z2 as f64 - pz)
+            - corner(x2 as f64 - px, z1 as f64 - pz)
+            + corner(x1 as f64 - px, z1 as f64 - pz);
+        let mut rng = Rng::new(1, 1, 1);
+        let n = 400_000;
+        let mut total = 0.0f64;
+        let mut var = 0.0f64;
+        for tri in [[quad[0], quad[1], quad[2]], [quad[0], quad[2], quad[3]]] {
+            let (mut s, mut s2) = (0.0f64, 0.0f64);
+            for _ in 0..n {
+                let (w, pdf) = sample_spherical_triangle(rng.next_2d(), p, tri[0], tri[1], tri[2]).unwrap();
+                let v = (w.y.max(0.0) / pdf) as f64;
+                s += v;
+                s2 += v * v;
+            }
+            let m = s / n as f64;
+            total += m;
+            var += (s2 / n as f64 - m * m) / n as f64;
+        }
+        let expected = std::f64::consts::PI * ff;
+        assert!((total - expected).abs() < 4.0 * var.sqrt(), "{total} ± {} vs {expected}", var.sqrt());
+    }
+}

@@ -221,12 +221,6 @@ impl Scene {
         }
     }
 
-    /// Length of the bounds' diagonal: the scene scale that relative epsilons multiply.
-    pub fn extent(&self) -> f32 {
-        let (lo, hi) = self.bounds();
-        (hi - lo).length().max(1e-6)
-    }
-
     /// The camera to render with: the file's, or one that frames the bounds from +Z.
     pub fn camera_or_default(&self) -> Camera {
         self.camera.clone().unwrap_or_else(|| Camera::framing(self.bounds()))

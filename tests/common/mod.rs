@@ -25,16 +25,64 @@ pub fn device() -> Arc<Device> {
 
 /// Renders to completion; fails on any validation message or non-finite sample.
 pub fn render(scene: &Scene, settings: RenderSettings) -> (Image, RenderTotals) {
+    let r = render_with_variance(scene, settings);
+    (r.mean, r.totals)
+}
+
+/// A finished render: per-pixel means and sample variances.
+pub struct Rendered {
+    pub mean: Image,
+    pub variance: Image,
+    pub totals: RenderTotals,
+}
+
+impl Rendered {
+    pub fn estimate(&self) -> neelab::stats::Estimate<'_> {
+        neelab::stats::Estimate { mean: &self.mean, variance: &self.variance, spp: self.totals.spp }
+    }
+}
+
+pub fn render_with_variance(scene: &Scene, settings: RenderSettings) -> Rendered {
     let device = device();
     let mut renderer = Renderer::new(&device, scene, settings, ShaderSources::default()).unwrap();
     while !renderer.is_complete() {
         renderer.render_pass().unwrap();
     }
-    let image = renderer.image().unwrap();
+    let (mean, variance) = renderer.image_with_variance().unwrap();
     let totals = renderer.totals();
     assert_eq!(device.validation_error_count(), 0, "validation: {:?}", device.validation().map(|v| v.messages()));
     assert_eq!(totals.nonfinite_samples, 0, "non-finite samples");
-    (image, totals)
+    Rendered { mean, variance, totals }
+}
+
+/// z of the whole image against per-pixel expectations: Σ(pixel − expected) over pixels and
+/// channels divided by its standard error (from the per-pixel sample variances).
+pub fn image_z(r: &Rendered, expected: &[[f64; 3]]) -> f64 {
+    let (mut diff, mut var) = (0.0f64, 0.0f64);
+    for ((m, v), e) in r.mean.pixels.iter().zip(&r.variance.pixels).zip(expected) {
+        for c in 0..3 {
+            diff += m[c] as f64 - e[c];
+            var += v[c] as f64 / r.totals.spp as f64;
+        }
+    }
+    if var > 0.0 {
+        diff / var.sqrt()
+    } else if diff.abs() < 1e-6 * expected.len() as f64 {
+        0.0 // a noise-free estimator (e.g. BSDF sampling in a white furnace) that is exact
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The camera ray through image position (x, y) in pixels (row 0 at the top), as the raygen
+/// shader computes it.
+pub fn camera_ray(cam: &neelab::scene::Camera, width: u32, height: u32, x: f32, y: f32) -> glam::Vec3 {
+    let (fwd, right, up) = cam.basis().unwrap();
+    let t = (0.5 * cam.vfov.to_radians()).tan();
+    let aspect = width as f32 / height as f32;
+    let nx = x / width as f32 * 2.0 - 1.0;
+    let ny = y / height as f32 * 2.0 - 1.0;
+    (fwd + nx * aspect * t * right - ny * t * up).normalize()
 }
 
 /// A closed cube [−1, 1]³ facing inwards, every face Lambert `albedo` emitting `emission`,

@@ -1,0 +1,121 @@
+//! Statistics for tests that must be able to fail: normal tail probabilities, Šidák-corrected
+//! thresholds and per-block Z-tests between images with per-pixel variances (as Mitsuba 3's
+//! render tests do).
+#![forbid(unsafe_code)]
+
+use crate::output::Image;
+
+/// Complementary error function (Numerical Recipes `erfcc`, fractional error < 1.2e-7).
+pub fn erfc(x: f64) -> f64 {
+    let z = x.abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.265_512_23
+            + t * (1.000_023_68
+                + t * (0.374_091_96
+                    + t * (0.096_784_18
+                        + t * (-0.186_288_06
+                            + t * (0.278_868_07
+                                + t * (-1.135_203_98
+                                    + t * (1.488_515_87 + t * (-0.822_152_23 + t * 0.170_872_77)))))))))
+            .exp();
+    if x >= 0.0 {
+        r
+    } else {
+        2.0 - r
+    }
+}
+
+/// P(|Z| > z) for a standard normal Z.
+pub fn two_sided_p(z: f64) -> f64 {
+    erfc(z.abs() / std::f64::consts::SQRT_2)
+}
+
+/// The |z| above which one of `tests` independent two-sided tests fails at family-wise level
+/// `alpha` (Šidák: per-test level 1 − (1 − α)^(1/n)).
+pub fn sidak_z_threshold(alpha: f64, tests: usize) -> f64 {
+    let per_test = 1.0 - (1.0 - alpha).powf(1.0 / tests.max(1) as f64);
+    let (mut lo, mut hi) = (0.0f64, 40.0f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if two_sided_p(mid) > per_test {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// A render's estimate: per-pixel means, per-pixel sample variances and the samples per pixel.
+pub struct Estimate<'a> {
+    pub mean: &'a Image,
+    pub variance: &'a Image,
+    pub spp: u32,
+}
+
+/// The outcome of [`block_z_test`].
+#[derive(Debug, Clone)]
+pub struct BlockTest {
+    /// z of every block (row-major over blocks), channel-summed (luminance-free: R+G+B).
+    pub z: Vec<f64>,
+    pub threshold: f64,
+}
+
+impl BlockTest {
+    pub fn passed(&self) -> bool {
+        self.z.iter().all(|z| z.abs() < self.threshold)
+    }
+
+    pub fn max_abs_z(&self) -> f64 {
+        self.z.iter().fold(0.0, |m, z| m.max(z.abs()))
+    }
+}
+
+/// Compares two independent estimates of the same image per `block × block` pixels: for each
+/// block, z = (Σ a − Σ b) / sqrt(Σ var_a/spp_a + Σ var_b/spp_b) over its pixels and channels,
+/// against the Šidák threshold for the number of blocks at level `alpha`.
+pub fn block_z_test(a: &Estimate, b: &Estimate, block: u32, alpha: f64) -> BlockTest {
+    assert_eq!((a.mean.width, a.mean.height), (b.mean.width, b.mean.height), "image sizes differ");
+    let (bw, bh) = (a.mean.width.div_ceil(block), a.mean.height.div_ceil(block));
+    let mut z = Vec::with_capacity((bw * bh) as usize);
+    for by in 0..bh {
+        for bx in 0..bw {
+            let (mut diff, mut var) = (0.0f64, 0.0f64);
+            for y in by * block..((by + 1) * block).min(a.mean.height) {
+                for x in bx * block..((bx + 1) * block).min(a.mean.width) {
+                    let (ma, mb, va, vb) =
+                        (a.mean.pixel(x, y), b.mean.pixel(x, y), a.variance.pixel(x, y), b.variance.pixel(x, y));
+                    for c in 0..3 {
+                        diff += ma[c] as f64 - mb[c] as f64;
+                        var += va[c] as f64 / a.spp as f64 + vb[c] as f64 / b.spp as f64;
+                    }
+                }
+            }
+            z.push(if var > 0.0 {
+                diff / var.sqrt()
+            } else if diff == 0.0 {
+                0.0
+            } else {
+                f64::INFINITY
+            });
+        }
+    }
+    let threshold = sidak_z_threshold(alpha, z.len());
+    BlockTest { z, threshold }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn normal_tails_and_sidak() {
+        assert!((two_sided_p(1.959_964) - 0.05).abs() < 1e-6);
+        assert!((two_sided_p(0.0) - 1.0).abs() < 1e-6);
+        assert!((sidak_z_threshold(0.05, 1) - 1.959_964).abs() < 1e-4);
+        // Stricter with more tests.
+        assert!(sidak_z_threshold(0.01, 64) > sidak_z_threshold(0.01, 1));
+        assert!((sidak_z_threshold(0.01, 64) - 3.775).abs() < 0.01);
+    }
+}
