@@ -57,7 +57,7 @@ pub struct Estimate<'a> {
 /// The outcome of [`block_z_test`].
 #[derive(Debug, Clone)]
 pub struct BlockTest {
-    /// z of every block (row-major over blocks), channel-summed (luminance-free: R+G+B).
+    /// z of every (block, channel): index (block_y × blocks_x + block_x) × 3 + channel.
     pub z: Vec<f64>,
     pub threshold: f64,
 }
@@ -72,33 +72,35 @@ impl BlockTest {
     }
 }
 
-/// Compares two independent estimates of the same image per `block × block` pixels: for each
-/// block, z = (Σ a − Σ b) / sqrt(Σ var_a/spp_a + Σ var_b/spp_b) over its pixels and channels,
-/// against the Šidák threshold for the number of blocks at level `alpha`.
+/// Compares two independent estimates of the same image per `block × block` pixels and per
+/// channel: z = (Σ a − Σ b) / sqrt(Σ var_a/spp_a + Σ var_b/spp_b) over the block's pixels,
+/// against the Šidák threshold for (blocks × 3) tests at level `alpha`. Channels are tested
+/// separately because they are strongly correlated (one path carries all three): a sum over
+/// channels with per-channel variances would underestimate its variance up to threefold.
+/// Šidák stays valid (conservative) for such positively dependent two-sided tests.
 pub fn block_z_test(a: &Estimate, b: &Estimate, block: u32, alpha: f64) -> BlockTest {
     assert_eq!((a.mean.width, a.mean.height), (b.mean.width, b.mean.height), "image sizes differ");
     let (bw, bh) = (a.mean.width.div_ceil(block), a.mean.height.div_ceil(block));
-    let mut z = Vec::with_capacity((bw * bh) as usize);
+    let mut z = Vec::with_capacity((bw * bh * 3) as usize);
     for by in 0..bh {
         for bx in 0..bw {
-            let (mut diff, mut var) = (0.0f64, 0.0f64);
-            for y in by * block..((by + 1) * block).min(a.mean.height) {
-                for x in bx * block..((bx + 1) * block).min(a.mean.width) {
-                    let (ma, mb, va, vb) =
-                        (a.mean.pixel(x, y), b.mean.pixel(x, y), a.variance.pixel(x, y), b.variance.pixel(x, y));
-                    for c in 0..3 {
-                        diff += ma[c] as f64 - mb[c] as f64;
-                        var += va[c] as f64 / a.spp as f64 + vb[c] as f64 / b.spp as f64;
+            for c in 0..3 {
+                let (mut diff, mut var) = (0.0f64, 0.0f64);
+                for y in by * block..((by + 1) * block).min(a.mean.height) {
+                    for x in bx * block..((bx + 1) * block).min(a.mean.width) {
+                        diff += a.mean.pixel(x, y)[c] as f64 - b.mean.pixel(x, y)[c] as f64;
+                        var += a.variance.pixel(x, y)[c] as f64 / a.spp as f64
+                            + b.variance.pixel(x, y)[c] as f64 / b.spp as f64;
                     }
                 }
+                z.push(if var > 0.0 {
+                    diff / var.sqrt()
+                } else if diff == 0.0 {
+                    0.0
+                } else {
+                    f64::INFINITY
+                });
             }
-            z.push(if var > 0.0 {
-                diff / var.sqrt()
-            } else if diff == 0.0 {
-                0.0
-            } else {
-                f64::INFINITY
-            });
         }
     }
     let threshold = sidak_z_threshold(alpha, z.len());

@@ -55,15 +55,14 @@ pub fn render_with_variance(scene: &Scene, settings: RenderSettings) -> Rendered
     Rendered { mean, variance, totals }
 }
 
-/// z of the whole image against per-pixel expectations: Σ(pixel − expected) over pixels and
-/// channels divided by its standard error (from the per-pixel sample variances).
+/// z of the whole image against per-pixel expectations, on the green channel (the test scenes
+/// are grey; channels of one path are correlated, so they are not summed): Σ(pixel − expected)
+/// over pixels divided by its standard error from the per-pixel sample variances.
 pub fn image_z(r: &Rendered, expected: &[[f64; 3]]) -> f64 {
     let (mut diff, mut var) = (0.0f64, 0.0f64);
     for ((m, v), e) in r.mean.pixels.iter().zip(&r.variance.pixels).zip(expected) {
-        for c in 0..3 {
-            diff += m[c] as f64 - e[c];
-            var += v[c] as f64 / r.totals.spp as f64;
-        }
+        diff += m[1] as f64 - e[1];
+        var += v[1] as f64 / r.totals.spp as f64;
     }
     if var > 0.0 {
         diff / var.sqrt()

@@ -1,0 +1,66 @@
+//! Cross-technique agreement per 8×8 block (Z-test with a Šidák-corrected level, per-pixel
+//! variances from the renders): unbiased integrators agree, the biased ones are caught.
+mod common;
+
+use common::*;
+use neelab::render::{Integrator, RenderSettings};
+use neelab::scene::{ObjWriter, Scene};
+use neelab::stats::block_z_test;
+
+const ALPHA: f64 = 0.01;
+const BLOCK: u32 = 8;
+
+fn settings(integrator: Integrator, spp: u32, seed: u32) -> RenderSettings {
+    RenderSettings { width: 48, height: 48, spp, max_bounces: 4, integrator, seed, ..RenderSettings::default() }
+}
+
+/// The default box with a mirror panel on the left wall that shows the light and throws its
+/// reflection on the floor.
+fn mirror_scene(dir: &std::path::Path) -> Scene {
+    let mut obj = ObjWriter::default();
+    obj.object("mirror", "mirror");
+    obj.quad([[-0.99, 0.2, -0.9], [-0.99, 0.2, 0.6], [-0.99, 1.8, 0.6], [-0.99, 1.8, -0.9]], [1.0, 0.0, 0.0]);
+    write(dir, "mirror.obj", &obj.finish("", "mirror.mtl"));
+    write(dir, "mirror.mtl", "newmtl mirror\nKs 0.9 0.9 0.9\nillum 5\n");
+    let cornell = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/cornell/cornell.obj");
+    let toml = format!(
+        "[camera]\nfrom = [0.0, 1.0, 3.9]\nto = [0.0, 1.0, 0.0]\nvfov = 38\n[[mesh]]\npath = {:?}\n[[mesh]]\npath = \"mirror.obj\"\n",
+        cornell.display().to_string()
+    );
+    Scene::load(&write(dir, "mirror.toml", &toml)).unwrap()
+}
+
+#[test]
+fn bsdf_and_mis_agree_on_the_default_scene_and_nee_bsdf_does_not() {
+    let scene = Scene::load_default().unwrap();
+    let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
+    let bsdf = render_with_variance(&scene, settings(Integrator::Bsdf, 512, 2));
+    let t = block_z_test(&bsdf.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(t.passed(), "bsdf vs mis: max |z| {:.2} ≥ {:.2}", t.max_abs_z(), t.threshold);
+    // Diffuse scene: NEE alone is unbiased too.
+    let nee = render_with_variance(&scene, settings(Integrator::Nee, 128, 3));
+    let t = block_z_test(&nee.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(t.passed(), "nee vs mis on a diffuse scene: max |z| {:.2} ≥ {:.2}", t.max_abs_z(), t.threshold);
+    let doubled = render_with_variance(&scene, settings(Integrator::NeeBsdf, 64, 4));
+    let t = block_z_test(&doubled.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(!t.passed(), "nee+bsdf double counts and must be caught (max |z| {:.2})", t.max_abs_z());
+    let ratio = doubled.mean.mean()[0] / reference.mean.mean()[0];
+    assert!(ratio > 1.3, "nee+bsdf adds a second copy of every direct contribution: ratio {ratio:.3}");
+}
+
+#[test]
+fn mirror_scene_bsdf_and_mis_agree_and_nee_is_biased() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = mirror_scene(dir.path());
+    assert!(scene.features().mirror);
+    let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
+    let bsdf = render_with_variance(&scene, settings(Integrator::Bsdf, 512, 2));
+    let t = block_z_test(&bsdf.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(t.passed(), "bsdf vs mis with a mirror: max |z| {:.2} ≥ {:.2}", t.max_abs_z(), t.threshold);
+    // NEE-only never counts emission reached through the mirror: blocks showing the mirrored
+    // light (and its caustic on the floor) come out darker.
+    let nee = render_with_variance(&scene, settings(Integrator::Nee, 128, 3));
+    let t = block_z_test(&nee.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(!t.passed(), "nee must be caught missing mirror reflections of the light");
+    assert!(t.z.iter().fold(0.0f64, |m, z| m.min(*z)) < -t.threshold, "nee is biased low, not high");
+}
