@@ -25,7 +25,11 @@ fn hard_scene(dir: &std::path::Path) -> Scene {
     obj.object("mirror", "mirror");
     obj.quad([[-1.5, 0.0, -1.0], [-1.5, 0.0, 1.0], [-1.5, 1.0, 1.0], [-1.5, 1.0, -1.0]], [1.0, 0.0, 0.0]);
     write(dir, "hard.obj", &obj.finish("", "hard.mtl"));
-    write(dir, "hard.mtl", "newmtl floor\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.5 0.5 0.5\nKe 20 20 20\nnewmtl mirror\nKs 1 1 1\nillum 3\n");
+    write(
+        dir,
+        "hard.mtl",
+        "newmtl floor\nKd 0.7 0.7 0.7\nnewmtl lamp\nKd 0.5 0.5 0.5\nKe 20 20 20\nnewmtl mirror\nKs 1 1 1\nillum 3\n",
+    );
     let toml = write(
         dir,
         "hard.toml",
@@ -55,7 +59,10 @@ fn hard_cases_stay_finite_for_every_technique() {
                 };
                 // `render` asserts zero non-finite samples and zero validation messages.
                 let (image, _) = render(&scene, s);
-                assert!(image.pixels.iter().flatten().all(|c| c.is_finite() && *c >= 0.0), "{integrator:?} {triangle_sampling:?} {offset_mode:?}");
+                assert!(
+                    image.pixels.iter().flatten().all(|c| c.is_finite() && *c >= 0.0),
+                    "{integrator:?} {triangle_sampling:?} {offset_mode:?}"
+                );
             }
         }
     }

@@ -2,9 +2,12 @@
 //!
 //! - `test [ARGS…]`: the whole test suite with Vulkan validation on and required
 //!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`).
+//! - `bench [--scene PATH] [--size N] [--reference-spp N] [--spp A,B,C]`: error vs time of
+//!   every integrator (see `bench.rs`); report in `target/bench/nee.md`.
 //! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
 //!   `xtask/src/assets.rs` (`--check`: fails if the committed files differ).
 mod assets;
+mod bench;
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
@@ -36,6 +39,7 @@ fn main() -> Result<()> {
             cmd.env("NEELAB_VALIDATION", "1").env("NEELAB_REQUIRE_VALIDATION", "1");
             run(cmd)
         }
+        Some("bench") => bench::bench(&root, &bench::BenchOptions::parse(&args[1..])?),
         Some("gen-assets") => {
             let check = args.iter().any(|a| a == "--check");
             let differing = assets::write_all(&root.join("assets"), check)?;
@@ -45,7 +49,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         _ => {
-            eprintln!("usage: cargo xtask <test [cargo test args…] | gen-assets [--check]>");
+            eprintln!("usage: cargo xtask <test [cargo test args…] | bench [options] | gen-assets [--check]>");
             std::process::exit(2);
         }
     }
