@@ -277,8 +277,11 @@ fn main() -> ExitCode {
         Some(Command::Render(args)) => render(args),
         Some(Command::Info { scene }) => info(scene),
         Some(Command::Devices) => devices(),
-        // Until the inspector exists: render the default scene.
-        None => render(RenderArgs::default_render()),
+        // Until the inspector exists: exactly `neelab render`.
+        None => match Cli::parse_from(["neelab", "render"]).command {
+            Some(Command::Render(args)) => render(args),
+            _ => unreachable!("`neelab render` parses as the render command"),
+        },
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -286,22 +289,5 @@ fn main() -> ExitCode {
             eprintln!("error: {}", f.message);
             ExitCode::from(f.code)
         }
-    }
-}
-
-impl RenderArgs {
-    /// `neelab render` with every default.
-    fn default_render() -> RenderArgs {
-        RenderArgs::parse_from(["render"])
-    }
-}
-
-impl Parser for RenderArgs {}
-impl clap::CommandFactory for RenderArgs {
-    fn command() -> clap::Command {
-        Self::augment_args(clap::Command::new("render"))
-    }
-    fn command_for_update() -> clap::Command {
-        Self::augment_args_for_update(clap::Command::new("render"))
     }
 }
