@@ -17,6 +17,8 @@ layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { 
 layout(set = 0, binding = BINDING_LIGHT_CDF, scalar) readonly buffer LightCdfBlock { float light_cdf[]; };
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
+// AOV_COUNT vec4 per pixel (see lib/aov.glsl).
+layout(set = 0, binding = BINDING_AOV_ACCUMULATION, scalar) buffer AovAccumulationBlock { vec4 aov_accumulation[]; };
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

@@ -1,7 +1,8 @@
 #version 460
 // Camera rays and the integrator. One launch = `pass.sample_count` samples per pixel,
-// accumulated into `accumulation`: per pixel [sum of radiance, finite-sample count] and
-// [sum of squared radiance, 0] (for the per-pixel variance).
+// accumulated into `accumulation` with Welford's method: per pixel [running mean of the
+// radiance, finite-sample count] and [M2 (sum of squared deviations), non-finite count].
+// Every contribution is also reported to the AOVs (lib/aov.glsl; compiled out when unused).
 //
 // Integrators (compile-time, one pipeline variant each):
 //   INTEGRATOR_BSDF      pure path tracing: emission counts only when a path hits an emitter
@@ -18,6 +19,7 @@
 #include "lib/environment.glsl"
 #include "lib/lights.glsl"
 #include "lib/mis.glsl"
+#include "lib/aov.glsl"
 
 #if defined(INTEGRATOR_NEE) || defined(INTEGRATOR_NEE_BSDF) || defined(INTEGRATOR_MIS)
 #define USE_NEE
@@ -59,46 +61,89 @@ bool shadow_ray_unoccluded(vec3 origin, vec3 direction, float tmax) {
     return shadow_visible != 0u;
 }
 
-// One NEE sample at a non-delta vertex: f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS.
-vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, vec3 position, vec3 ng,
-                     inout Rng rng, inout uint rays) {
+#ifdef AOV_SHADOW_CLASS
+// What blocked an occluded shadow ray: a probe with the closest-hit shader finds the nearest
+// occluder (it overwrites `payload`, which the caller has copied).
+uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_instance, uint own_primitive,
+                              GpuLight l, vec3 light_point, float light_distance) {
+    traceRayEXT(tlas, gl_RayFlagsOpaqueEXT, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, tmax, PAYLOAD_PATH);
+    if (payload.hit == 0u) return SHADOW_HIT_OCCLUDER; // cannot happen: the shadow ray hit something
+    if (payload.instance == own_instance && payload.primitive == own_primitive) return SHADOW_HIT_OWN_TRIANGLE;
+    if (l.kind == LIGHT_TRIANGLE && payload.instance == l.instance && payload.primitive == l.primitive) return SHADOW_HIT_LIGHT_TRIANGLE;
+    if (light_distance < RAY_TMAX && distance(payload.position, light_point) <= 2.0 * frame.tmax_epsilon * light_distance)
+        return SHADOW_HIT_NEAR_LIGHT;
+    return SHADOW_HIT_OCCLUDER;
+}
+#endif
+
+// One NEE sample at a non-delta vertex after `scatterings` scattering events:
+// f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS. Returns the weighted contribution
+// (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
+vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPayload hit, vec3 ng,
+                     vec3 throughput, uint scatterings, inout Rng rng, inout uint rays) {
     float u_select = rng_next(rng);
     vec2 u_light = rng_next_2d(rng);
     if (frame.light_count == 0u) return vec3(0.0);
     float pmf;
     uint index = light_select(u_select, pmf);
+    if (scatterings == 0u) aov_light_id(index);
     LightSample ls;
-    if (!(pmf > 0.0) || !sample_light(index, position, u_light, ls)) return vec3(0.0);
+    if (!(pmf > 0.0) || !sample_light(index, hit.position, u_light, ls)) return vec3(0.0);
     // The light must lie on the side of the surface the path arrived on.
     if (dot(ls.wi, ng) <= 0.0) return vec3(0.0);
     vec3 wi_local = frame_to_local(shading, ls.wi);
     vec3 f = bsdf_eval(material, wo_local, wi_local);
     if (!(max3(f) > 0.0)) return vec3(0.0);
     float light_pdf = pmf * ls.pdf;
+    float bsdf_pdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
+
+    // --- MIS weight (delta lights cannot be hit by BSDF sampling: weight 1) ---
+#ifdef INTEGRATOR_MIS
+    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf);
+#else
+    float w = 1.0;
+#endif
+    // --- MIS audit: recompute both weights the way the BSDF-hit side would ---
+    float audit = -1.0;
+#ifdef AOV_MIS_AUDIT
+    if (!ls.is_delta) {
+        GpuLight l = lights[index];
+        float light_pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (l.kind == LIGHT_TRIANGLE
+            ? triangle_light_pdf_solid_angle(l, hit.position, hit.position + ls.wi * ls.distance)
+            : environment_pdf_solid_angle(ls.wi));
+        audit = abs(mis_weight(light_pdf, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
+    }
+#endif
+
     // --- shadow ray: from the offset origin towards the light point, stopping short of it
     // by tmax_epsilon (the offset must not carry it past the light) ---
-    vec3 origin = offset_ray_origin(position, ng);
+    vec3 origin = offset_ray_origin(hit.position, ng);
     vec3 shadow_dir = ls.wi;
     float tmax = RAY_TMAX;
     if (ls.distance < RAY_TMAX) {
-        vec3 to_light = position + ls.wi * ls.distance - origin;
+        vec3 to_light = hit.position + ls.wi * ls.distance - origin;
         float len = length(to_light);
         shadow_dir = to_light / len;
         tmax = len * (1.0 - frame.tmax_epsilon);
     }
     rays += 1u;
-    if (!shadow_ray_unoccluded(origin, shadow_dir, tmax)) return vec3(0.0);
-#ifdef INTEGRATOR_MIS
-    // A delta light cannot be hit by BSDF sampling: weight 1.
-    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, wi_local));
-#else
-    float w = 1.0;
+    bool visible = shadow_ray_unoccluded(origin, shadow_dir, tmax);
+    aov_nee_event(w, audit, pmf, ls.pdf, visible);
+    if (!visible) {
+#ifdef AOV_SHADOW_CLASS
+        rays += 1u;
+        aov_shadow_class(classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[index],
+                                                  hit.position + ls.wi * ls.distance, ls.distance));
 #endif
-    return f * ls.radiance * (w / light_pdf);
+        return vec3(0.0);
+    }
+    vec3 unweighted = f * ls.radiance / light_pdf;
+    aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
+    return w * unweighted;
 }
 #endif
 
-vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
+vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout Rng rng, inout uint rays) {
     vec3 radiance = vec3(0.0);
     vec3 throughput = vec3(1.0);
     // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
@@ -108,25 +153,38 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
     for (uint bounce = 0u;; ++bounce) {
         traceRayEXT(tlas, gl_RayFlagsOpaqueEXT, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, RAY_TMAX, PAYLOAD_PATH);
         rays += 1u;
+        // A copy: shadow-classification probes reuse the payload.
+        PathPayload hit = payload;
 
         // --- escaped: environment found by this ray ---
-        if (payload.hit == 0u) {
+        if (hit.hit == 0u) {
+            if (bounce == 0u && first_sample) aov_first_hit(pixel_index, false, vec3(0.0), vec3(0.0), 0.0, vec3(0.0), 0u, 0u);
             float w = 1.0;
             if (bounce > 0u) {
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
                 if (!prev_delta && frame.environment_light != NO_LIGHT)
-                    light_pdf = light_pmf(frame.environment_light) * environment_pdf_solid_angle(direction);
+                    light_pdf = light_pmf(frame.environment_light) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
             }
-            radiance += throughput * payload.env_radiance * w;
+            vec3 contribution = throughput * hit.env_radiance;
+            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+            radiance += w * contribution;
             break;
         }
 
-        GpuMaterial material = materials[payload.material];
+        GpuMaterial material = materials[hit.material];
         vec3 wo = -direction;
-        bool front = dot(payload.geo_normal, wo) > 0.0;
+        bool front = dot(hit.geo_normal, wo) > 0.0;
+        vec3 ng = front ? hit.geo_normal : -hit.geo_normal;
+        vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
+        // A shading normal facing away from wo cannot shade this side: use the geometry.
+        if (dot(ns, wo) <= 0.0) ns = ng;
+        if (bounce == 0u && first_sample) {
+            vec3 albedo = material.kind == MATERIAL_MIRROR ? material.specular : material.base_color;
+            aov_first_hit(pixel_index, true, albedo, ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
+        }
 
         // --- emitter hit: emission found by this ray (front side only) ---
         if (front && max3(material.emission) > 0.0) {
@@ -134,28 +192,27 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
             if (bounce > 0u) {
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
-                if (!prev_delta && payload.light != NO_LIGHT)
-                    light_pdf = light_pmf(payload.light) * triangle_light_pdf_solid_angle(lights[payload.light], prev_position, payload.position);
+                if (!prev_delta && hit.light != NO_LIGHT)
+                    light_pdf = light_pmf(hit.light) * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
+                              * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
             }
-            radiance += throughput * material.emission * w;
+            vec3 contribution = throughput * material.emission;
+            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+            radiance += w * contribution;
         }
 
         // `bounce` scattering events happened so far.
         if (bounce >= frame.max_bounces) break;
 
-        vec3 ng = front ? payload.geo_normal : -payload.geo_normal;
-        vec3 ns = dot(payload.shading_normal, ng) < 0.0 ? -payload.shading_normal : payload.shading_normal;
-        // A shading normal facing away from wo cannot shade this side: use the geometry.
-        if (dot(ns, wo) <= 0.0) ns = ng;
         Frame shading = frame_from_normal(ns);
         vec3 wo_local = frame_to_local(shading, wo);
 
         // --- emitter sampling (NEE) ---
 #ifdef USE_NEE
         if (material.kind != MATERIAL_MIRROR) {
-            radiance += throughput * estimate_direct(material, shading, wo_local, payload.position, ng, rng, rays);
+            radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, rng, rays);
         }
 #endif
 
@@ -168,7 +225,7 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
         // Shading normals can send rays below the geometric surface: absorb them.
         if (dot(wi, ng) <= 0.0) break;
         throughput *= bs.weight;
-        prev_position = payload.position;
+        prev_position = hit.position;
         prev_bsdf_pdf = bs.pdf_solid_angle;
         prev_delta = bs.is_delta;
 
@@ -179,7 +236,7 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
             throughput /= q;
         }
 
-        origin = offset_ray_origin(payload.position, ng);
+        origin = offset_ray_origin(hit.position, ng);
         direction = wi;
     }
     return radiance;
@@ -188,27 +245,34 @@ vec3 trace_path(vec3 origin, vec3 direction, inout Rng rng, inout uint rays) {
 void main() {
     uvec2 pixel = gl_LaunchIDEXT.xy;
     uint pixel_index = pixel.y * frame.width + pixel.x;
-    vec3 sum = vec3(0.0);
-    vec3 sum_sq = vec3(0.0);
-    float accepted = 0.0;
+    vec4 mean_n = accumulation[2u * pixel_index];
+    vec4 m2_nonfinite = accumulation[2u * pixel_index + 1u];
+    vec3 mean = mean_n.rgb;
+    float n = mean_n.w;
+    vec3 m2 = m2_nonfinite.rgb;
     uint nonfinite = 0u;
     uint rays = 0u;
     for (uint s = 0u; s < pass.sample_count; ++s) {
-        Rng rng = rng_new(pixel_index, pass.first_sample + s, frame.seed);
+        uint sample_index = pass.first_sample + s;
+        Rng rng = rng_new(pixel_index, sample_index, frame.seed);
+        aov_begin_sample();
         vec2 jitter = rng_next_2d(rng);
         vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
-        vec3 l = trace_path(frame.camera_origin, direction, rng, rays);
+        vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, rng, rays);
         // Non-finite samples are dropped and counted, never averaged in silently.
         if (any(isnan(l)) || any(isinf(l))) {
             nonfinite += 1u;
         } else {
-            sum += l;
-            sum_sq += l * l;
-            accepted += 1.0;
+            // Welford: stable mean and M2 however many samples accumulate.
+            n += 1.0;
+            vec3 delta = l - mean;
+            mean += delta / n;
+            m2 += delta * (l - mean);
+            aov_commit_sample(pixel_index);
         }
     }
-    accumulation[2u * pixel_index] += vec4(sum, accepted);
-    accumulation[2u * pixel_index + 1u] += vec4(sum_sq, 0.0);
+    accumulation[2u * pixel_index] = vec4(mean, n);
+    accumulation[2u * pixel_index + 1u] = vec4(m2, m2_nonfinite.w + float(nonfinite));
     if (nonfinite > 0u) atomicAdd(counters.nonfinite_samples, nonfinite);
     atomicAdd(counters.rays_traced, rays);
 }

@@ -115,6 +115,9 @@ gpu_struct! {
         /// Light points seen at |cos θ_light| below this are rejected (their solid-angle pdf
         /// would overflow).
         pub min_light_cos: f32,
+        /// Debug switch: scales the light pdf the BSDF-hit side of MIS uses (1 = correct). A
+        /// planted inconsistency that the MIS audit and the statistical tests must catch.
+        pub debug_light_pdf_scale: f32,
     }
 }
 
@@ -194,7 +197,9 @@ gpu_struct! {
         pub cos_outer: f32,
         /// Triangle: unit front normal. Spot: axis. Directional: direction of travel.
         pub normal: [f32; 3],
-        pub _reserved: u32,
+        /// Triangle: the TLAS instance and primitive it is (for shadow-ray classification).
+        pub instance: u32,
+        pub primitive: u32,
     }
 }
 
@@ -245,6 +250,7 @@ pub mod binding {
     pub const LIGHTS: u32 = 7;
     pub const LIGHT_CDF: u32 = 8;
     pub const ENVIRONMENT_CDF: u32 = 9;
+    pub const AOV_ACCUMULATION: u32 = 10;
 }
 
 /// What kind of descriptor a binding is.
@@ -267,6 +273,7 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_LIGHTS", binding::LIGHTS, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_CDF", binding::LIGHT_CDF, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
+    ("BINDING_AOV_ACCUMULATION", binding::AOV_ACCUMULATION, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).

@@ -3,8 +3,8 @@
 use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use neelab::lights::{LightList, LightSamplerKind};
-use neelab::output::{write_exr, write_png, RenderStats};
-use neelab::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, TriangleSampling};
+use neelab::output::{write_exr, write_exr_with_aovs, write_false_colour_png, write_png, RenderStats};
+use neelab::render::{Aov, Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, TriangleSampling};
 use neelab::sampling::mis::MisHeuristic;
 use neelab::scene::{Environment, Scene};
 use neelab::shaders::ShaderSources;
@@ -84,6 +84,17 @@ struct RenderArgs {
     /// Use the ray-tracing device whose name contains NAME (see `neelab devices`).
     #[arg(long, value_name = "NAME")]
     device: Option<String>,
+    /// Also fill these AOVs (`all` or a comma-separated list) and write them as layers of
+    /// the output EXR (beauty stays R, G, B; others are `<name>.R/G/B`).
+    #[arg(long, value_name = "all|LIST")]
+    aov: Option<String>,
+    /// Write a false-colour PNG (with a scale bar) per AOV into DIR.
+    #[arg(long, value_name = "DIR")]
+    aov_png: Option<PathBuf>,
+    /// Debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is
+    /// a planted bug that `--aov mis_audit` shows).
+    #[arg(long, default_value_t = 1.0)]
+    debug_light_pdf_scale: f32,
     /// Write render statistics as JSON.
     #[arg(long, value_name = "PATH")]
     stats_json: Option<PathBuf>,
@@ -142,6 +153,12 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         triangle_sampling: args.triangle_sampling,
         mis_heuristic: args.mis_heuristic,
         offset_mode: args.offset_mode,
+        debug_light_pdf_scale: args.debug_light_pdf_scale,
+        aovs: match &args.aov {
+            Some(list) => Aov::parse_list(list).map_err(|m| Failure { message: format!("--aov: {m}"), code: 1 })?,
+            None if args.aov_png.is_some() => Aov::ALL.to_vec(),
+            None => Vec::new(),
+        },
         ..RenderSettings::resolve(&scene.render, &overrides)
     };
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
@@ -172,7 +189,19 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
             code: 1,
         });
     }
-    write_exr(&output, &image)?;
+    if settings.aovs.is_empty() {
+        write_exr(&output, &image)?;
+    } else {
+        let layers = renderer.aov_layers()?;
+        write_exr_with_aovs(&output, &image, &layers)?;
+        if let Some(dir) = &args.aov_png {
+            std::fs::create_dir_all(dir)
+                .map_err(|e| Failure { message: format!("{}: {e}", dir.display()), code: 1 })?;
+            for layer in &layers {
+                write_false_colour_png(&dir.join(format!("{}.png", layer.aov.name())), layer)?;
+            }
+        }
+    }
     if let Some(png) = &args.png {
         write_png(png, &image)?;
     }

@@ -22,6 +22,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("lib/bsdf.glsl", include_str!("../shaders/lib/bsdf.glsl")),
     ("lib/environment.glsl", include_str!("../shaders/lib/environment.glsl")),
     ("lib/lights.glsl", include_str!("../shaders/lib/lights.glsl")),
+    ("lib/aov.glsl", include_str!("../shaders/lib/aov.glsl")),
     ("lib/mis.glsl", include_str!("../shaders/lib/mis.glsl")),
     ("raygen.rgen.glsl", include_str!("../shaders/raygen.rgen.glsl")),
     ("twin_tests.rgen.glsl", include_str!("../shaders/twin_tests.rgen.glsl")),

@@ -70,7 +70,7 @@ impl Light {
     pub fn to_gpu(&self) -> GpuLight {
         let z = [0.0; 3];
         match *self {
-            Light::Triangle { v0, v1, v2, normal, area, emission, .. } => GpuLight {
+            Light::Triangle { v0, v1, v2, normal, area, emission, instance, primitive } => GpuLight {
                 p0: v0.to_array(),
                 kind: LIGHT_TRIANGLE,
                 p1: v1.to_array(),
@@ -80,7 +80,8 @@ impl Light {
                 emission: emission.to_array(),
                 cos_outer: 0.0,
                 normal: normal.to_array(),
-                _reserved: 0,
+                instance,
+                primitive,
             },
             Light::Point { position, intensity } => GpuLight {
                 p0: position.to_array(),
@@ -98,7 +99,8 @@ impl Light {
                 p1: z,
                 p2: z,
                 area: 0.0,
-                _reserved: 0,
+                instance: 0,
+                primitive: 0,
             },
             Light::Directional { direction, irradiance } => GpuLight {
                 kind: LIGHT_DIRECTIONAL,

@@ -5,10 +5,12 @@
 //! [`Renderer::render_pass`], and the inspector will be another.
 #![forbid(unsafe_code)]
 
+pub mod aov;
 mod gpu_scene;
 mod renderer;
 mod settings;
 
+pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
 pub use renderer::{RenderError, RenderTotals, Renderer};
 pub use settings::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, TriangleSampling};

@@ -1,3 +1,4 @@
+use super::aov::AovLayer;
 use super::gpu_scene::GpuScene;
 use super::settings::{OffsetMode, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
@@ -69,6 +70,7 @@ pub struct Renderer {
     pipelines: HashMap<VariantKey, RayTracingPipeline>,
     frame_params: Buffer,
     accumulation: Buffer,
+    aov_accumulation: Buffer,
     counters: Buffer,
     totals: RenderTotals,
     /// Time spent compiling shaders and building pipelines (part of setup).
@@ -103,6 +105,7 @@ impl Renderer {
             "counters",
         )?;
         let accumulation = Self::make_accumulation(device, &settings)?;
+        let aov_accumulation = Self::make_aov_accumulation(device, &settings)?;
         let mut renderer = Renderer {
             device: device.clone(),
             scene: gpu_scene,
@@ -118,6 +121,7 @@ impl Renderer {
             pipelines: HashMap::new(),
             frame_params,
             accumulation,
+            aov_accumulation,
             counters,
             totals: RenderTotals::default(),
             pipeline_time: Duration::ZERO,
@@ -127,8 +131,21 @@ impl Renderer {
         Ok(renderer)
     }
 
+    /// One vec4 per pixel and shader-side AOV (at least one, as Vulkan needs a buffer).
+    fn make_aov_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
+        let slots = super::aov::slots(&s.aovs).len().max(1) as u64;
+        let size = s.width as u64 * s.height as u64 * 16 * slots;
+        Buffer::new(
+            device,
+            size,
+            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+            "AOV accumulation",
+        )
+    }
+
     fn make_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
-        // Two vec4 per pixel: (Σ L, n) and (Σ L², 0).
+        // Two vec4 per pixel (Welford): (running mean of L, n) and (M2 of L, non-finite count).
         let size = s.width as u64 * s.height as u64 * 32;
         Buffer::new(
             device,
@@ -151,6 +168,7 @@ impl Renderer {
         d.write_buffer(binding::LIGHTS, &self.scene.lights)?;
         d.write_buffer(binding::LIGHT_CDF, &self.scene.light_cdf)?;
         d.write_buffer(binding::ENVIRONMENT_CDF, &self.scene.environment_cdf)?;
+        d.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
         Ok(())
     }
 
@@ -183,10 +201,16 @@ impl Renderer {
         }
         settings.validate().map_err(RenderError::Settings)?;
         let resized = (settings.width, settings.height) != (self.settings.width, self.settings.height);
+        let aov_resized =
+            resized || super::aov::slots(&settings.aovs).len() != super::aov::slots(&self.settings.aovs).len();
         self.settings = settings;
         if resized {
             self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
             self.descriptors.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
+        }
+        if aov_resized {
+            self.aov_accumulation = Self::make_aov_accumulation(&self.device, &self.settings)?;
+            self.descriptors.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
         }
         self.apply_settings()
     }
@@ -196,6 +220,7 @@ impl Renderer {
         let mut defines: Vec<(String, String)> =
             self.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
         defines.push((self.settings.integrator.define().to_string(), "1".to_string()));
+        defines.extend(super::aov::defines(&self.settings.aovs));
         VariantKey { raygen: RAYGEN, defines }
     }
 
@@ -278,6 +303,7 @@ impl Renderer {
             },
             environment_light: self.environment_light,
             min_light_cos: MIN_LIGHT_COS,
+            debug_light_pdf_scale: s.debug_light_pdf_scale,
         }
     }
 
@@ -307,8 +333,11 @@ impl Renderer {
 
     /// Clears accumulation and totals.
     pub fn reset(&mut self) -> Result<(), RenderError> {
-        let accumulation = &self.accumulation;
-        self.device.submit_and_wait(|rec| rec.fill_buffer(accumulation, 0))?;
+        let (accumulation, aovs) = (&self.accumulation, &self.aov_accumulation);
+        self.device.submit_and_wait(|rec| {
+            rec.fill_buffer(accumulation, 0);
+            rec.fill_buffer(aovs, 0);
+        })?;
         self.totals = RenderTotals::default();
         Ok(())
     }
@@ -344,17 +373,48 @@ impl Renderer {
     /// The mean image and the per-pixel sample variance of the radiance (unbiased, n − 1;
     /// 0 where fewer than 2 samples). The variance of a pixel's mean is variance / spp.
     pub fn image_with_variance(&self) -> Result<(Image, Image), RenderError> {
-        let sums: Vec<[f32; 4]> = self.accumulation.read()?;
-        let (mut mean, mut var) = (Vec::with_capacity(sums.len() / 2), Vec::with_capacity(sums.len() / 2));
-        for px in sums.chunks_exact(2) {
-            let (s, sq) = (px[0], px[1]);
-            let n = s[3] as f64;
-            let m = |c: usize| if n > 0.0 { s[c] as f64 / n } else { 0.0 };
-            let v = |c: usize| if n > 1.0 { ((sq[c] as f64 - n * m(c) * m(c)) / (n - 1.0)).max(0.0) } else { 0.0 };
-            mean.push([m(0) as f32, m(1) as f32, m(2) as f32]);
-            var.push([v(0) as f32, v(1) as f32, v(2) as f32]);
+        let main: Vec<[f32; 4]> = self.accumulation.read()?;
+        let (mut mean, mut var) = (Vec::with_capacity(main.len() / 2), Vec::with_capacity(main.len() / 2));
+        for px in main.chunks_exact(2) {
+            let (m, m2) = (px[0], px[1]);
+            let n = m[3];
+            mean.push([m[0], m[1], m[2]]);
+            var.push(if n > 1.0 { [m2[0] / (n - 1.0), m2[1] / (n - 1.0), m2[2] / (n - 1.0)] } else { [0.0; 3] });
         }
         let (w, h) = (self.settings.width, self.settings.height);
         Ok((Image { width: w, height: h, pixels: mean }, Image { width: w, height: h, pixels: var }))
+    }
+
+    /// Every AOV of the settings, normalised (see `aov::Normalization`), in `Aov` order.
+    pub fn aov_layers(&self) -> Result<Vec<AovLayer>, RenderError> {
+        use super::aov::{normalize, slots, Aov};
+        let (w, h) = (self.settings.width, self.settings.height);
+        let main: Vec<[f32; 4]> = self.accumulation.read()?;
+        let n: Vec<f32> = main.chunks_exact(2).map(|p| p[0][3]).collect();
+        let (mean, variance) = self.image_with_variance()?;
+        let slot_list = slots(&self.settings.aovs);
+        let per_slot: Vec<[f32; 4]> = if slot_list.is_empty() { Vec::new() } else { self.aov_accumulation.read()? };
+        let count = slot_list.len();
+        let mut layers = Vec::new();
+        let mut aovs = self.settings.aovs.clone();
+        aovs.sort();
+        aovs.dedup();
+        for aov in aovs {
+            let rgb = |img: &Image| img.pixels.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect::<Vec<_>>();
+            let pixels = match aov {
+                Aov::Beauty => rgb(&mean),
+                Aov::Variance => rgb(&variance),
+                Aov::Spp => n.iter().map(|&c| [c, c, c, 0.0]).collect(),
+                Aov::NanInf => main.chunks_exact(2).map(|p| [p[1][3], p[1][3], p[1][3], 0.0]).collect(),
+                _ => {
+                    let slot =
+                        slot_list.iter().find(|(a, _)| *a == aov).expect("every shader AOV has a slot").1 as usize;
+                    let sums: Vec<[f32; 4]> = (0..(w * h) as usize).map(|p| per_slot[p * count + slot]).collect();
+                    normalize(aov, &sums, &n)
+                }
+            };
+            layers.push(AovLayer { aov, width: w, height: h, pixels });
+        }
+        Ok(layers)
     }
 }

@@ -140,6 +140,17 @@ pub struct RenderSettings {
     pub triangle_sampling: TriangleSampling,
     pub mis_heuristic: crate::sampling::mis::MisHeuristic,
     pub offset_mode: OffsetMode,
+    /// Debug switch (1 = correct): scales the light pdf the BSDF-hit side of MIS uses, planting
+    /// the classic inconsistent-pdf bug so tests can prove the MIS audit and the statistical
+    /// checks catch it.
+    pub debug_light_pdf_scale: f32,
+    /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
+    #[serde(serialize_with = "serialize_aovs")]
+    pub aovs: Vec<super::aov::Aov>,
+}
+
+fn serialize_aovs<S: serde::Serializer>(aovs: &[super::aov::Aov], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(aovs.iter().map(|a| a.name()))
 }
 
 impl RenderSettings {
@@ -175,6 +186,9 @@ impl RenderSettings {
         if !(self.ray_offset.is_finite() && self.ray_offset >= 0.0) {
             return Err(format!("ray offset must be finite and >= 0, got {}", self.ray_offset));
         }
+        if !(self.debug_light_pdf_scale.is_finite() && self.debug_light_pdf_scale > 0.0) {
+            return Err(format!("debug light pdf scale must be finite and > 0, got {}", self.debug_light_pdf_scale));
+        }
         if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
             return Err(format!("t_max epsilon must be in [0, 1), got {}", self.tmax_epsilon));
         }
@@ -199,6 +213,8 @@ impl Default for RenderSettings {
             triangle_sampling: TriangleSampling::Area,
             mis_heuristic: crate::sampling::mis::MisHeuristic::Power,
             offset_mode: OffsetMode::Fixed,
+            aovs: Vec::new(),
+            debug_light_pdf_scale: 1.0,
         }
     }
 }

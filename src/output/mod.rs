@@ -3,6 +3,9 @@
 //! half-written output behind.
 #![forbid(unsafe_code)]
 
+mod false_colour;
+pub use false_colour::{viridis, write_false_colour_png};
+
 use std::path::{Path, PathBuf};
 
 /// A linear Rec.709 RGB float image; row 0 is the top.
@@ -70,6 +73,52 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<(), OutputError> {
         })
         .map_err(|e| format!("cannot write EXR: {e}"))
     })
+}
+
+/// A multi-layer EXR: beauty as the default channels R, G, B (so the file stays what the
+/// scene-file contract says an output is), every other AOV as the channel group
+/// `<name>.R`, `<name>.G`, `<name>.B` (and `.A` for four-channel AOVs) — OpenEXR's layer naming.
+pub fn write_exr_with_aovs(path: &Path, beauty: &Image, aovs: &[crate::render::AovLayer]) -> Result<(), OutputError> {
+    use exr::prelude::*;
+    let (w, h) = (beauty.width as usize, beauty.height as usize);
+    let mut channels: exr::prelude::SmallVec<[AnyChannel<FlatSamples>; 4]> = exr::prelude::SmallVec::new();
+    for (c, name) in ["R", "G", "B"].iter().enumerate() {
+        channels.push(AnyChannel::new(*name, FlatSamples::F32(beauty.pixels.iter().map(|p| p[c]).collect())));
+    }
+    for layer in aovs.iter().filter(|l| l.aov != crate::render::Aov::Beauty) {
+        for (c, suffix) in ["R", "G", "B", "A"].iter().enumerate().take(layer.aov.channels()) {
+            let name = format!("{}.{suffix}", layer.aov.name());
+            channels
+                .push(AnyChannel::new(name.as_str(), FlatSamples::F32(layer.pixels.iter().map(|p| p[c]).collect())));
+        }
+    }
+    let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
+    write_atomically(path, |tmp| {
+        Image::from_layer(layer).write().to_file(tmp).map_err(|e| format!("cannot write EXR: {e}"))
+    })
+}
+
+/// Every channel of an EXR's first layer by name (for tests and tools).
+pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), OutputError> {
+    use exr::prelude::*;
+    let err = |e: exr::error::Error| OutputError { path: path.to_path_buf(), message: format!("cannot read EXR: {e}") };
+    let image = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .all_channels()
+        .first_valid_layer()
+        .all_attributes()
+        .from_file(path)
+        .map_err(err)?;
+    let size = image.layer_data.size;
+    let channels = image
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect()))
+        .collect();
+    Ok((size.width() as u32, size.height() as u32, channels))
 }
 
 /// Reads the R, G, B channels of an EXR's first layer (for tests and comparisons).

@@ -1,0 +1,210 @@
+//! AOVs: both decompositions reconstruct beauty for every integrator, the MIS audit is zero
+//! (and catches a planted pdf bug), `nee+bsdf` layers equal their unweighted twins, and the
+//! EXR holds every layer under its name.
+mod common;
+
+use common::*;
+use neelab::render::{Aov, AovLayer, Integrator, RenderSettings, Renderer, TriangleSampling};
+use neelab::scene::{ObjWriter, Scene};
+use neelab::shaders::ShaderSources;
+
+fn render_aovs(scene: &Scene, settings: RenderSettings) -> Vec<AovLayer> {
+    let device = device();
+    let mut r =
+        Renderer::new(&device, scene, RenderSettings { aovs: Aov::ALL.to_vec(), ..settings }, ShaderSources::default())
+            .unwrap();
+    while !r.is_complete() {
+        r.render_pass().unwrap();
+    }
+    assert_eq!(r.totals().nonfinite_samples, 0);
+    assert_eq!(device.validation_error_count(), 0, "{:?}", device.validation().map(|v| v.messages()));
+    r.aov_layers().unwrap()
+}
+
+fn layer(layers: &[AovLayer], aov: Aov) -> &AovLayer {
+    layers.iter().find(|l| l.aov == aov).unwrap_or_else(|| panic!("no {} layer", aov.name()))
+}
+
+/// |a − Σ parts| within f32 rounding of the sums (beauty is a Welford mean, parts are sums / n).
+fn assert_sum(layers: &[AovLayer], total: Aov, parts: &[Aov], what: &str) {
+    let t = layer(layers, total);
+    for (i, p) in t.pixels.iter().enumerate() {
+        for c in 0..3 {
+            let sum: f32 = parts.iter().map(|a| layer(layers, *a).pixels[i][c]).sum();
+            let scale = p[c]
+                .abs()
+                .max(parts.iter().map(|a| layer(layers, *a).pixels[i][c].abs()).fold(0.0, f32::max))
+                .max(1e-3);
+            assert!((p[c] - sum).abs() <= 1e-4 * scale, "{what}: pixel {i} channel {c}: {} vs Σ {sum}", p[c]);
+        }
+    }
+}
+
+fn mirror_scene(dir: &std::path::Path) -> Scene {
+    let mut obj = ObjWriter::default();
+    obj.object("mirror", "mirror");
+    obj.quad([[-0.99, 0.2, -0.9], [-0.99, 0.2, 0.6], [-0.99, 1.8, 0.6], [-0.99, 1.8, -0.9]], [1.0, 0.0, 0.0]);
+    write(dir, "mirror.obj", &obj.finish("", "mirror.mtl"));
+    write(dir, "mirror.mtl", "newmtl mirror\nKs 0.9 0.9 0.9\nillum 5\n");
+    let cornell = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/cornell/cornell.obj");
+    let toml = format!(
+        "[camera]\nfrom = [0.0, 1.0, 3.9]\nto = [0.0, 1.0, 0.0]\nvfov = 38\n[[mesh]]\npath = {:?}\n[[mesh]]\npath = \"mirror.obj\"\n[environment]\ncolor = [0.2, 0.3, 0.4]\n",
+        cornell.display().to_string()
+    );
+    Scene::load(&write(dir, "mirror.toml", &toml)).unwrap()
+}
+
+#[test]
+fn decompositions_reconstruct_beauty_and_the_audit_is_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    for scene in [Scene::load_default().unwrap(), mirror_scene(dir.path())] {
+        for integrator in Integrator::ALL {
+            for triangle_sampling in [TriangleSampling::Area, TriangleSampling::SolidAngle] {
+                let s = RenderSettings {
+                    width: 20,
+                    height: 20,
+                    spp: 6,
+                    max_bounces: 5,
+                    integrator,
+                    triangle_sampling,
+                    ..Default::default()
+                };
+                let layers = render_aovs(&scene, s);
+                let what = format!("{} {triangle_sampling:?} {}", integrator.name(), scene.name);
+                assert_sum(
+                    &layers,
+                    Aov::Beauty,
+                    &[Aov::Emission, Aov::Nee, Aov::BsdfHit],
+                    &format!("{what}: emission + nee + bsdf_hit"),
+                );
+                assert_sum(
+                    &layers,
+                    Aov::Beauty,
+                    &[Aov::Emission, Aov::Direct, Aov::Indirect],
+                    &format!("{what}: emission + direct + indirect"),
+                );
+                assert_sum(
+                    &layers,
+                    Aov::Beauty,
+                    &[Aov::Emission, Aov::Bounce1, Aov::Bounce2, Aov::Bounce3Plus],
+                    &format!("{what}: emission + bounce1 + bounce2 + bounce3plus"),
+                );
+                let audit = layer(&layers, Aov::MisAudit);
+                let worst = audit.pixels.iter().map(|p| p[1]).fold(0.0f32, f32::max);
+                assert!(worst < 1e-5, "{what}: MIS audit max {worst}");
+                if integrator == Integrator::NeeBsdf {
+                    assert_eq!(layer(&layers, Aov::Nee).pixels, layer(&layers, Aov::NeeUnweighted).pixels, "{what}");
+                    assert_eq!(
+                        layer(&layers, Aov::BsdfHit).pixels,
+                        layer(&layers, Aov::BsdfHitUnweighted).pixels,
+                        "{what}"
+                    );
+                }
+                if integrator == Integrator::Bsdf {
+                    assert!(
+                        layer(&layers, Aov::Nee).pixels.iter().all(|p| *p == [0.0; 4]),
+                        "bsdf makes no NEE contributions"
+                    );
+                }
+                assert!(layer(&layers, Aov::NanInf).pixels.iter().all(|p| p[0] == 0.0));
+                assert!(layer(&layers, Aov::Spp).pixels.iter().all(|p| p[0] == 6.0));
+            }
+        }
+    }
+}
+
+#[test]
+fn the_mis_audit_catches_an_inconsistent_light_pdf() {
+    let scene = Scene::load_default().unwrap();
+    let s = RenderSettings {
+        width: 16,
+        height: 16,
+        spp: 4,
+        max_bounces: 2,
+        debug_light_pdf_scale: 1.01,
+        ..Default::default()
+    };
+    let layers = render_aovs(&scene, s);
+    let worst = layer(&layers, Aov::MisAudit).pixels.iter().map(|p| p[1]).fold(0.0f32, f32::max);
+    assert!(worst > 1e-4, "a 1% wrong light pdf on the BSDF side must show in the audit: {worst}");
+}
+
+#[test]
+fn nee_integrator_discards_bsdf_hits_but_reports_them_unweighted() {
+    let scene = Scene::load_default().unwrap();
+    let layers = render_aovs(
+        &scene,
+        RenderSettings { width: 16, height: 16, spp: 4, integrator: Integrator::Nee, ..Default::default() },
+    );
+    assert!(layer(&layers, Aov::BsdfHit).pixels.iter().all(|p| p[..3] == [0.0; 3]));
+    assert!(
+        layer(&layers, Aov::BsdfHitUnweighted).pixels.iter().any(|p| p[0] > 0.0),
+        "the discarded energy is visible"
+    );
+}
+
+#[test]
+fn exr_holds_every_layer_by_name_and_pngs_are_written() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_neelab"))
+        .current_dir(dir.path())
+        .args([
+            "render",
+            "--spp",
+            "2",
+            "--width",
+            "12",
+            "--height",
+            "10",
+            "--aov",
+            "all",
+            "--aov-png",
+            "pngs",
+            "-o",
+            "a.exr",
+            "-q",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let (w, h, channels) = neelab::output::read_exr_channels(&dir.path().join("a.exr")).unwrap();
+    assert_eq!((w, h), (12, 10));
+    let names: Vec<&str> = channels.iter().map(|c| c.0.as_str()).collect();
+    for n in ["R", "G", "B"] {
+        assert!(names.contains(&n), "beauty channel {n}");
+    }
+    let mut expected = 3;
+    for aov in Aov::ALL.iter().filter(|a| **a != Aov::Beauty) {
+        for suffix in ["R", "G", "B", "A"].iter().take(aov.channels()) {
+            let name = format!("{}.{suffix}", aov.name());
+            assert!(names.contains(&name.as_str()), "missing channel {name}");
+            expected += 1;
+        }
+    }
+    assert_eq!(channels.len(), expected, "{names:?}");
+    for aov in Aov::ALL {
+        let png = dir.path().join("pngs").join(format!("{}.png", aov.name()));
+        assert!(png.exists(), "{}", png.display());
+    }
+    // An unknown AOV is a clear error.
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_neelab"))
+        .current_dir(dir.path())
+        .args(["render", "--aov", "nee,beuty", "--spp", "1", "--width", "4", "--height", "4"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("beuty"));
+}
+
+#[test]
+fn aovs_do_not_change_beauty() {
+    let scene = Scene::load_default().unwrap();
+    let s = RenderSettings { width: 16, height: 16, spp: 4, ..Default::default() };
+    let (plain, _) = render(&scene, s.clone());
+    let with = render_aovs(&scene, s);
+    for (a, b) in plain.pixels.iter().zip(&layer(&with, Aov::Beauty).pixels) {
+        for c in 0..3 {
+            assert!((a[c] - b[c]).abs() <= 1e-5 * a[c].abs().max(1.0), "{a:?} vs {b:?}");
+        }
+    }
+}
