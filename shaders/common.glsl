@@ -4,6 +4,10 @@
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
 
+#ifdef LIGHT_STATS
+#extension GL_EXT_shader_atomic_float : require
+#endif
+
 #include "shared_layout.glsl"
 
 layout(set = 0, binding = BINDING_TLAS) uniform accelerationStructureEXT tlas;
@@ -19,6 +23,7 @@ layout(set = 0, binding = BINDING_LIGHT_CDF, scalar) readonly buffer LightCdfBlo
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 // AOV_COUNT vec4 per pixel (see lib/aov.glsl).
 layout(set = 0, binding = BINDING_AOV_ACCUMULATION, scalar) buffer AovAccumulationBlock { vec4 aov_accumulation[]; };
+layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

@@ -87,6 +87,9 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     float pmf;
     uint index = light_select(u_select, pmf);
     if (scatterings == 0u) aov_light_id(index);
+#ifdef LIGHT_STATS
+    atomicAdd(light_stats[index].selections, 1u);
+#endif
     LightSample ls;
     if (!(pmf > 0.0) || !sample_light(index, hit.position, u_light, ls)) return vec3(0.0);
     // The light must lie on the side of the surface the path arrived on.
@@ -139,6 +142,12 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     }
     vec3 unweighted = f * ls.radiance / light_pdf;
     aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
+#ifdef LIGHT_STATS
+    const vec3 lum = vec3(0.2126, 0.7152, 0.0722);
+    atomicAdd(light_stats[index].unoccluded, 1u);
+    atomicAdd(light_stats[index].contribution, dot(lum, throughput * w * unweighted));
+    atomicAdd(light_stats[index].contribution_unweighted, dot(lum, throughput * unweighted));
+#endif
     return w * unweighted;
 }
 #endif

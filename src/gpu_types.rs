@@ -203,6 +203,20 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Per-light NEE statistics (`RenderSettings::light_stats`), added to atomically.
+    pub struct GpuLightStats {
+        /// Times NEE selected this light.
+        pub selections: u32,
+        /// Of those, shadow rays that reached it.
+        pub unoccluded: u32,
+        /// Σ luminance of its NEE contributions as added to beauty (throughput × MIS weight included).
+        pub contribution: f32,
+        /// The same before MIS weights.
+        pub contribution_unweighted: f32,
+    }
+}
+
 /// Material kinds (`GpuMaterial::kind`).
 pub const MATERIAL_LAMBERT: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
@@ -251,6 +265,7 @@ pub mod binding {
     pub const LIGHT_CDF: u32 = 8;
     pub const ENVIRONMENT_CDF: u32 = 9;
     pub const AOV_ACCUMULATION: u32 = 10;
+    pub const LIGHT_STATS: u32 = 11;
 }
 
 /// What kind of descriptor a binding is.
@@ -274,6 +289,7 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_LIGHT_CDF", binding::LIGHT_CDF, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
     ("BINDING_AOV_ACCUMULATION", binding::AOV_ACCUMULATION, BindingKind::StorageBuffer),
+    ("BINDING_LIGHT_STATS", binding::LIGHT_STATS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
@@ -293,6 +309,7 @@ pub fn glsl_header() -> String {
         GpuMaterial::glsl_definition(),
         GpuCounters::glsl_definition(),
         GpuLight::glsl_definition(),
+        GpuLightStats::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -312,6 +329,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuMaterial>(),
         entry::<GpuCounters>(),
         entry::<GpuLight>(),
+        entry::<GpuLightStats>(),
     ]
 }
 

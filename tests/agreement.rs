@@ -64,3 +64,18 @@ fn mirror_scene_bsdf_and_mis_agree_and_nee_is_biased() {
     assert!(!t.passed(), "nee must be caught missing mirror reflections of the light");
     assert!(t.z.iter().fold(0.0f64, |m, z| m.min(*z)) < -t.threshold, "nee is biased low, not high");
 }
+
+/// The statistical test must catch a planted bug: MIS whose BSDF side underestimates the light
+/// pdf 20× (its weights no longer sum to 1 with NEE's: light found by BSDF rays is counted
+/// almost fully on top of NEE) is biased, and the block test sees it.
+#[test]
+fn a_planted_mis_pdf_bug_fails_the_block_test() {
+    let scene = Scene::load_default().unwrap();
+    let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
+    let wrong = RenderSettings { debug_light_pdf_scale: 0.05, ..settings(Integrator::Mis, 128, 2) };
+    let t = block_z_test(&render_with_variance(&scene, wrong).estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(!t.passed(), "a wrong MIS pdf must be detected (max |z| {:.2} < {:.2})", t.max_abs_z(), t.threshold);
+    // …while the same settings with the right pdf pass (the test is not just strict).
+    let right = render_with_variance(&scene, settings(Integrator::Mis, 128, 2));
+    assert!(block_z_test(&right.estimate(), &reference.estimate(), BLOCK, ALPHA).passed());
+}

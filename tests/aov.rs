@@ -208,3 +208,50 @@ fn aovs_do_not_change_beauty() {
         }
     }
 }
+
+/// Per-light statistics add up to the `nee` layer, and selection frequencies follow the pmf.
+#[test]
+fn light_statistics_match_the_nee_layer_and_the_pmf() {
+    use neelab::lights::{LightList, LightSamplerKind, ShadingContext};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = mirror_scene(dir.path());
+    let device = device();
+    assert!(device.info.float_atomic_add, "lavapipe and current GPUs have float atomics");
+    let (w, h, spp) = (24u32, 24u32, 16u32);
+    let s = RenderSettings {
+        width: w,
+        height: h,
+        spp,
+        max_bounces: 3,
+        light_stats: true,
+        aovs: vec![Aov::Nee],
+        ..Default::default()
+    };
+    let mut r = Renderer::new(&device, &scene, s, ShaderSources::default()).unwrap();
+    while !r.is_complete() {
+        r.render_pass().unwrap();
+    }
+    let stats = r.light_stats().unwrap();
+    let nee = layer(&r.aov_layers().unwrap(), Aov::Nee).rgb();
+    let lum = |p: &[f32; 3]| 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+    let layer_total: f64 = nee.pixels.iter().map(lum).sum::<f64>() * spp as f64;
+    let stats_total: f64 = stats.iter().map(|s| s.contribution as f64).sum();
+    assert!(
+        (layer_total - stats_total).abs() <= 1e-3 * layer_total,
+        "Σ per-light {stats_total} vs nee layer {layer_total}"
+    );
+    let lights = LightList::build(&scene);
+    let selection = lights.selection();
+    let selections: f64 = stats.iter().map(|s| s.selections as f64).sum();
+    for (i, st) in stats.iter().enumerate() {
+        let p = selection.pmf(LightSamplerKind::Power, &ShadingContext::default(), i) as f64;
+        let expected = selections * p;
+        assert!(
+            (st.selections as f64 - expected).abs() < 5.0 * expected.sqrt().max(1.0),
+            "light {i}: {} vs {expected}",
+            st.selections
+        );
+        assert!(st.unoccluded <= st.selections);
+    }
+    assert_eq!(device.validation_error_count(), 0);
+}

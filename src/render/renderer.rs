@@ -71,6 +71,7 @@ pub struct Renderer {
     frame_params: Buffer,
     accumulation: Buffer,
     aov_accumulation: Buffer,
+    light_stats: Buffer,
     counters: Buffer,
     totals: RenderTotals,
     /// Time spent compiling shaders and building pipelines (part of setup).
@@ -85,6 +86,9 @@ impl Renderer {
         sources: ShaderSources,
     ) -> Result<Renderer, RenderError> {
         settings.validate().map_err(RenderError::Settings)?;
+        if settings.light_stats && !device.info.float_atomic_add {
+            return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
+        }
         let light_list = LightList::build(scene);
         let gpu_scene = GpuScene::upload(device, scene, &light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
@@ -106,6 +110,13 @@ impl Renderer {
         )?;
         let accumulation = Self::make_accumulation(device, &settings)?;
         let aov_accumulation = Self::make_aov_accumulation(device, &settings)?;
+        let light_stats = Buffer::new(
+            device,
+            (std::mem::size_of::<crate::gpu_types::GpuLightStats>() * light_list.lights.len().max(1)) as u64,
+            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+            "light stats",
+        )?;
         let mut renderer = Renderer {
             device: device.clone(),
             scene: gpu_scene,
@@ -122,6 +133,7 @@ impl Renderer {
             frame_params,
             accumulation,
             aov_accumulation,
+            light_stats,
             counters,
             totals: RenderTotals::default(),
             pipeline_time: Duration::ZERO,
@@ -169,7 +181,25 @@ impl Renderer {
         d.write_buffer(binding::LIGHT_CDF, &self.scene.light_cdf)?;
         d.write_buffer(binding::ENVIRONMENT_CDF, &self.scene.environment_cdf)?;
         d.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
+        d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
         Ok(())
+    }
+
+    const NO_FLOAT_ATOMICS: &'static str =
+        "per-light statistics need VK_EXT_shader_atomic_float (shaderBufferFloat32AtomicAdd), which this device lacks";
+
+    fn check_device_support(&self, s: &RenderSettings) -> Result<(), RenderError> {
+        if s.light_stats && !self.device.info.float_atomic_add {
+            return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
+        }
+        Ok(())
+    }
+
+    /// Per-light NEE statistics since the last reset (zeros unless `settings.light_stats`).
+    pub fn light_stats(&self) -> Result<Vec<crate::gpu_types::GpuLightStats>, RenderError> {
+        let mut v: Vec<crate::gpu_types::GpuLightStats> = self.light_stats.read()?;
+        v.truncate(self.light_count as usize);
+        Ok(v)
     }
 
     pub fn device(&self) -> &Arc<Device> {
@@ -200,6 +230,7 @@ impl Renderer {
             return Ok(());
         }
         settings.validate().map_err(RenderError::Settings)?;
+        self.check_device_support(&settings)?;
         let resized = (settings.width, settings.height) != (self.settings.width, self.settings.height);
         let aov_resized =
             resized || super::aov::slots(&settings.aovs).len() != super::aov::slots(&self.settings.aovs).len();
@@ -221,6 +252,9 @@ impl Renderer {
             self.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
         defines.push((self.settings.integrator.define().to_string(), "1".to_string()));
         defines.extend(super::aov::defines(&self.settings.aovs));
+        if self.settings.light_stats {
+            defines.push(("LIGHT_STATS".into(), "1".into()));
+        }
         VariantKey { raygen: RAYGEN, defines }
     }
 
@@ -333,10 +367,11 @@ impl Renderer {
 
     /// Clears accumulation and totals.
     pub fn reset(&mut self) -> Result<(), RenderError> {
-        let (accumulation, aovs) = (&self.accumulation, &self.aov_accumulation);
+        let (accumulation, aovs, light_stats) = (&self.accumulation, &self.aov_accumulation, &self.light_stats);
         self.device.submit_and_wait(|rec| {
             rec.fill_buffer(accumulation, 0);
             rec.fill_buffer(aovs, 0);
+            rec.fill_buffer(light_stats, 0);
         })?;
         self.totals = RenderTotals::default();
         Ok(())

@@ -144,6 +144,9 @@ pub struct RenderSettings {
     /// the classic inconsistent-pdf bug so tests can prove the MIS audit and the statistical
     /// checks catch it.
     pub debug_light_pdf_scale: f32,
+    /// Per-light NEE statistics (selections, unoccluded shadow rays, contributions); needs
+    /// float atomics (VK_EXT_shader_atomic_float), compiled in only when on.
+    pub light_stats: bool,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -215,6 +218,7 @@ impl Default for RenderSettings {
             offset_mode: OffsetMode::Fixed,
             aovs: Vec::new(),
             debug_light_pdf_scale: 1.0,
+            light_stats: false,
         }
     }
 }

@@ -52,6 +52,9 @@ pub struct DeviceInfo {
     pub shader_group_base_alignment: u32,
     pub max_ray_recursion_depth: u32,
     pub min_scratch_offset_alignment: u32,
+    /// VK_EXT_shader_atomic_float's shaderBufferFloat32AtomicAdd is enabled (optional; the
+    /// per-light statistics need it).
+    pub float_atomic_add: bool,
 }
 
 /// One physical device and whether it can run neelab (for `neelab devices`).
@@ -362,10 +365,29 @@ impl Device {
             .or_else(|| families.iter().position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE)))
             .expect("missing_requirements checked for a compute queue") as u32;
 
+        // Optional: float atomics for per-light statistics.
+        // SAFETY: queries on a live physical device with a correctly chained p_next.
+        let float_atomic_add = unsafe {
+            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
+            let has = exts
+                .iter()
+                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::ext::shader_atomic_float::NAME));
+            let mut f = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default();
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
+            if has {
+                instance.get_physical_device_features2(physical, &mut f2);
+            }
+            has && f.shader_buffer_float32_atomic_add == vk::TRUE
+        };
         let priorities = [1.0f32];
         let queue_info =
             [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
-        let ext_ptrs: Vec<*const i8> = REQUIRED_EXTENSIONS.iter().map(|n| n.as_ptr()).collect();
+        let mut ext_ptrs: Vec<*const i8> = REQUIRED_EXTENSIONS.iter().map(|n| n.as_ptr()).collect();
+        if float_atomic_add {
+            ext_ptrs.push(ash::ext::shader_atomic_float::NAME.as_ptr());
+        }
+        let mut fatomic = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default()
+            .shader_buffer_float32_atomic_add(float_atomic_add);
         let features = vk::PhysicalDeviceFeatures::default().shader_int64(true);
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default()
             .buffer_device_address(true)
@@ -381,6 +403,7 @@ impl Device {
             .push_next(&mut f12)
             .push_next(&mut fas)
             .push_next(&mut frt);
+        let device_info = if float_atomic_add { device_info.push_next(&mut fatomic) } else { device_info };
         // SAFETY: every requested extension and feature was checked as supported; pointers
         // in `device_info` point into locals alive for the call.
         let raw = unsafe { instance.create_device(physical, &device_info, None) }?;
@@ -435,6 +458,7 @@ impl Device {
             shader_group_base_alignment: rt_props.shader_group_base_alignment,
             max_ray_recursion_depth: rt_props.max_ray_recursion_depth,
             min_scratch_offset_alignment: as_props.min_acceleration_structure_scratch_offset_alignment,
+            float_atomic_add,
         };
         // Disarm the guard: the Device owns instance and messenger now.
         let partial = ManuallyDrop::new(partial);

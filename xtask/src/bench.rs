@@ -110,7 +110,20 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
             eprintln!("{} {spp} spp: {:.3} s, relMSE {e:.5}", integrator.name(), r.seconds);
         }
     }
-    let _ = writeln!(md, "\n`nee` and `nee+bsdf` are biased on purpose: their relMSE stops falling with spp.");
+    let _ = writeln!(md, "\n`nee` and `nee+bsdf` are biased on purpose: their relMSE stops falling with spp.\n");
+    // What the AOVs cost: the same render with beauty only and with every AOV compiled in.
+    let spp = *o.spp.last().unwrap_or(&16);
+    let plain = run(&device, &scene, RenderSettings { spp, seed: 1, ..base.clone() })?;
+    let all =
+        run(&device, &scene, RenderSettings { spp, seed: 1, aovs: neelab::render::Aov::ALL.to_vec(), ..base.clone() })?;
+    let _ = writeln!(
+        md,
+        "AOV cost (`mis`, {spp} spp): beauty only {:.3} s, all {} AOVs {:.3} s ({:.2}×).",
+        plain.seconds,
+        neelab::render::Aov::ALL.len(),
+        all.seconds,
+        all.seconds / plain.seconds.max(1e-9)
+    );
     let dir = root.join("target/bench");
     std::fs::create_dir_all(&dir)?;
     std::fs::write(dir.join("nee.md"), &md)?;

@@ -4,8 +4,11 @@
 //!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`).
 //! - `bench [--scene PATH] [--size N] [--reference-spp N] [--spp A,B,C]`: error vs time of
 //!   every integrator (see `bench.rs`); report in `target/bench/nee.md`.
+//! - `aov SCENE [--integrators …] [--light-samplers …] [--size N] [--spp N] [--out DIR]`:
+//!   AOV EXRs of every combination and a Markdown + PNG report (see `aov_report.rs`).
 //! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
 //!   `xtask/src/assets.rs` (`--check`: fails if the committed files differ).
+mod aov_report;
 mod assets;
 mod bench;
 
@@ -39,6 +42,11 @@ fn main() -> Result<()> {
             cmd.env("NEELAB_VALIDATION", "1").env("NEELAB_REQUIRE_VALIDATION", "1");
             run(cmd)
         }
+        Some("aov") => {
+            let report = aov_report::report(&root, &aov_report::AovOptions::parse(&args[1..])?)?;
+            println!("wrote {}", report.display());
+            Ok(())
+        }
         Some("bench") => bench::bench(&root, &bench::BenchOptions::parse(&args[1..])?),
         Some("gen-assets") => {
             let check = args.iter().any(|a| a == "--check");
@@ -49,7 +57,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         _ => {
-            eprintln!("usage: cargo xtask <test [cargo test args…] | bench [options] | gen-assets [--check]>");
+            eprintln!("usage: cargo xtask <test [cargo test args…] | aov SCENE [options] | bench [options] | gen-assets [--check]>");
             std::process::exit(2);
         }
     }
