@@ -15,7 +15,7 @@ pub use camera::Camera;
 pub use environment::{load_environment_exr, EnvironmentMap};
 pub use error::SceneError;
 pub use mesh::{Mesh, TriangleFilter};
-pub use obj_writer::ObjWriter;
+pub use obj_writer::{icosphere, ObjWriter};
 
 use crate::materials::Material;
 use glam::{Mat4, Vec3};

@@ -94,65 +94,79 @@ impl ObjWriter {
         }
     }
 
-    /// A flat-shaded icosphere (a convex polyhedron) facing outwards: the icosahedron with
-    /// each face split `subdivisions` times into four, vertices pushed onto the sphere.
+    /// A flat-shaded icosphere (a convex polyhedron) facing outwards (see [`icosphere`]).
     pub fn icosphere(&mut self, center: P3, radius: f64, subdivisions: u32) {
-        let t = (1.0 + 5f64.sqrt()) / 2.0;
-        let norm = |v: P3| {
-            let l = dot(v, v).sqrt();
-            [v[0] / l, v[1] / l, v[2] / l]
-        };
-        let verts: Vec<P3> = [
-            [-1.0, t, 0.0],
-            [1.0, t, 0.0],
-            [-1.0, -t, 0.0],
-            [1.0, -t, 0.0],
-            [0.0, -1.0, t],
-            [0.0, 1.0, t],
-            [0.0, -1.0, -t],
-            [0.0, 1.0, -t],
-            [t, 0.0, -1.0],
-            [t, 0.0, 1.0],
-            [-t, 0.0, -1.0],
-            [-t, 0.0, 1.0],
-        ]
-        .into_iter()
-        .map(norm)
-        .collect();
-        let faces: [[usize; 3]; 20] = [
-            [0, 11, 5],
-            [0, 5, 1],
-            [0, 1, 7],
-            [0, 7, 10],
-            [0, 10, 11],
-            [1, 5, 9],
-            [5, 11, 4],
-            [11, 10, 2],
-            [10, 7, 6],
-            [7, 1, 8],
-            [3, 9, 4],
-            [3, 4, 2],
-            [3, 2, 6],
-            [3, 6, 8],
-            [3, 8, 9],
-            [4, 9, 5],
-            [2, 4, 11],
-            [6, 2, 10],
-            [8, 6, 7],
-            [9, 8, 1],
-        ];
-        let mut tris: Vec<[P3; 3]> = faces.iter().map(|f| [verts[f[0]], verts[f[1]], verts[f[2]]]).collect();
-        for _ in 0..subdivisions {
-            let mid = |a: P3, b: P3| norm([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, (a[2] + b[2]) / 2.0]);
-            tris = tris
-                .iter()
-                .flat_map(|&[a, b, c]| {
-                    let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
-                    [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
-                })
-                .collect();
+        for tri in icosphere(center, radius, subdivisions) {
+            self.polygon(&tri);
         }
-        for [a, b, c] in tris {
+    }
+
+    /// The OBJ text, with a header comment and `mtllib` line.
+    pub fn finish(self, header: &str, mtllib: &str) -> String {
+        format!("{header}mtllib {mtllib}\n{}", self.text)
+    }
+}
+
+/// The triangles of an icosphere: the icosahedron with each face split `subdivisions` times
+/// into four, vertices pushed onto the sphere, every triangle wound to face outwards.
+pub fn icosphere(center: P3, radius: f64, subdivisions: u32) -> Vec<[P3; 3]> {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let norm = |v: P3| {
+        let l = dot(v, v).sqrt();
+        [v[0] / l, v[1] / l, v[2] / l]
+    };
+    let verts: Vec<P3> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .into_iter()
+    .map(norm)
+    .collect();
+    let faces: [[usize; 3]; 20] = [
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    let mut tris: Vec<[P3; 3]> = faces.iter().map(|f| [verts[f[0]], verts[f[1]], verts[f[2]]]).collect();
+    for _ in 0..subdivisions {
+        let mid = |a: P3, b: P3| norm([(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0, (a[2] + b[2]) / 2.0]);
+        tris = tris
+            .iter()
+            .flat_map(|&[a, b, c]| {
+                let (ab, bc, ca) = (mid(a, b), mid(b, c), mid(c, a));
+                [[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]
+            })
+            .collect();
+    }
+    tris.into_iter()
+        .map(|[a, b, c]| {
             let place = |v: P3| [center[0] + radius * v[0], center[1] + radius * v[1], center[2] + radius * v[2]];
             let (a, mut b, mut c) = (place(a), place(b), place(c));
             let centroid = [
@@ -163,12 +177,7 @@ impl ObjWriter {
             if dot(cross(sub(b, a), sub(c, a)), centroid) < 0.0 {
                 std::mem::swap(&mut b, &mut c);
             }
-            self.polygon(&[a, b, c]);
-        }
-    }
-
-    /// The OBJ text, with a header comment and `mtllib` line.
-    pub fn finish(self, header: &str, mtllib: &str) -> String {
-        format!("{header}mtllib {mtllib}\n{}", self.text)
-    }
+            [a, b, c]
+        })
+        .collect()
 }

@@ -41,17 +41,39 @@ newmtl light\nKd 0.78 0.78 0.78\nKs 0 0 0\nKe 15 11 6\nillum 1\n";
     ]
 }
 
+/// A generated file: text or bytes.
+pub enum Content {
+    Text(String),
+    Bytes(Vec<u8>),
+}
+
+impl Content {
+    fn bytes(&self) -> &[u8] {
+        match self {
+            Content::Text(t) => t.as_bytes(),
+            Content::Bytes(b) => b,
+        }
+    }
+}
+
+/// Every generated asset, by path under `assets/`.
+pub fn all() -> Result<Vec<(String, Content)>> {
+    let mut out: Vec<(String, Content)> = cornell().into_iter().map(|(p, t)| (p.to_string(), Content::Text(t))).collect();
+    out.extend(crate::scenes::golden_scenes()?);
+    Ok(out)
+}
+
 /// Writes (or with `check`, compares) every generated asset; returns the paths that differ.
 pub fn write_all(assets: &Path, check: bool) -> Result<Vec<String>> {
     let mut differing = Vec::new();
-    for (rel, text) in cornell() {
-        let path = assets.join(rel);
-        let current = std::fs::read_to_string(&path).ok();
-        if current.as_deref() != Some(text.as_str()) {
-            differing.push(rel.to_string());
+    for (rel, content) in all()? {
+        let path = assets.join(&rel);
+        let current = std::fs::read(&path).ok();
+        if current.as_deref() != Some(content.bytes()) {
+            differing.push(rel.clone());
             if !check {
                 std::fs::create_dir_all(path.parent().expect("asset paths have a folder"))?;
-                std::fs::write(&path, &text).with_context(|| format!("writing {}", path.display()))?;
+                std::fs::write(&path, content.bytes()).with_context(|| format!("writing {}", path.display()))?;
                 println!("wrote {}", path.display());
             }
         }

@@ -11,6 +11,7 @@
 mod aov_report;
 mod assets;
 mod bench;
+mod scenes;
 
 use anyhow::{bail, Context, Result};
 use std::path::{Path, PathBuf};
