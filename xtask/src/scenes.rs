@@ -174,9 +174,9 @@ fn many_lights() -> Vec<(String, Content)> {
     for k in 0..100u32 {
         let (i, j) = (k % 10, k / 10);
         let c = [-2.25 + 0.5 * i as f64, 1.6, -2.25 + 0.5 * j as f64];
-        // Emission 10^(−1 … 3), spread by a fixed hash so neighbours differ.
+        // Emission 10^(−1.5 … 2.5), spread by a fixed hash so neighbours differ.
         let h = neelab::sampling::rng::pcg_hash(k) as f64 / u32::MAX as f64;
-        let e = 10f64.powf(-1.0 + 4.0 * h);
+        let e = 10f64.powf(-1.5 + 4.0 * h);
         let name = format!("lamp{k}");
         let _ = write!(mtl, "newmtl {name}\nKd 0 0 0\nKe {e:.6} {:.6} {:.6}\n", e * 0.9, e * 0.75);
         light_quad(&mut obj, &name, &name, c, 0.05, 0.05, [0.0, -1.0, 0.0]);
