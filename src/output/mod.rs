@@ -79,17 +79,31 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<(), OutputError> {
 /// scene-file contract says an output is), every other AOV as the channel group
 /// `<name>.R`, `<name>.G`, `<name>.B` (and `.A` for four-channel AOVs) — OpenEXR's layer naming.
 pub fn write_exr_with_aovs(path: &Path, beauty: &Image, aovs: &[crate::render::AovLayer]) -> Result<(), OutputError> {
+    let groups: Vec<(String, usize, Vec<[f32; 4]>)> = aovs
+        .iter()
+        .filter(|l| l.aov != crate::render::Aov::Beauty)
+        .map(|l| (l.aov.name().to_string(), l.aov.channels(), l.pixels.clone()))
+        .collect();
+    write_exr_layers(path, beauty, &groups)
+}
+
+/// Beauty as R, G, B plus channel groups (name, channel count 3 or 4, pixels) named
+/// `<name>.R/G/B(/A)`, in one EXR part.
+pub fn write_exr_layers(
+    path: &Path,
+    beauty: &Image,
+    groups: &[(String, usize, Vec<[f32; 4]>)],
+) -> Result<(), OutputError> {
     use exr::prelude::*;
     let (w, h) = (beauty.width as usize, beauty.height as usize);
     let mut channels: exr::prelude::SmallVec<[AnyChannel<FlatSamples>; 4]> = exr::prelude::SmallVec::new();
     for (c, name) in ["R", "G", "B"].iter().enumerate() {
         channels.push(AnyChannel::new(*name, FlatSamples::F32(beauty.pixels.iter().map(|p| p[c]).collect())));
     }
-    for layer in aovs.iter().filter(|l| l.aov != crate::render::Aov::Beauty) {
-        for (c, suffix) in ["R", "G", "B", "A"].iter().enumerate().take(layer.aov.channels()) {
-            let name = format!("{}.{suffix}", layer.aov.name());
-            channels
-                .push(AnyChannel::new(name.as_str(), FlatSamples::F32(layer.pixels.iter().map(|p| p[c]).collect())));
+    for (group, count, pixels) in groups {
+        for (c, suffix) in ["R", "G", "B", "A"].iter().enumerate().take(*count) {
+            let name = format!("{group}.{suffix}");
+            channels.push(AnyChannel::new(name.as_str(), FlatSamples::F32(pixels.iter().map(|p| p[c]).collect())));
         }
     }
     let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));

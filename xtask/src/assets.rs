@@ -58,7 +58,8 @@ impl Content {
 
 /// Every generated asset, by path under `assets/`.
 pub fn all() -> Result<Vec<(String, Content)>> {
-    let mut out: Vec<(String, Content)> = cornell().into_iter().map(|(p, t)| (p.to_string(), Content::Text(t))).collect();
+    let mut out: Vec<(String, Content)> =
+        cornell().into_iter().map(|(p, t)| (p.to_string(), Content::Text(t))).collect();
     out.extend(crate::scenes::golden_scenes()?);
     Ok(out)
 }

@@ -1,16 +1,20 @@
 //! Project tasks: `cargo xtask <task>`.
 //!
 //! - `test [ARGS…]`: the whole test suite with Vulkan validation on and required
-//!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`).
+//!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`), then,
+//!   without ARGS, the full golden suite.
 //! - `bench [--scene PATH] [--size N] [--reference-spp N] [--spp A,B,C]`: error vs time of
 //!   every integrator (see `bench.rs`); report in `target/bench/nee.md`.
 //! - `aov SCENE [--integrators …] [--light-samplers …] [--size N] [--spp N] [--out DIR]`:
 //!   AOV EXRs of every combination and a Markdown + PNG report (see `aov_report.rs`).
+//! - `golden [--bless] [--quick] [--case NAME]`: the golden-image and statistical suite
+//!   (see `golden.rs`); report in `target/golden/report.md`.
 //! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
 //!   `xtask/src/assets.rs` (`--check`: fails if the committed files differ).
 mod aov_report;
 mod assets;
 mod bench;
+mod golden;
 mod scenes;
 
 use anyhow::{bail, Context, Result};
@@ -41,12 +45,30 @@ fn main() -> Result<()> {
             let mut cmd = cargo();
             cmd.current_dir(&root).args(["test", "--workspace"]).args(&args[1..]);
             cmd.env("NEELAB_VALIDATION", "1").env("NEELAB_REQUIRE_VALIDATION", "1");
-            run(cmd)
+            run(cmd)?;
+            // Then the whole golden suite (about a minute on lavapipe), unless cargo test was
+            // asked for something narrower.
+            if args.len() == 1 {
+                std::env::set_var("NEELAB_VALIDATION", "1");
+                std::env::set_var("NEELAB_REQUIRE_VALIDATION", "1");
+                if !golden::golden(&root, &golden::GoldenOptions { bless: false, quick: false, case: None })? {
+                    bail!("golden suite failed: see target/golden/report.md");
+                }
+                println!("golden: {} passed, 0 failed", golden::cases().len());
+            }
+            Ok(())
         }
         Some("aov") => {
             let report = aov_report::report(&root, &aov_report::AovOptions::parse(&args[1..])?)?;
             println!("wrote {}", report.display());
             Ok(())
+        }
+        Some("golden") => {
+            if golden::golden(&root, &golden::GoldenOptions::parse(&args[1..])?)? {
+                Ok(())
+            } else {
+                bail!("golden suite failed: see target/golden/report.md")
+            }
         }
         Some("bench") => bench::bench(&root, &bench::BenchOptions::parse(&args[1..])?),
         Some("gen-assets") => {
@@ -58,7 +80,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         _ => {
-            eprintln!("usage: cargo xtask <test [cargo test args…] | aov SCENE [options] | bench [options] | gen-assets [--check]>");
+            eprintln!("usage: cargo xtask <test [cargo test args…] | golden [--bless] [--quick] [--case NAME] | aov SCENE [options] | bench [options] | gen-assets [--check]>");
             std::process::exit(2);
         }
     }

@@ -23,9 +23,19 @@ fn floor(obj: &mut ObjWriter, h: f64, material: &str) {
 fn light_quad(obj: &mut ObjWriter, name: &str, material: &str, c: P3, hx: f64, hz: f64, normal: P3) {
     obj.object(name, material);
     let p = if normal[1] != 0.0 {
-        [[c[0] - hx, c[1], c[2] - hz], [c[0] + hx, c[1], c[2] - hz], [c[0] + hx, c[1], c[2] + hz], [c[0] - hx, c[1], c[2] + hz]]
+        [
+            [c[0] - hx, c[1], c[2] - hz],
+            [c[0] + hx, c[1], c[2] - hz],
+            [c[0] + hx, c[1], c[2] + hz],
+            [c[0] - hx, c[1], c[2] + hz],
+        ]
     } else {
-        [[c[0] - hx, c[1] - hz, c[2]], [c[0] + hx, c[1] - hz, c[2]], [c[0] + hx, c[1] + hz, c[2]], [c[0] - hx, c[1] + hz, c[2]]]
+        [
+            [c[0] - hx, c[1] - hz, c[2]],
+            [c[0] + hx, c[1] - hz, c[2]],
+            [c[0] + hx, c[1] + hz, c[2]],
+            [c[0] - hx, c[1] + hz, c[2]],
+        ]
     };
     obj.quad(p, normal);
 }
@@ -49,14 +59,18 @@ fn punctual() -> Vec<(String, Content)> {
     obj.rotated_box(-0.6, 0.0, [0.6, 0.6, 0.6], 25.0);
     obj.object("box_b", "blue");
     obj.rotated_box(0.7, -0.3, [0.5, 1.1, 0.5], -15.0);
-    let mtl = format!("{HEADER}newmtl grey\nKd 0.6 0.6 0.6\nnewmtl red\nKd 0.7 0.2 0.15\nnewmtl blue\nKd 0.15 0.25 0.7\n");
+    let mtl =
+        format!("{HEADER}newmtl grey\nKd 0.6 0.6 0.6\nnewmtl red\nKd 0.7 0.2 0.15\nnewmtl blue\nKd 0.15 0.25 0.7\n");
     let lights = "\n[[light]]\ntype = \"point\"\nposition = [0.3, 1.8, 0.8]\nintensity = [3.0, 2.8, 2.5]\n\
 \n[[light]]\ntype = \"spot\"\nposition = [-1.2, 2.2, 1.0]\ndirection = [0.45, -0.8, -0.4]\nintensity = [12.0, 10.0, 6.0]\ninner_angle = 12.0\nouter_angle = 22.0\n\
 \n[[light]]\ntype = \"directional\"\ndirection = [-0.3, -1.0, -0.4]\nirradiance = [0.4, 0.45, 0.6]\n";
     vec![
         text("scenes/punctual/punctual.obj", obj.finish(HEADER, "punctual.mtl")),
         text("scenes/punctual/punctual.mtl", mtl),
-        text("scenes/punctual/punctual.toml", toml(([0.0, 1.6, 3.6], [0.0, 0.5, 0.0], 45.0), &["punctual.obj"], lights)),
+        text(
+            "scenes/punctual/punctual.toml",
+            toml(([0.0, 1.6, 3.6], [0.0, 0.5, 0.0], 45.0), &["punctual.obj"], lights),
+        ),
     ]
 }
 
@@ -109,7 +123,10 @@ fn mirror() -> Vec<(String, Content)> {
     vec![
         text("scenes/mirror/mirror.obj", obj.finish(HEADER, "mirror.mtl")),
         text("scenes/mirror/mirror.mtl", mtl),
-        text("scenes/mirror/mirror.toml", toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["../cornell/cornell.obj", "mirror.obj"], "")),
+        text(
+            "scenes/mirror/mirror.toml",
+            toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["../cornell/cornell.obj", "mirror.obj"], ""),
+        ),
     ]
 }
 
@@ -121,7 +138,8 @@ fn glossy() -> Vec<(String, Content)> {
         ([0.0, 0.25, -0.45], 0.25, [0.2, 0.4, 0.8], 0.0, 0.25),
     ];
     let mut bin: Vec<u8> = Vec::new();
-    let (mut accessors, mut views, mut meshes, mut materials, mut nodes) = (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut accessors, mut views, mut meshes, mut materials, mut nodes) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
     for (k, (c, r, color, metallic, roughness)) in spheres.iter().enumerate() {
         let tris = icosphere(*c, *r, 3);
         let offset = bin.len();
@@ -140,7 +158,9 @@ fn glossy() -> Vec<(String, Content)> {
             "{{\"bufferView\":{k},\"componentType\":5126,\"count\":{count},\"type\":\"VEC3\",\"min\":[{},{},{}],\"max\":[{},{},{}]}}",
             lo[0], lo[1], lo[2], hi[0], hi[1], hi[2]
         ));
-        meshes.push(format!("{{\"name\":\"sphere{k}\",\"primitives\":[{{\"attributes\":{{\"POSITION\":{k}}},\"material\":{k}}}]}}"));
+        meshes.push(format!(
+            "{{\"name\":\"sphere{k}\",\"primitives\":[{{\"attributes\":{{\"POSITION\":{k}}},\"material\":{k}}}]}}"
+        ));
         materials.push(format!(
             "{{\"name\":\"metal_rough{k}\",\"pbrMetallicRoughness\":{{\"baseColorFactor\":[{},{},{},1],\"metallicFactor\":{metallic},\"roughnessFactor\":{roughness}}}}}",
             color[0], color[1], color[2]
@@ -160,7 +180,10 @@ fn glossy() -> Vec<(String, Content)> {
     vec![
         text("scenes/glossy/spheres.gltf", json),
         ("scenes/glossy/spheres.bin".into(), Content::Bytes(bin)),
-        text("scenes/glossy/glossy.toml", toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["../cornell/cornell.obj", "spheres.gltf"], "")),
+        text(
+            "scenes/glossy/glossy.toml",
+            toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["../cornell/cornell.obj", "spheres.gltf"], ""),
+        ),
     ]
 }
 
@@ -184,7 +207,10 @@ fn many_lights() -> Vec<(String, Content)> {
     vec![
         text("scenes/many_lights/many_lights.obj", obj.finish(HEADER, "many_lights.mtl")),
         text("scenes/many_lights/many_lights.mtl", mtl),
-        text("scenes/many_lights/many_lights.toml", toml(([0.0, 2.6, 4.2], [0.0, 0.3, 0.0], 50.0), &["many_lights.obj"], "")),
+        text(
+            "scenes/many_lights/many_lights.toml",
+            toml(([0.0, 2.6, 4.2], [0.0, 0.3, 0.0], 50.0), &["many_lights.obj"], ""),
+        ),
     ]
 }
 
@@ -198,7 +224,12 @@ fn grazing() -> Vec<(String, Content)> {
     let t = 2f64.to_radians();
     // A 1.2 × 0.6 panel rising from y = 0.01 at z = 0.4 with a 2° slope, facing up.
     obj.quad(
-        [[0.6, 0.01, 0.4], [1.8, 0.01, 0.4], [1.8, 0.01 + 0.6 * t.sin(), 0.4 + 0.6 * t.cos()], [0.6, 0.01 + 0.6 * t.sin(), 0.4 + 0.6 * t.cos()]],
+        [
+            [0.6, 0.01, 0.4],
+            [1.8, 0.01, 0.4],
+            [1.8, 0.01 + 0.6 * t.sin(), 0.4 + 0.6 * t.cos()],
+            [0.6, 0.01 + 0.6 * t.sin(), 0.4 + 0.6 * t.cos()],
+        ],
         [0.0, 1.0, 0.0],
     );
     let mtl = format!("{HEADER}newmtl grey\nKd 0.6 0.6 0.6\nnewmtl lamp\nKd 0.2 0.2 0.2\nKe 6 6 6\n");
