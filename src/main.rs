@@ -4,7 +4,9 @@ use clap::{Args, Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use neelab::lights::{LightList, LightSamplerKind};
 use neelab::output::{write_exr, write_exr_with_aovs, write_false_colour_png, write_png, RenderStats};
-use neelab::render::{Aov, Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, TriangleSampling};
+use neelab::render::{
+    Aov, Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, ShaderFeatures, TriangleSampling,
+};
 use neelab::sampling::mis::MisHeuristic;
 use neelab::scene::{Environment, Scene};
 use neelab::shaders::ShaderSources;
@@ -282,7 +284,7 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
         cam.vfov,
         if scene.camera.is_none() { " (framed automatically)" } else { "" }
     );
-    println!("shader features: {}", scene.features().enabled_defines().join(" "));
+    println!("shader features: {}", ShaderFeatures::of(&scene).enabled_defines().join(" "));
     for w in &scene.stats.warnings {
         println!("warning: {w}");
     }

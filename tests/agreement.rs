@@ -2,6 +2,8 @@
 //! variances from the renders): unbiased integrators agree, the biased ones are caught.
 mod common;
 
+use neelab::render::ShaderFeatures;
+
 use common::*;
 use neelab::render::{Integrator, RenderSettings};
 use neelab::scene::{ObjWriter, Scene};
@@ -52,7 +54,7 @@ fn bsdf_and_mis_agree_on_the_default_scene_and_nee_bsdf_does_not() {
 fn mirror_scene_bsdf_and_mis_agree_and_nee_is_biased() {
     let dir = tempfile::tempdir().unwrap();
     let scene = mirror_scene(dir.path());
-    assert!(scene.features().mirror);
+    assert!(ShaderFeatures::of(&scene).mirror);
     let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
     let bsdf = render_with_variance(&scene, settings(Integrator::Bsdf, 512, 2));
     let t = block_z_test(&bsdf.estimate(), &reference.estimate(), BLOCK, ALPHA);

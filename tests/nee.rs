@@ -3,7 +3,6 @@
 mod common;
 
 use common::*;
-use glam::Vec3;
 use neelab::lights::LightSamplerKind;
 use neelab::render::{Integrator, OffsetMode, RenderSettings, TriangleSampling};
 use neelab::sampling::mis::MisHeuristic;

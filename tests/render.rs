@@ -1,6 +1,8 @@
 //! Renders on the Vulkan device (lavapipe in CI) checked against known answers.
 mod common;
 
+use neelab::render::ShaderFeatures;
+
 use common::*;
 use neelab::render::{Integrator, RenderSettings};
 use neelab::scene::Scene;
@@ -83,7 +85,7 @@ fn mirror_reflects_front_side_emission() {
         "[camera]\nfrom = [0, 0, 0.5]\nto = [0, 0, -1]\nvfov = 60\n[[mesh]]\npath = \"m.obj\"\n",
     );
     let scene = Scene::load(&toml).unwrap();
-    assert!(scene.features().mirror);
+    assert!(ShaderFeatures::of(&scene).mirror);
     let (image, _) = render(&scene, RenderSettings { rr_start_bounce: 100, ..settings(8, 8, 2, 1) });
     for p in &image.pixels {
         assert!((p[0] - 0.5).abs() < 1e-6, "mirror pixel {p:?}");

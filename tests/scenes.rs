@@ -2,6 +2,8 @@
 //! glTF transform render at the end).
 mod common;
 
+use neelab::render::ShaderFeatures;
+
 use common::*;
 use glam::Vec3;
 use neelab::materials::MaterialKind;
@@ -38,7 +40,7 @@ fn obj_objects_materials_normals_and_mirror() {
     assert!(close(mat(1).specular, Vec3::splat(0.9)));
     assert!(close(mat(2).emission, Vec3::new(4.0, 3.0, 2.0)));
     assert_eq!(scene.emissive_triangle_count(), 1);
-    let f = scene.features();
+    let f = ShaderFeatures::of(&scene);
     assert!(f.mirror && f.vertex_normals && f.emissive_triangles && !f.metal_rough && !f.environment_map);
 }
 
@@ -147,7 +149,7 @@ fn gltf_hierarchy_camera_lights_and_materials() {
     assert!(close(spot.position, Vec3::new(1.0, 2.0, 3.0)) && close(spot.direction, -Vec3::Z));
     assert!((spot.inner_cone_angle - 0.2).abs() < 1e-6 && (spot.outer_cone_angle - 0.5).abs() < 1e-6);
     assert_eq!(scene.directional_lights.len(), 1);
-    assert!(scene.features().metal_rough && scene.features().point_lights);
+    assert!(ShaderFeatures::of(&scene).metal_rough && ShaderFeatures::of(&scene).point_lights);
 }
 
 /// Node transforms reach the TLAS, and a mirroring transform keeps the glTF front side: the

@@ -120,7 +120,7 @@ impl Renderer {
         let mut renderer = Renderer {
             device: device.clone(),
             scene: gpu_scene,
-            features: scene.features(),
+            features: ShaderFeatures::of(scene),
             camera: scene.camera_or_default(),
             environment: scene.environment.clone(),
             light_count: light_list.lights.len() as u32,

@@ -1,4 +1,4 @@
-use crate::scene::RenderConfig;
+use crate::scene::{RenderConfig, Scene};
 
 /// Which estimator the shaders run (`--integrator`). Each is its own shader variant.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
@@ -83,6 +83,32 @@ pub struct ShaderFeatures {
 }
 
 impl ShaderFeatures {
+    /// The features `scene` needs (the rest is compiled out).
+    pub fn of(scene: &Scene) -> ShaderFeatures {
+        use crate::materials::MaterialKind;
+        use crate::scene::Environment;
+        let used = |kind: MaterialKind| {
+            scene
+                .instances
+                .iter()
+                .any(|i| scene.meshes[i.mesh].material_ids.iter().any(|&m| scene.materials[m as usize].kind == kind))
+        };
+        ShaderFeatures {
+            mirror: used(MaterialKind::Mirror),
+            metal_rough: used(MaterialKind::MetalRough),
+            vertex_normals: scene.instances.iter().any(|i| scene.meshes[i.mesh].normals.is_some()),
+            environment_map: matches!(scene.environment, Environment::Map { .. }),
+            environment: match &scene.environment {
+                Environment::Color(c) => c.max_element() > 0.0,
+                Environment::Map { scale, .. } => *scale > 0.0,
+            },
+            emissive_triangles: scene.emissive_triangle_count() > 0,
+            point_lights: !scene.point_lights.is_empty(),
+            spot_lights: !scene.spot_lights.is_empty(),
+            directional_lights: !scene.directional_lights.is_empty(),
+        }
+    }
+
     /// (define, enabled) for every feature.
     pub fn all(&self) -> [(&'static str, bool); 9] {
         [

@@ -225,28 +225,4 @@ impl Scene {
     pub fn camera_or_default(&self) -> Camera {
         self.camera.clone().unwrap_or_else(|| Camera::framing(self.bounds()))
     }
-
-    /// The shader features this scene needs (the rest is compiled out).
-    pub fn features(&self) -> crate::render::ShaderFeatures {
-        use crate::materials::MaterialKind;
-        let used = |kind: MaterialKind| {
-            self.instances
-                .iter()
-                .any(|i| self.meshes[i.mesh].material_ids.iter().any(|&m| self.materials[m as usize].kind == kind))
-        };
-        crate::render::ShaderFeatures {
-            mirror: used(MaterialKind::Mirror),
-            metal_rough: used(MaterialKind::MetalRough),
-            vertex_normals: self.instances.iter().any(|i| self.meshes[i.mesh].normals.is_some()),
-            environment_map: matches!(self.environment, Environment::Map { .. }),
-            environment: match &self.environment {
-                Environment::Color(c) => c.max_element() > 0.0,
-                Environment::Map { scale, .. } => *scale > 0.0,
-            },
-            emissive_triangles: self.emissive_triangle_count() > 0,
-            point_lights: !self.point_lights.is_empty(),
-            spot_lights: !self.spot_lights.is_empty(),
-            directional_lights: !self.directional_lights.is_empty(),
-        }
-    }
 }
