@@ -110,7 +110,11 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
             eprintln!("{} {spp} spp: {:.3} s, relMSE {e:.5}", integrator.name(), r.seconds);
         }
     }
-    let _ = writeln!(md, "\n`nee` and `nee+bsdf` are biased on purpose: their relMSE stops falling with spp.\n");
+    let _ = writeln!(
+        md,
+        "\n`nee+bsdf` is biased on purpose (double counting): its relMSE falls towards a floor set by its squared bias. \
+         `nee` is biased only where lights are seen through specular paths (none in a diffuse-only scene).\n"
+    );
     // What the AOVs cost: the same render with beauty only and with every AOV compiled in.
     let spp = *o.spp.last().unwrap_or(&16);
     let plain = run(&device, &scene, RenderSettings { spp, seed: 1, ..base.clone() })?;
