@@ -283,5 +283,7 @@ void main() {
     accumulation[2u * pixel_index] = vec4(mean, n);
     accumulation[2u * pixel_index + 1u] = vec4(m2, m2_nonfinite.w + float(nonfinite));
     if (nonfinite > 0u) atomicAdd(counters.nonfinite_samples, nonfinite);
-    atomicAdd(counters.rays_traced, rays);
+    // 64-bit count: carry into the high word when the low word wraps.
+    uint before = atomicAdd(counters.rays_traced_low, rays);
+    if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
 }

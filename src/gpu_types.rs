@@ -171,10 +171,11 @@ gpu_struct! {
     pub struct GpuCounters {
         /// Samples whose radiance was NaN or ±Inf: dropped from the average and counted.
         pub nonfinite_samples: u32,
-        /// Rays traced, in units of 1 (wraps are avoided by reading back every pass).
-        pub rays_traced: u32,
-        pub _reserved0: u32,
-        pub _reserved1: u32,
+        /// Rays traced this pass: low 32 bits, and the carries out of them (a 64-bit count
+        /// from 32-bit atomics, which every device has).
+        pub rays_traced_low: u32,
+        pub rays_traced_high: u32,
+        pub _reserved: u32,
     }
 }
 

@@ -396,7 +396,7 @@ impl Renderer {
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         self.totals.spp += count;
         self.totals.nonfinite_samples += counters.nonfinite_samples as u64;
-        self.totals.rays_traced += counters.rays_traced as u64;
+        self.totals.rays_traced += (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
         Ok(count)
     }
 
