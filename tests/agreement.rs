@@ -6,7 +6,7 @@ use neelab::render::ShaderFeatures;
 
 use common::*;
 use neelab::render::{Integrator, RenderSettings};
-use neelab::scene::{ObjWriter, Scene};
+use neelab::scene::Scene;
 use neelab::stats::block_z_test;
 
 const ALPHA: f64 = 0.01;
@@ -14,22 +14,6 @@ const BLOCK: u32 = 8;
 
 fn settings(integrator: Integrator, spp: u32, seed: u32) -> RenderSettings {
     RenderSettings { width: 48, height: 48, spp, max_bounces: 4, integrator, seed, ..RenderSettings::default() }
-}
-
-/// The default box with a mirror panel on the left wall that shows the light and throws its
-/// reflection on the floor.
-fn mirror_scene(dir: &std::path::Path) -> Scene {
-    let mut obj = ObjWriter::default();
-    obj.object("mirror", "mirror");
-    obj.quad([[-0.99, 0.2, -0.9], [-0.99, 0.2, 0.6], [-0.99, 1.8, 0.6], [-0.99, 1.8, -0.9]], [1.0, 0.0, 0.0]);
-    write(dir, "mirror.obj", &obj.finish("", "mirror.mtl"));
-    write(dir, "mirror.mtl", "newmtl mirror\nKs 0.9 0.9 0.9\nillum 5\n");
-    let cornell = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/cornell/cornell.obj");
-    let toml = format!(
-        "[camera]\nfrom = [0.0, 1.0, 3.9]\nto = [0.0, 1.0, 0.0]\nvfov = 38\n[[mesh]]\npath = {:?}\n[[mesh]]\npath = \"mirror.obj\"\n",
-        cornell.display().to_string()
-    );
-    Scene::load(&write(dir, "mirror.toml", &toml)).unwrap()
 }
 
 #[test]
@@ -52,8 +36,7 @@ fn bsdf_and_mis_agree_on_the_default_scene_and_nee_bsdf_does_not() {
 
 #[test]
 fn mirror_scene_bsdf_and_mis_agree_and_nee_is_biased() {
-    let dir = tempfile::tempdir().unwrap();
-    let scene = mirror_scene(dir.path());
+    let scene = suite_scene("mirror");
     assert!(ShaderFeatures::of(&scene).mirror);
     let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
     let bsdf = render_with_variance(&scene, settings(Integrator::Bsdf, 512, 2));

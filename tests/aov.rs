@@ -5,7 +5,7 @@ mod common;
 
 use common::*;
 use neelab::render::{Aov, AovLayer, Integrator, RenderSettings, Renderer, TriangleSampling};
-use neelab::scene::{ObjWriter, Scene};
+use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
 
 fn render_aovs(scene: &Scene, settings: RenderSettings) -> Vec<AovLayer> {
@@ -40,24 +40,10 @@ fn assert_sum(layers: &[AovLayer], total: Aov, parts: &[Aov], what: &str) {
     }
 }
 
-fn mirror_scene(dir: &std::path::Path) -> Scene {
-    let mut obj = ObjWriter::default();
-    obj.object("mirror", "mirror");
-    obj.quad([[-0.99, 0.2, -0.9], [-0.99, 0.2, 0.6], [-0.99, 1.8, 0.6], [-0.99, 1.8, -0.9]], [1.0, 0.0, 0.0]);
-    write(dir, "mirror.obj", &obj.finish("", "mirror.mtl"));
-    write(dir, "mirror.mtl", "newmtl mirror\nKs 0.9 0.9 0.9\nillum 5\n");
-    let cornell = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/cornell/cornell.obj");
-    let toml = format!(
-        "[camera]\nfrom = [0.0, 1.0, 3.9]\nto = [0.0, 1.0, 0.0]\nvfov = 38\n[[mesh]]\npath = {:?}\n[[mesh]]\npath = \"mirror.obj\"\n[environment]\ncolor = [0.2, 0.3, 0.4]\n",
-        cornell.display().to_string()
-    );
-    Scene::load(&write(dir, "mirror.toml", &toml)).unwrap()
-}
-
 #[test]
 fn decompositions_reconstruct_beauty_and_the_audit_is_zero() {
-    let dir = tempfile::tempdir().unwrap();
-    for scene in [Scene::load_default().unwrap(), mirror_scene(dir.path())] {
+    // Area lights, a mirror, and an environment map with a sun (escaped paths).
+    for scene in [Scene::load_default().unwrap(), suite_scene("mirror"), suite_scene("sun")] {
         for integrator in Integrator::ALL {
             for triangle_sampling in [TriangleSampling::Area, TriangleSampling::SolidAngle] {
                 let s = RenderSettings {
@@ -213,8 +199,7 @@ fn aovs_do_not_change_beauty() {
 #[test]
 fn light_statistics_match_the_nee_layer_and_the_pmf() {
     use neelab::lights::{LightList, LightSamplerKind, ShadingContext};
-    let dir = tempfile::tempdir().unwrap();
-    let scene = mirror_scene(dir.path());
+    let scene = suite_scene("mirror");
     let device = device();
     assert!(device.info.float_atomic_add, "lavapipe and current GPUs have float atomics");
     let (w, h, spp) = (24u32, 24u32, 16u32);

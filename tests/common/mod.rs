@@ -84,6 +84,12 @@ pub fn camera_ray(cam: &neelab::scene::Camera, width: u32, height: u32, x: f32, 
     (fwd + nx * aspect * t * right - ny * t * up).normalize()
 }
 
+/// A scene of the golden suite in `assets/scenes/<name>/<name>.toml`.
+pub fn suite_scene(name: &str) -> Scene {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/{name}/{name}.toml"));
+    Scene::load(&path).unwrap()
+}
+
 /// A closed cube [−1, 1]³ facing inwards, every face Lambert `albedo` emitting `emission`,
 /// viewed from its centre. Returns the TOML path.
 pub fn closed_box_scene(dir: &Path, albedo: f32, emission: f32) -> PathBuf {
