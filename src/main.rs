@@ -167,8 +167,8 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
     let device = Device::new(&DeviceOptions::from_env(args.device.clone())).map_err(device_failure)?;
     let sources = match &args.shader_dir {
-        Some(dir) => ShaderSources::from_dir(dir),
-        None => ShaderSources::from_env(),
+        Some(dir) => ShaderSources::from_dir(dir)?,
+        None => ShaderSources::from_env()?,
     };
     let mut renderer = Renderer::new(&device, &scene, settings.clone(), sources)?;
     let setup_seconds = setup_start.elapsed().as_secs_f64();

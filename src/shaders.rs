@@ -54,38 +54,56 @@ pub enum ShaderError {
     Compile { file: String, log: String },
 }
 
-/// Where shader sources come from.
+/// The shader sources a renderer compiles from: the embedded copies, or a snapshot of a
+/// folder taken when it was read — so every variant compiled later, and a failed reload, use
+/// one consistent set of files.
 #[derive(Debug, Clone, Default)]
 pub struct ShaderSources {
-    dir: Option<PathBuf>,
+    /// `None`: embedded. Otherwise (path relative to the folder, text) of every `.glsl` file.
+    snapshot: Option<Vec<(String, String)>>,
 }
 
 impl ShaderSources {
     /// Embedded sources, or the folder named by `NEELAB_SHADER_DIR`.
-    pub fn from_env() -> Self {
-        ShaderSources { dir: std::env::var_os("NEELAB_SHADER_DIR").map(PathBuf::from) }
+    pub fn from_env() -> Result<Self, ShaderError> {
+        match std::env::var_os("NEELAB_SHADER_DIR") {
+            Some(dir) => Self::from_dir(PathBuf::from(dir)),
+            None => Ok(Self::default()),
+        }
     }
 
-    pub fn from_dir(dir: impl Into<PathBuf>) -> Self {
-        ShaderSources { dir: Some(dir.into()) }
+    /// Reads every `.glsl` file under `dir` now.
+    pub fn from_dir(dir: impl Into<PathBuf>) -> Result<Self, ShaderError> {
+        let root: PathBuf = dir.into();
+        let io = |path: &std::path::Path, e: std::io::Error| ShaderError::Io {
+            path: path.display().to_string(),
+            message: e.to_string(),
+        };
+        let mut files = Vec::new();
+        let mut stack = vec![root.clone()];
+        while let Some(d) = stack.pop() {
+            for entry in std::fs::read_dir(&d).map_err(|e| io(&d, e))? {
+                let path = entry.map_err(|e| io(&d, e))?.path();
+                if path.is_dir() {
+                    stack.push(path);
+                } else if path.extension().is_some_and(|e| e == "glsl") {
+                    let rel = path.strip_prefix(&root).expect("under root").to_string_lossy().replace('\\', "/");
+                    files.push((rel, std::fs::read_to_string(&path).map_err(|e| io(&path, e))?));
+                }
+            }
+        }
+        Ok(ShaderSources { snapshot: Some(files) })
     }
 
     pub fn read(&self, name: &str) -> Result<String, ShaderError> {
         if name == SHARED_LAYOUT_INCLUDE {
             return Ok(crate::gpu_types::glsl_header());
         }
-        match &self.dir {
-            Some(dir) => {
-                let path = dir.join(name);
-                std::fs::read_to_string(&path)
-                    .map_err(|e| ShaderError::Io { path: path.display().to_string(), message: e.to_string() })
-            }
-            None => EMBEDDED
-                .iter()
-                .find(|(n, _)| *n == name)
-                .map(|(_, s)| s.to_string())
-                .ok_or_else(|| ShaderError::NotFound(name.into())),
-        }
+        let found = match &self.snapshot {
+            Some(files) => files.iter().find(|(n, _)| n == name).map(|(_, s)| s.clone()),
+            None => EMBEDDED.iter().find(|(n, _)| *n == name).map(|(_, s)| s.to_string()),
+        };
+        found.ok_or_else(|| ShaderError::NotFound(name.into()))
     }
 
     /// `name` with every `#include` expanded (each file once).

@@ -192,3 +192,55 @@ fn settings_change_between_passes_without_reloading() {
     assert!(img.pixels.iter().any(|p| p[0] > 0.0), "the light is in view");
     assert_eq!(device.validation_error_count(), 0);
 }
+
+/// Shaders are read at run time: with `ShaderSources::from_dir`, an edited copy of the shader
+/// folder changes the image after `reload_shaders`, without rebuilding anything.
+#[test]
+fn shaders_reload_from_a_folder() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let dir = tempfile::tempdir().unwrap();
+    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    for entry in ["", "lib"] {
+        std::fs::create_dir_all(dir.path().join(entry)).unwrap();
+        for f in std::fs::read_dir(src.join(entry)).unwrap() {
+            let f = f.unwrap().path();
+            if f.is_file() {
+                std::fs::copy(&f, dir.path().join(entry).join(f.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+    // A scene that is all environment: camera rays escape.
+    let toml = write(
+        dir.path(),
+        "env.toml",
+        "[camera]\nfrom = [0, 0, 0]\nto = [0, 0, -1]\nvfov = 40\n[environment]\ncolor = [0.25, 0.5, 1.0]\n",
+    );
+    let scene = Scene::load(&toml).unwrap();
+    let device = device();
+    let s = settings(4, 4, 1, 0);
+    let mut r = Renderer::new(&device, &scene, s, ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
+    r.render_pass().unwrap();
+    assert_eq!(r.image().unwrap().pixels[0], [0.25, 0.5, 1.0]);
+    // Edit the miss shader: the environment turns green.
+    let miss = dir.path().join("miss_path.rmiss.glsl");
+    let text = std::fs::read_to_string(&miss)
+        .unwrap()
+        .replace("environment_radiance(gl_WorldRayDirectionEXT)", "vec3(0.0, 1.0, 0.0)");
+    std::fs::write(&miss, text).unwrap();
+    r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
+    r.render_pass().unwrap();
+    assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0]);
+    // A broken shader is an error naming the file, and the renderer keeps working.
+    std::fs::write(&miss, "#version 460\nvoid main() { oops }\n").unwrap();
+    let err =
+        r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).err().expect("a compile error").to_string();
+    assert!(err.contains("miss_path.rmiss.glsl"), "{err}");
+    r.render_pass().unwrap();
+    assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0], "the last good shaders stay in use");
+    // …also for variants compiled later (here: another integrator).
+    r.set_settings(RenderSettings { integrator: Integrator::Bsdf, ..r.settings().clone() }).unwrap();
+    r.render_pass().unwrap();
+    assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0]);
+    assert_eq!(device.validation_error_count(), 0);
+}

@@ -290,10 +290,17 @@ impl Renderer {
     }
 
     /// Recompiles every cached shader variant from the sources (after editing them).
+    /// On a compile error nothing changes: the old sources and pipelines stay in use.
     pub fn reload_shaders(&mut self, sources: ShaderSources) -> Result<(), RenderError> {
-        self.sources = sources;
+        let old = std::mem::replace(&mut self.sources, sources);
         let key = self.variant_key();
-        let pipeline = self.build_pipeline(&key)?;
+        let pipeline = match self.build_pipeline(&key) {
+            Ok(p) => p,
+            Err(e) => {
+                self.sources = old;
+                return Err(e);
+            }
+        };
         self.pipelines.clear();
         self.pipelines.insert(key, pipeline);
         self.reset()
