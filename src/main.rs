@@ -165,6 +165,15 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     };
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
+    // Fail before rendering, not after, when an output cannot be written.
+    for path in [Some(&output), args.png.as_ref(), args.stats_json.as_ref()].into_iter().flatten() {
+        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
+            return Err(Failure {
+                message: format!("{}: folder {} does not exist", path.display(), dir.display()),
+                code: 1,
+            });
+        }
+    }
     let device = Device::new(&DeviceOptions::from_env(args.device.clone())).map_err(device_failure)?;
     let sources = match &args.shader_dir {
         Some(dir) => ShaderSources::from_dir(dir)?,

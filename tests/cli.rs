@@ -208,3 +208,55 @@ fn no_ray_tracing_device_exits_2_with_help() {
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(stderr(&o).contains("no-such-gpu"));
 }
+
+#[test]
+fn more_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    // A glTF whose buffer file is missing.
+    let gltf = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0}],
+      "meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],
+      "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}],
+      "bufferViews":[{"buffer":0,"byteLength":36}],"buffers":[{"uri":"gone.bin","byteLength":36}]}"#;
+    write(dir.path(), "nobuf.gltf", gltf);
+    expect_failure(dir.path(), "nobuf.gltf", &["nobuf.gltf"]);
+    // A TOML value of the wrong type names the key's line.
+    write(dir.path(), "type.toml", "[render]\nwidth = 64\nspp = \"many\"\n");
+    expect_failure(dir.path(), "type.toml", &["type.toml", "line 3"]);
+    // Environment with both a map and a colour.
+    write(dir.path(), "both.toml", "[environment]\npath = \"a.exr\"\ncolor = [1, 1, 1]\n");
+    expect_failure(dir.path(), "both.toml", &["both.toml", "exclude"]);
+    // A spot light with its cone angles the wrong way round.
+    write(dir.path(), "spot.toml", "[[light]]\ntype = \"spot\"\nposition = [0, 1, 0]\ndirection = [0, -1, 0]\nintensity = [1, 1, 1]\ninner_angle = 30\nouter_angle = 10\n");
+    expect_failure(dir.path(), "spot.toml", &["spot.toml", "inner_angle"]);
+}
+
+#[test]
+fn bad_settings_and_outputs_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = neelab(dir.path(), &["render", "--spp", "0", "-q"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("spp"), "{}", stderr(&o));
+    let o =
+        neelab(dir.path(), &["render", "--spp", "1", "--width", "8", "--height", "8", "-o", "no/such/dir/x.exr", "-q"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("no/such/dir"), "{}", stderr(&o));
+    assert!(!dir.path().join("no").exists());
+    let o = neelab(dir.path(), &["render", "--integrator", "magic"]);
+    assert_eq!(o.status.code(), Some(2), "clap usage errors exit 2");
+}
+
+#[test]
+fn info_reports_lights_by_type_and_features() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/punctual/punctual.toml");
+    let o = neelab(dir.path(), &["info", scene.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for line in [
+        "lights: point 1, spot 1, directional 1",
+        "NEE light list: 3 (point 1, spot 1, directional 1)",
+        "FEATURE_SPOT_LIGHTS",
+    ] {
+        assert!(out.contains(line), "missing '{line}' in:\n{out}");
+    }
+}
