@@ -42,6 +42,26 @@ pub struct RenderTotals {
 /// would overflow, and they carry at most a 1e-6 fraction of the light's energy.
 pub const MIN_LIGHT_COS: f32 = 1e-6;
 
+/// What the frame parameters need of the environment (its texels live on the device).
+#[derive(Debug, Clone, Copy)]
+struct EnvironmentParams {
+    color: glam::Vec3,
+    scale: f32,
+    width: u32,
+    height: u32,
+}
+
+impl EnvironmentParams {
+    fn of(env: &Environment) -> Self {
+        match env {
+            Environment::Color(c) => EnvironmentParams { color: *c, scale: 1.0, width: 1, height: 1 },
+            Environment::Map { map, scale } => {
+                EnvironmentParams { color: glam::Vec3::ZERO, scale: *scale, width: map.width, height: map.height }
+            }
+        }
+    }
+}
+
 /// What a pipeline variant is compiled from: the raygen shader and the defines.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 struct VariantKey {
@@ -60,7 +80,7 @@ pub struct Renderer {
     scene: GpuScene,
     features: ShaderFeatures,
     camera: Camera,
-    environment: Environment,
+    environment: EnvironmentParams,
     light_count: u32,
     environment_light: u32,
     settings: RenderSettings,
@@ -86,9 +106,7 @@ impl Renderer {
         sources: ShaderSources,
     ) -> Result<Renderer, RenderError> {
         settings.validate().map_err(RenderError::Settings)?;
-        if settings.light_stats && !device.info.float_atomic_add {
-            return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
-        }
+        Self::check_device_support(device, &settings)?;
         let light_list = LightList::build(scene);
         let gpu_scene = GpuScene::upload(device, scene, &light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
@@ -122,7 +140,7 @@ impl Renderer {
             scene: gpu_scene,
             features: ShaderFeatures::of(scene),
             camera: scene.camera_or_default(),
-            environment: scene.environment.clone(),
+            environment: EnvironmentParams::of(&scene.environment),
             light_count: light_list.lights.len() as u32,
             environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
             settings,
@@ -188,8 +206,9 @@ impl Renderer {
     const NO_FLOAT_ATOMICS: &'static str =
         "per-light statistics need VK_EXT_shader_atomic_float (shaderBufferFloat32AtomicAdd), which this device lacks";
 
-    fn check_device_support(&self, s: &RenderSettings) -> Result<(), RenderError> {
-        if s.light_stats && !self.device.info.float_atomic_add {
+    /// Settings that need optional device features.
+    fn check_device_support(device: &Device, s: &RenderSettings) -> Result<(), RenderError> {
+        if s.light_stats && !device.info.float_atomic_add {
             return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
         }
         Ok(())
@@ -230,7 +249,7 @@ impl Renderer {
             return Ok(());
         }
         settings.validate().map_err(RenderError::Settings)?;
-        self.check_device_support(&settings)?;
+        Self::check_device_support(&self.device, &settings)?;
         let resized = (settings.width, settings.height) != (self.settings.width, self.settings.height);
         let aov_resized =
             resized || super::aov::slots(&settings.aovs).len() != super::aov::slots(&self.settings.aovs).len();
@@ -309,10 +328,8 @@ impl Renderer {
     fn frame_params(&self) -> GpuFrameParams {
         let s = &self.settings;
         let (forward, right, up) = self.camera.basis().unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
-        let (env_color, env_scale, env_width, env_height) = match &self.environment {
-            Environment::Color(c) => (*c, 1.0, 1, 1),
-            Environment::Map { map, scale } => (glam::Vec3::ZERO, *scale, map.width, map.height),
-        };
+        let EnvironmentParams { color: env_color, scale: env_scale, width: env_width, height: env_height } =
+            self.environment;
         GpuFrameParams {
             camera_origin: self.camera.from.to_array(),
             tan_half_vfov: (0.5 * self.camera.vfov.to_radians()).tan(),
