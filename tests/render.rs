@@ -200,16 +200,7 @@ fn shaders_reload_from_a_folder() {
     use neelab::render::Renderer;
     use neelab::shaders::ShaderSources;
     let dir = tempfile::tempdir().unwrap();
-    let src = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
-    for entry in ["", "lib"] {
-        std::fs::create_dir_all(dir.path().join(entry)).unwrap();
-        for f in std::fs::read_dir(src.join(entry)).unwrap() {
-            let f = f.unwrap().path();
-            if f.is_file() {
-                std::fs::copy(&f, dir.path().join(entry).join(f.file_name().unwrap())).unwrap();
-            }
-        }
-    }
+    copy_shader_folder(dir.path());
     // A scene that is all environment: camera rays escape.
     let toml = write(
         dir.path(),
@@ -238,9 +229,44 @@ fn shaders_reload_from_a_folder() {
     assert!(err.contains("miss_path.rmiss.glsl"), "{err}");
     r.render_pass().unwrap();
     assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0], "the last good shaders stay in use");
-    // …also for variants compiled later (here: another integrator).
+    // A variant that does not compile leaves the renderer as it was.
+    std::fs::write(dir.path().join("raygen.rgen.glsl"), "#version 460\nbroken\n").unwrap();
+    r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).unwrap_err();
+    // …and the last good shaders serve variants compiled later (here: another integrator).
     r.set_settings(RenderSettings { integrator: Integrator::Bsdf, ..r.settings().clone() }).unwrap();
     r.render_pass().unwrap();
     assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0]);
+    assert_eq!(device.validation_error_count(), 0);
+}
+
+/// A settings change whose shader variant does not compile is refused, and the renderer goes
+/// on with the settings it had.
+#[test]
+fn a_variant_that_fails_to_compile_leaves_the_renderer_as_it_was() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let dir = tempfile::tempdir().unwrap();
+    copy_shader_folder(dir.path());
+    let raygen = dir.path().join("raygen.rgen.glsl");
+    let text = std::fs::read_to_string(&raygen).unwrap().replacen(
+        "#version 460\n",
+        "#version 460\n#ifdef INTEGRATOR_BSDF\n#error planted\n#endif\n",
+        1,
+    );
+    std::fs::write(&raygen, text).unwrap();
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let mut r =
+        Renderer::new(&device, &scene, settings(8, 8, 2, 2), ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
+    r.render_pass().unwrap();
+    let err = r
+        .set_settings(RenderSettings { integrator: Integrator::Bsdf, ..r.settings().clone() })
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("planted"), "{err}");
+    assert_eq!(r.settings().integrator, Integrator::Mis);
+    assert_eq!(r.totals().spp, 1, "accumulation untouched");
+    r.render_pass().unwrap();
+    assert!(r.is_complete());
     assert_eq!(device.validation_error_count(), 0);
 }

@@ -250,10 +250,14 @@ impl Renderer {
         }
         settings.validate().map_err(RenderError::Settings)?;
         Self::check_device_support(&self.device, &settings)?;
-        let resized = (settings.width, settings.height) != (self.settings.width, self.settings.height);
-        let aov_resized =
-            resized || super::aov::slots(&settings.aovs).len() != super::aov::slots(&self.settings.aovs).len();
-        self.settings = settings;
+        // Compile the variant first: if that fails, the renderer stays as it was.
+        let old = std::mem::replace(&mut self.settings, settings);
+        if let Err(e) = self.ensure_pipeline(&self.variant_key()) {
+            self.settings = old;
+            return Err(e);
+        }
+        let resized = (self.settings.width, self.settings.height) != (old.width, old.height);
+        let aov_resized = resized || super::aov::slots(&self.settings.aovs).len() != super::aov::slots(&old.aovs).len();
         if resized {
             self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
             self.descriptors.write_buffer(binding::ACCUMULATION, &self.accumulation)?;

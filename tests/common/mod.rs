@@ -84,6 +84,20 @@ pub fn camera_ray(cam: &neelab::scene::Camera, width: u32, height: u32, x: f32, 
     (fwd + nx * aspect * t * right - ny * t * up).normalize()
 }
 
+/// Copies `shaders/` (with `lib/`) into `dst`, for tests that edit shaders.
+pub fn copy_shader_folder(dst: &Path) {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    for entry in ["", "lib"] {
+        std::fs::create_dir_all(dst.join(entry)).unwrap();
+        for f in std::fs::read_dir(src.join(entry)).unwrap() {
+            let f = f.unwrap().path();
+            if f.is_file() {
+                std::fs::copy(&f, dst.join(entry).join(f.file_name().unwrap())).unwrap();
+            }
+        }
+    }
+}
+
 /// A scene of the golden suite in `assets/scenes/<name>/<name>.toml`.
 pub fn suite_scene(name: &str) -> Scene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/{name}/{name}.toml"));
