@@ -166,3 +166,15 @@ fn gltf_transforms_render_and_mirroring_keeps_the_front_side() {
         assert_eq!(image.pixel(0, 0), [0.0; 3], "outside the quad: black");
     }
 }
+
+#[test]
+fn gltf_uses_the_first_camera_in_document_order() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],
+      "nodes":[{"name":"a","children":[2]},{"name":"b","camera":1,"translation":[0,0,9]},{"name":"a-child","camera":0,"translation":[1,2,3]}],
+      "cameras":[{"type":"perspective","perspective":{"yfov":0.5,"znear":0.1}},{"type":"perspective","perspective":{"yfov":1.0,"znear":0.1}}]}"#;
+    let scene = Scene::load(&write(dir.path(), "cams.gltf", json)).unwrap();
+    let cam = scene.camera.unwrap();
+    assert!(close(cam.from, Vec3::new(1.0, 2.0, 3.0)), "the camera under the first root node wins: {:?}", cam.from);
+    assert!((cam.vfov - 0.5f32.to_degrees()).abs() < 1e-4);
+}

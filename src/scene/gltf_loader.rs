@@ -30,7 +30,10 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     };
 
     let mut mesh_map: HashMap<usize, usize> = HashMap::new();
+    // Depth-first in document order (the stack holds siblings reversed), so "the first
+    // camera" is the first one a reader of the file meets.
     let mut stack: Vec<(gltf::Node, Mat4)> = root_scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    stack.reverse();
     while let Some((node, parent)) = stack.pop() {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         let node_name = node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("'{n}'"));
@@ -85,7 +88,8 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                 ));
             }
         }
-        stack.extend(node.children().map(|c| (c, world)));
+        let children: Vec<_> = node.children().map(|c| (c, world)).collect();
+        stack.extend(children.into_iter().rev());
     }
     Ok(())
 }
