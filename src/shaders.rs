@@ -208,6 +208,38 @@ mod tests {
         }
     }
 
+    /// Scene specialisation is real: the raygen of a diffuse-only scene with one kind of light
+    /// is smaller SPIR-V than one with every feature, and AOVs add code only when asked for.
+    #[test]
+    fn feature_defines_change_the_spirv() {
+        let sources = ShaderSources::default();
+        let d = |names: &[&str]| names.iter().map(|n| (n.to_string(), "1".to_string())).collect::<Vec<_>>();
+        let minimal = d(&["FEATURE_EMISSIVE_TRIANGLES", "INTEGRATOR_MIS"]);
+        let all = d(&[
+            "FEATURE_MIRROR",
+            "FEATURE_METAL_ROUGH",
+            "FEATURE_VERTEX_NORMALS",
+            "FEATURE_ENV_MAP",
+            "FEATURE_ENVIRONMENT",
+            "FEATURE_EMISSIVE_TRIANGLES",
+            "FEATURE_POINT_LIGHTS",
+            "FEATURE_SPOT_LIGHTS",
+            "FEATURE_DIRECTIONAL_LIGHTS",
+            "INTEGRATOR_MIS",
+        ]);
+        let small = sources.compile("raygen.rgen.glsl", Stage::RayGen, &minimal).unwrap();
+        let big = sources.compile("raygen.rgen.glsl", Stage::RayGen, &all).unwrap();
+        assert!(
+            small.len() * 5 < big.len() * 4,
+            "specialised {} words vs {} with every feature",
+            small.len(),
+            big.len()
+        );
+        let mut with_aov = minimal.clone();
+        with_aov.extend([("AOV_NEE".to_string(), "0".to_string()), ("AOV_COUNT".to_string(), "1".to_string())]);
+        assert!(sources.compile("raygen.rgen.glsl", Stage::RayGen, &with_aov).unwrap().len() > small.len());
+    }
+
     #[test]
     fn a_syntax_error_names_the_file() {
         let e = compile_glsl("broken.glsl", "#version 460\nvoid main() { nope }\n", Stage::Compute, &[]).unwrap_err();
