@@ -70,13 +70,14 @@ fn plane_expected(scene: &Scene, width: u32, height: u32, emission_scale: f64) -
             let mut sum = 0.0;
             for sy in 0..4 {
                 for sx in 0..4 {
-                    let d = camera_ray(
-                        &cam,
-                        width,
-                        height,
-                        x as f32 + (sx as f32 + 0.5) / 4.0,
-                        y as f32 + (sy as f32 + 0.5) / 4.0,
-                    );
+                    let d = cam
+                        .ray_direction(
+                            width,
+                            height,
+                            x as f32 + (sx as f32 + 0.5) / 4.0,
+                            y as f32 + (sy as f32 + 0.5) / 4.0,
+                        )
+                        .unwrap();
                     let t = -cam.from.y / d.y;
                     let p = cam.from + d * t;
                     sum += LIGHTS.iter().map(|l| l.radiance * form_factor(p.x as f64, p.z as f64, l.rect)).sum::<f64>();

@@ -122,14 +122,7 @@ fn environment_map_follows_the_lat_long_convention() {
     let (width, height) = (32u32, 24u32);
     let (image, _) = render(&scene, settings(width, height, 4, 0));
     let cam = scene.camera_or_default();
-    let (fwd, right, up) = cam.basis().unwrap();
-    let t = (0.5 * cam.vfov.to_radians()).tan();
-    let aspect = width as f32 / height as f32;
-    let dir_at = |x: f32, y: f32| {
-        let nx = x / width as f32 * 2.0 - 1.0;
-        let ny = y / height as f32 * 2.0 - 1.0;
-        (fwd + nx * aspect * t * right - ny * t * up).normalize()
-    };
+    let dir_at = |x: f32, y: f32| cam.ray_direction(width, height, x, y).unwrap();
     let texel_of = |d: Vec3| {
         let (u, v) = neelab::scene::EnvironmentMap::direction_to_uv(d);
         (((u * w as f32) as usize).min(w - 1), ((v * h as f32) as usize).min(h - 1))

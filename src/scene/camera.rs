@@ -19,6 +19,18 @@ impl Camera {
         Camera { from: center + Vec3::new(0.0, 0.0, distance), to: center, up: Vec3::Y, vfov }
     }
 
+    /// The unit direction of the camera ray through image position (x, y) in pixels of a
+    /// width × height image (row 0 at the top). Twin of `camera_ray_direction` in
+    /// `shaders/raygen.rgen.glsl`.
+    pub fn ray_direction(&self, width: u32, height: u32, x: f32, y: f32) -> Option<Vec3> {
+        let (forward, right, up) = self.basis()?;
+        let t = (0.5 * self.vfov.to_radians()).tan();
+        let aspect = width as f32 / height as f32;
+        let nx = x / width as f32 * 2.0 - 1.0;
+        let ny = y / height as f32 * 2.0 - 1.0;
+        Some((forward + nx * aspect * t * right - ny * t * up).normalize())
+    }
+
     /// Orthonormal (forward, right, up) of the camera, or `None` if `from == to` or `up` is
     /// parallel to the view direction.
     pub fn basis(&self) -> Option<(Vec3, Vec3, Vec3)> {

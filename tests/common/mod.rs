@@ -73,17 +73,6 @@ pub fn image_z(r: &Rendered, expected: &[[f64; 3]]) -> f64 {
     }
 }
 
-/// The camera ray through image position (x, y) in pixels (row 0 at the top), as the raygen
-/// shader computes it.
-pub fn camera_ray(cam: &neelab::scene::Camera, width: u32, height: u32, x: f32, y: f32) -> glam::Vec3 {
-    let (fwd, right, up) = cam.basis().unwrap();
-    let t = (0.5 * cam.vfov.to_radians()).tan();
-    let aspect = width as f32 / height as f32;
-    let nx = x / width as f32 * 2.0 - 1.0;
-    let ny = y / height as f32 * 2.0 - 1.0;
-    (fwd + nx * aspect * t * right - ny * t * up).normalize()
-}
-
 /// Copies `shaders/` (with `lib/`) into `dst`, for tests that edit shaders.
 pub fn copy_shader_folder(dst: &Path) {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
