@@ -10,12 +10,13 @@ pub struct Camera {
 }
 
 impl Camera {
-    /// Looks at the centre of `bounds` from +Z, far enough back that a 40° view holds them.
+    /// Looks at the centre of `bounds` along −Z from in front of their +Z face, just far
+    /// enough back that a 40° view (of a square image) holds the face's width and height.
     pub fn framing((lo, hi): (Vec3, Vec3)) -> Camera {
         let center = 0.5 * (lo + hi);
-        let radius = 0.5 * (hi - lo).length().max(1e-3);
+        let half = (0.5 * (hi - lo)).max(Vec3::splat(1e-3));
         let vfov = 40.0f32;
-        let distance = radius / (0.5 * vfov.to_radians()).sin();
+        let distance = half.x.max(half.y) / (0.5 * vfov.to_radians()).tan() + half.z;
         Camera { from: center + Vec3::new(0.0, 0.0, distance), to: center, up: Vec3::Y, vfov }
     }
 
