@@ -4,7 +4,8 @@
 //! Each case renders a scene of `assets/scenes/` at 32×32 and is checked two ways against
 //! `tests/golden/<case>.exr` (which holds the blessed candidate as R, G, B, and a high-spp
 //! reference as `reference.*` with its per-pixel sample variance as `reference_variance.*`):
-//! 1. Regression: on the device that blessed it (`tests/golden/manifest.json`), the same seed
+//! 1. Regression: on the device that blessed it (`tests/golden/manifest.json`; for lavapipe
+//!    that includes the host CPU, see `device_identity`), the same seed
 //!    must reproduce the golden bit for bit (≤ 1e-6 relative, to allow for driver-side
 //!    reassociation). On any other device this check is skipped: only the noise-aware check
 //!    applies.
@@ -291,6 +292,29 @@ fn write_failure(out: &Path, candidate: &Estimated, reference: &Estimated, check
     Ok(())
 }
 
+/// What must match for the bit-for-bit regression check: the device name and driver, and for a
+/// CPU device (lavapipe) the host CPU too — llvmpipe's code, and so its rounding, depends on
+/// the CPU's features, which its name ("256 bits") only partly says.
+pub fn device_identity(info: &neelab::vk::DeviceInfo) -> String {
+    let mut id = format!("{} | {}", info.name, info.driver);
+    if info.kind == "CPU" {
+        let cpuinfo = std::fs::read_to_string("/proc/cpuinfo").unwrap_or_default();
+        let field = |key: &str| {
+            cpuinfo
+                .lines()
+                .find(|l| l.starts_with(key))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+                .unwrap_or_default()
+        };
+        // The model, and a hash of the feature flags (they decide LLVM's instruction choice).
+        let flags = field("flags");
+        let hash = flags.bytes().fold(0xcbf2_9ce4_8422_2325u64, |h, b| (h ^ b as u64).wrapping_mul(0x100_0000_01b3));
+        id.push_str(&format!(" | {} | flags {hash:016x}", field("model name")));
+    }
+    id
+}
+
 pub struct GoldenOptions {
     pub bless: bool,
     pub quick: bool,
@@ -363,7 +387,7 @@ pub fn golden(root: &Path, o: &GoldenOptions) -> Result<bool> {
             manifest.insert(
                 case.name.to_string(),
                 serde_json::json!({
-                    "device": device.info.name,
+                    "device": device_identity(&device.info),
                     "scene": case.scene,
                     "integrator": case.integrator.name(),
                     "light_sampler": format!("{:?}", case.light_sampler).to_lowercase(),
@@ -378,7 +402,7 @@ pub fn golden(root: &Path, o: &GoldenOptions) -> Result<bool> {
         }
         let golden = read_golden(root, case.name)?;
         let blessed_on = manifest.get(case.name).and_then(|m| m["device"].as_str()).unwrap_or("").to_string();
-        let regression = if blessed_on == device.info.name {
+        let regression = if blessed_on == device_identity(&device.info) {
             let worst = candidate
                 .mean
                 .pixels
