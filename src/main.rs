@@ -25,7 +25,7 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Render a scene (the built-in default scene without SCENE) to a linear EXR.
-    Render(RenderArgs),
+    Render(Box<RenderArgs>),
     /// Print the load summary of a scene: triangles, lights, materials, bounds, features.
     Info {
         /// Scene file (.toml, .obj, .gltf, .glb); the default scene without it.
@@ -314,12 +314,12 @@ fn devices() -> Result<(), Failure> {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Some(Command::Render(args)) => render(args),
+        Some(Command::Render(args)) => render(*args),
         Some(Command::Info { scene }) => info(scene),
         Some(Command::Devices) => devices(),
         // Until the inspector exists: exactly `neelab render`.
         None => match Cli::parse_from(["neelab", "render"]).command {
-            Some(Command::Render(args)) => render(args),
+            Some(Command::Render(args)) => render(*args),
             _ => unreachable!("`neelab render` parses as the render command"),
         },
     };

@@ -217,8 +217,7 @@ fn shaders_reload_from_a_folder() {
     assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0]);
     // A broken shader is an error naming the file, and the renderer keeps working.
     std::fs::write(&miss, "#version 460\nvoid main() { oops }\n").unwrap();
-    let err =
-        r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).err().expect("a compile error").to_string();
+    let err = r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).expect_err("a compile error").to_string();
     assert!(err.contains("miss_path.rmiss.glsl"), "{err}");
     r.render_pass().unwrap();
     assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0], "the last good shaders stay in use");

@@ -112,8 +112,11 @@ pub fn write_exr_layers(
     })
 }
 
+/// An EXR's first layer: width, height and every channel's samples by name.
+pub type ExrChannels = (u32, u32, Vec<(String, Vec<f32>)>);
+
 /// Every channel of an EXR's first layer by name (for tests and tools).
-pub fn read_exr_channels(path: &Path) -> Result<(u32, u32, Vec<(String, Vec<f32>)>), OutputError> {
+pub fn read_exr_channels(path: &Path) -> Result<ExrChannels, OutputError> {
     use exr::prelude::*;
     let err = |e: exr::error::Error| OutputError { path: path.to_path_buf(), message: format!("cannot read EXR: {e}") };
     let image = read()

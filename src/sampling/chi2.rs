@@ -47,8 +47,8 @@ fn chi2_grid(
     for (s, &supported) in samples.iter().zip(in_support) {
         // A sample is impossible where the pdf is zero *at the sample*; bins straddling the
         // edge of the support may still get (correctly) tiny expected counts.
-        let outside =
-            !(s[0].is_finite() && s[1].is_finite()) || !(0.0..=1.0).contains(&s[0]) || !(0.0..=1.0).contains(&s[1]);
+        let inside = (0.0..=1.0).contains(&s[0]) && (0.0..=1.0).contains(&s[1]); // false for NaN too
+        let outside = !inside;
         if outside || !supported {
             impossible += 1;
             continue;
