@@ -7,6 +7,9 @@
 //! - [`scene`]: OBJ / glTF / TOML loading; [`materials`]: materials and BSDF twins;
 //!   [`sampling`]: sampling routines (CPU twins of the shader library).
 //! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
+// `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it is true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 pub mod gpu_types;
 pub mod lights;
 pub mod materials;
