@@ -91,18 +91,44 @@ impl Buffer {
         )?;
         if buffer.is_host_visible() {
             buffer.write(data)?;
-        } else if !bytes.is_empty() {
-            let mut staging = Buffer::new(
-                device,
-                bytes.len() as u64,
-                vk::BufferUsageFlags::TRANSFER_SRC,
-                MemoryLocation::CpuToGpu,
-                "staging upload",
-            )?;
-            staging.write(data)?;
-            device.submit_and_wait(|rec| rec.copy_buffer(&staging, &buffer, bytes.len() as u64))?;
+        } else {
+            buffer.upload_via_staging(data)?;
         }
         Ok(buffer)
+    }
+
+    /// Copies `data` to the start of the buffer through a host-visible staging buffer (the
+    /// path for device-local memory that is not mappable, as on discrete GPUs; public so
+    /// tests exercise it on devices where all memory is mappable). Needs `TRANSFER_DST`.
+    pub fn upload_via_staging<T: Pod>(&mut self, data: &[T]) -> Result<(), VkError> {
+        let bytes: &[u8] = bytemuck::cast_slice(data);
+        if bytes.is_empty() {
+            return Ok(());
+        }
+        let device = self.device.clone();
+        let mut staging = Buffer::new(
+            &device,
+            bytes.len() as u64,
+            vk::BufferUsageFlags::TRANSFER_SRC,
+            MemoryLocation::CpuToGpu,
+            "staging upload",
+        )?;
+        staging.write(data)?;
+        device.submit_and_wait(|rec| rec.copy_buffer(&staging, self, bytes.len() as u64))
+    }
+
+    /// The contents through a host-visible staging buffer (see [`Buffer::upload_via_staging`]).
+    /// Needs `TRANSFER_SRC`.
+    pub fn read_via_staging<T: Pod>(&self) -> Result<Vec<T>, VkError> {
+        let staging = Buffer::new(
+            &self.device,
+            self.size,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+            "staging download",
+        )?;
+        self.device.submit_and_wait(|rec| rec.copy_buffer(self, &staging, self.size))?;
+        staging.read()
     }
 
     /// Whether the memory is mapped (host-visible) so `write`/`read` work directly.
@@ -137,15 +163,7 @@ impl Buffer {
         if let Some(slice) = self.allocation.as_ref().and_then(|a| a.mapped_slice()) {
             return Ok(bytemuck::pod_collect_to_vec(&slice[..count * std::mem::size_of::<T>()]));
         }
-        let staging = Buffer::new(
-            &self.device,
-            self.size,
-            vk::BufferUsageFlags::TRANSFER_DST,
-            MemoryLocation::GpuToCpu,
-            "staging download",
-        )?;
-        self.device.submit_and_wait(|rec| rec.copy_buffer(self, &staging, self.size))?;
-        staging.read()
+        self.read_via_staging()
     }
 
     pub fn size(&self) -> u64 {

@@ -17,7 +17,7 @@ pub use buffer::Buffer;
 pub use commands::Recorder;
 pub use device::{list_devices, Device, DeviceInfo, DeviceOptions, DeviceSummary, ValidationLog};
 pub use error::VkError;
-pub use pipeline::{DescriptorLayout, DescriptorSet, RayTracingPipeline, RayTracingShaders};
+pub use pipeline::{DescriptorLayout, DescriptorSet, RayTracingPipeline, RayTracingShaders, SbtLayout};
 
 pub use ash::vk::BufferUsageFlags as BufferUsage;
 pub use gpu_allocator::MemoryLocation;

@@ -192,6 +192,63 @@ fn align_up(x: u64, a: u64) -> u64 {
     x.div_ceil(a) * a
 }
 
+/// Where the groups go in a shader binding table: raygen region, miss region (`miss_count`
+/// records), hit region, each starting at a multiple of the base alignment, records
+/// `handle_stride` apart. Computed from the device's properties only (lavapipe: 32/16/32;
+/// NVIDIA: 32/32/64), never from constants.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SbtLayout {
+    pub handle_size: u64,
+    pub handle_stride: u64,
+    pub base_alignment: u64,
+    pub raygen_size: u64,
+    pub miss_size: u64,
+    pub hit_size: u64,
+}
+
+impl SbtLayout {
+    pub fn new(handle_size: u32, handle_alignment: u32, base_alignment: u32, miss_count: u32) -> SbtLayout {
+        let handle_size = handle_size as u64;
+        let handle_stride = align_up(handle_size, handle_alignment.max(1) as u64);
+        let base = base_alignment.max(1) as u64;
+        SbtLayout {
+            handle_size,
+            handle_stride,
+            base_alignment: base,
+            raygen_size: align_up(handle_stride, base),
+            miss_size: align_up(handle_stride * miss_count as u64, base),
+            hit_size: align_up(handle_stride, base),
+        }
+    }
+
+    pub fn total_size(&self) -> u64 {
+        self.raygen_size + self.miss_size + self.hit_size
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SbtLayout;
+
+    #[test]
+    fn sbt_layouts_of_known_devices() {
+        // lavapipe: handle 32, handle alignment 16, base 32.
+        let l = SbtLayout::new(32, 16, 32, 2);
+        assert_eq!((l.handle_stride, l.raygen_size, l.miss_size, l.hit_size), (32, 32, 64, 32));
+        // NVIDIA: handle 32, handle alignment 32, base 64.
+        let n = SbtLayout::new(32, 32, 64, 2);
+        assert_eq!((n.handle_stride, n.raygen_size, n.miss_size, n.hit_size), (32, 64, 64, 64));
+        // AMD-like: handle 32, base 64, three misses.
+        let a = SbtLayout::new(32, 32, 64, 3);
+        assert_eq!((a.miss_size, a.total_size()), (128, 256));
+        // Every region starts at a multiple of the base alignment.
+        for s in [l, n, a] {
+            assert_eq!(s.raygen_size % s.base_alignment, 0);
+            assert_eq!((s.raygen_size + s.miss_size) % s.base_alignment, 0);
+        }
+    }
+}
+
 impl RayTracingPipeline {
     /// Builds the pipeline (recursion depth 1: shadow and bounce rays are traced from raygen)
     /// and its SBT, laid out from the device's handle size and alignments.
@@ -263,9 +320,13 @@ impl RayTracingPipeline {
 
         let make_sbt = || -> Result<(Buffer, [vk::StridedDeviceAddressRegionKHR; 4]), VkError> {
             let info = &device.info;
-            let handle_size = info.shader_group_handle_size as u64;
-            let handle_stride = align_up(handle_size, info.shader_group_handle_alignment.max(1) as u64);
-            let base = info.shader_group_base_alignment.max(1) as u64;
+            let layout = SbtLayout::new(
+                info.shader_group_handle_size,
+                info.shader_group_handle_alignment,
+                info.shader_group_base_alignment,
+                miss_count,
+            );
+            let (handle_size, handle_stride, base) = (layout.handle_size, layout.handle_stride, layout.base_alignment);
             let group_count = groups.len() as u32;
             // SAFETY: `raw` is a live pipeline with `group_count` groups.
             let handles = unsafe {
@@ -276,10 +337,8 @@ impl RayTracingPipeline {
                     (handle_size * group_count as u64) as usize,
                 )
             }?;
-            let raygen_size = align_up(handle_stride, base);
-            let miss_size = align_up(handle_stride * miss_count as u64, base);
-            let hit_size = align_up(handle_stride, base);
-            let mut table = vec![0u8; (raygen_size + miss_size + hit_size) as usize];
+            let (raygen_size, miss_size, hit_size) = (layout.raygen_size, layout.miss_size, layout.hit_size);
+            let mut table = vec![0u8; layout.total_size() as usize];
             let handle = |g: usize| &handles[g * handle_size as usize..(g + 1) * handle_size as usize];
             let mut put = |offset: u64, g: usize| {
                 table[offset as usize..(offset + handle_size) as usize].copy_from_slice(handle(g))
