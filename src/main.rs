@@ -33,6 +33,8 @@ enum Command {
     },
     /// List Vulkan devices and whether each can run neelab.
     Devices,
+    /// List the AOVs `--aov` accepts, with what each holds.
+    Aovs,
 }
 
 #[derive(Args)]
@@ -317,6 +319,12 @@ fn main() -> ExitCode {
         Some(Command::Render(args)) => render(*args),
         Some(Command::Info { scene }) => info(scene),
         Some(Command::Devices) => devices(),
+        Some(Command::Aovs) => {
+            for aov in Aov::ALL {
+                println!("{:<20} {}", aov.name(), aov.description());
+            }
+            Ok(())
+        }
         // Until the inspector exists: exactly `neelab render`.
         None => match Cli::parse_from(["neelab", "render"]).command {
             Some(Command::Render(args)) => render(*args),

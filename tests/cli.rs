@@ -260,3 +260,14 @@ fn info_reports_lights_by_type_and_features() {
         assert!(out.contains(line), "missing '{line}' in:\n{out}");
     }
 }
+
+#[test]
+fn aovs_command_lists_every_layer() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = neelab(dir.path(), &["aovs"]);
+    assert!(o.status.success());
+    let out = String::from_utf8_lossy(&o.stdout);
+    for aov in neelab::render::Aov::ALL {
+        assert!(out.lines().any(|l| l.starts_with(aov.name())), "{} missing", aov.name());
+    }
+}
