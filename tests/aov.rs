@@ -240,3 +240,23 @@ fn light_statistics_match_the_nee_layer_and_the_pmf() {
     }
     assert_eq!(device.validation_error_count(), 0);
 }
+
+/// `shadow_class` makes the classic shadow-ray mistakes visible: with t_max ε = 0 shadow rays
+/// run into the light's own triangle, and with no origin offset they hit the shading point's
+/// own triangle; with the defaults neither happens.
+#[test]
+fn shadow_class_shows_self_intersection_and_tmax_overshoot() {
+    let scene = Scene::load_default().unwrap();
+    let fraction = |s: RenderSettings, class: usize| {
+        let layers = render_aovs(&scene, RenderSettings { width: 24, height: 24, spp: 4, max_bounces: 1, ..s });
+        let l = layer(&layers, Aov::ShadowClass);
+        l.pixels.iter().map(|p| p[class] as f64).sum::<f64>() / l.pixels.len() as f64
+    };
+    let defaults = RenderSettings::default();
+    assert_eq!(fraction(defaults.clone(), 0), 0.0, "no self-intersection with the default offset");
+    assert_eq!(fraction(defaults.clone(), 1), 0.0, "no t_max overshoot with the default ε");
+    let overshoot = fraction(RenderSettings { tmax_epsilon: 0.0, ..defaults.clone() }, 1);
+    assert!(overshoot > 0.05, "t_max = distance: shadow rays hit the light itself ({overshoot})");
+    let self_hits = fraction(RenderSettings { ray_offset: 0.0, ..defaults }, 0);
+    assert!(self_hits > 0.01, "no offset: shadow rays hit their own triangle ({self_hits})");
+}
