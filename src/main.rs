@@ -47,15 +47,20 @@ struct RenderArgs {
     /// Also write a tonemapped sRGB PNG (linear values clamped to [0, 1]).
     #[arg(long)]
     png: Option<PathBuf>,
+    /// Samples per pixel (overrides the scene file's [render] spp; default 64).
     #[arg(long)]
     spp: Option<u32>,
+    /// Image width in pixels (overrides [render] width; default 256).
     #[arg(long)]
     width: Option<u32>,
+    /// Image height in pixels (overrides [render] height; default 256).
     #[arg(long)]
     height: Option<u32>,
-    /// At most this many scattering events per path (0 = emitters seen directly only).
+    /// At most this many scattering events per path (0 = emitters seen directly only;
+    /// overrides [render] max_bounces; default 8).
     #[arg(long)]
     max_bounces: Option<u32>,
+    /// Random seed (overrides [render] seed; default 0). Same seed, same device: same bits.
     #[arg(long)]
     seed: Option<u32>,
     /// bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis.
