@@ -53,10 +53,6 @@ pub enum Light {
 }
 
 impl Light {
-    pub fn is_delta(&self) -> bool {
-        matches!(self, Light::Point { .. } | Light::Spot { .. } | Light::Directional { .. })
-    }
-
     pub fn kind_name(&self) -> &'static str {
         match self {
             Light::Triangle { .. } => "triangle",

@@ -94,10 +94,6 @@ impl Bsdf {
         0.5 + 0.5 * metallic.clamp(0.0, 1.0)
     }
 
-    pub fn is_delta(&self) -> bool {
-        matches!(self, Bsdf::Mirror { .. })
-    }
-
     /// f(wo, wi)·|cos θi| (zero for delta lobes, which only `sample` can produce).
     pub fn eval(&self, wo: Vec3, wi: Vec3) -> Vec3 {
         if wo.z <= 0.0 || wi.z <= 0.0 {

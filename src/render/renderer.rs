@@ -94,8 +94,6 @@ pub struct Renderer {
     light_stats: Buffer,
     counters: Buffer,
     totals: RenderTotals,
-    /// Time spent compiling shaders and building pipelines (part of setup).
-    pub pipeline_time: Duration,
 }
 
 impl Renderer {
@@ -154,7 +152,6 @@ impl Renderer {
             light_stats,
             counters,
             totals: RenderTotals::default(),
-            pipeline_time: Duration::ZERO,
         };
         renderer.bind_all()?;
         renderer.apply_settings()?;
@@ -283,10 +280,8 @@ impl Renderer {
 
     fn ensure_pipeline(&mut self, key: &VariantKey) -> Result<(), RenderError> {
         if !self.pipelines.contains_key(key) {
-            let start = Instant::now();
             let pipeline = self.build_pipeline(key)?;
             self.pipelines.insert(key.clone(), pipeline);
-            self.pipeline_time += start.elapsed();
         }
         Ok(())
     }

@@ -122,6 +122,15 @@ mod tests {
     }
 
     #[test]
+    fn distance_to_the_light_plane() {
+        let (v0, n) = (Vec3::new(0.0, 2.0, 0.0), -Vec3::Y);
+        let d = distance_to_triangle_plane(Vec3::ZERO, Vec3::new(0.6, 0.8, 0.0), v0, n).unwrap();
+        assert!((d - 2.5).abs() < 1e-6, "{d}");
+        assert!(distance_to_triangle_plane(Vec3::ZERO, Vec3::X, v0, n).is_none(), "parallel");
+        assert!(distance_to_triangle_plane(Vec3::ZERO, -Vec3::Y, v0, n).is_none(), "behind");
+    }
+
+    #[test]
     fn solid_angle_of_an_octant() {
         // The triangle (X, Y, Z) seen from the origin covers one octant: 4π/8.
         let o = spherical_triangle_solid_angle(Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::Z);

@@ -488,18 +488,6 @@ impl Device {
     pub fn validation_error_count(&self) -> u32 {
         self.validation.as_ref().map_or(0, |v| v.error_count())
     }
-
-    pub fn validation_enabled(&self) -> bool {
-        self.validation.is_some()
-    }
-
-    /// Waits until the device has finished all submitted work.
-    pub fn wait_idle(&self) -> Result<(), VkError> {
-        // SAFETY: the device is live; the queue lock serialises against submissions.
-        let _q = self.queue.lock().expect("queue lock poisoned");
-        unsafe { self.raw.device_wait_idle() }?;
-        Ok(())
-    }
 }
 
 impl Drop for Device {
