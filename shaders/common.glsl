@@ -24,6 +24,12 @@ layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer Envir
 // AOV_COUNT vec4 per pixel (see lib/aov.glsl).
 layout(set = 0, binding = BINDING_AOV_ACCUMULATION, scalar) buffer AovAccumulationBlock { vec4 aov_accumulation[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
+#ifdef PROBE
+// The path probe (lib/probe.glsl): PROBE_MAX_SAMPLES samples × PROBE_MAX_VERTICES vertices.
+layout(set = 0, binding = BINDING_PROBE_SAMPLES, scalar) buffer ProbeSamplesBlock { GpuProbeSample probe_samples[]; };
+layout(set = 0, binding = BINDING_PROBE_VERTICES, scalar) buffer ProbeVerticesBlock { GpuProbeVertex probe_vertices[]; };
+layout(set = 0, binding = BINDING_PROBE_LIGHT_STATS, scalar) buffer ProbeLightStatsBlock { GpuProbeLightStats probe_light_stats[]; };
+#endif
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

@@ -20,6 +20,7 @@
 #include "lib/lights.glsl"
 #include "lib/mis.glsl"
 #include "lib/aov.glsl"
+#include "lib/probe.glsl"
 
 #if defined(INTEGRATOR_NEE) || defined(INTEGRATOR_NEE_BSDF) || defined(INTEGRATOR_MIS)
 #define USE_NEE
@@ -61,7 +62,7 @@ bool shadow_ray_unoccluded(vec3 origin, vec3 direction, float tmax) {
     return shadow_visible != 0u;
 }
 
-#ifdef AOV_SHADOW_CLASS
+#if defined(AOV_SHADOW_CLASS) || defined(PROBE)
 // What blocked an occluded shadow ray: a probe with the closest-hit shader finds the nearest
 // occluder (it overwrites `payload`, which the caller has copied).
 uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_instance, uint own_primitive,
@@ -90,13 +91,27 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
 #ifdef LIGHT_STATS
     atomicAdd(light_stats[index].selections, 1u);
 #endif
+    probe_nee_selected(index);
     LightSample ls;
-    if (!(pmf > 0.0) || !sample_light(index, hit.position, u_light, ls)) return vec3(0.0);
+    if (!(pmf > 0.0)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_NO_LIGHT);
+        return vec3(0.0);
+    }
+    if (!sample_light(index, hit.position, u_light, ls)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+        return vec3(0.0);
+    }
     // The light must lie on the side of the surface the path arrived on.
-    if (dot(ls.wi, ng) <= 0.0) return vec3(0.0);
+    if (dot(ls.wi, ng) <= 0.0) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BELOW_SURFACE);
+        return vec3(0.0);
+    }
     vec3 wi_local = frame_to_local(shading, ls.wi);
     vec3 f = bsdf_eval(material, wo_local, wi_local);
-    if (!(max3(f) > 0.0)) return vec3(0.0);
+    if (!(max3(f) > 0.0)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BSDF_ZERO);
+        return vec3(0.0);
+    }
     float light_pdf = pmf * ls.pdf;
     float bsdf_pdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
 
@@ -132,16 +147,36 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     rays += 1u;
     bool visible = shadow_ray_unoccluded(origin, shadow_dir, tmax);
     aov_nee_event(w, audit, pmf, ls.pdf, visible);
+#ifdef PROBE
+    // The weight the BSDF-hit side gives this direction, from the pdfs it would use.
+    float probe_w_bsdf_side = 0.0;
+    if (!ls.is_delta) {
+        GpuLight pl = lights[index];
+        float pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (pl.kind == LIGHT_TRIANGLE
+            ? triangle_light_pdf_solid_angle(pl, hit.position, hit.position + ls.wi * ls.distance)
+            : environment_pdf_solid_angle(ls.wi));
+        probe_w_bsdf_side = bsdf_hit_weight(false, bsdf_pdf, pdf_other);
+    }
+#endif
     if (!visible) {
-#ifdef AOV_SHADOW_CLASS
+#if defined(AOV_SHADOW_CLASS) || defined(PROBE)
         rays += 1u;
-        aov_shadow_class(classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[index],
-                                                  hit.position + ls.wi * ls.distance, ls.distance));
+        uint blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[index],
+                                                hit.position + ls.wi * ls.distance, ls.distance);
+        aov_shadow_class(blocker);
+#endif
+#ifdef PROBE
+        probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, false, blocker,
+                         vec3(0.0), vec3(0.0));
 #endif
         return vec3(0.0);
     }
     vec3 unweighted = f * ls.radiance / light_pdf;
     aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
+#ifdef PROBE
+    probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, true,
+                     SHADOW_HIT_OCCLUDER, throughput * w * unweighted, throughput * unweighted);
+#endif
 #ifdef LIGHT_STATS
     const vec3 lum = vec3(0.2126, 0.7152, 0.0722);
     atomicAdd(light_stats[index].unoccluded, 1u);
@@ -179,6 +214,18 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             }
             vec3 contribution = throughput * hit.env_radiance;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+#ifdef PROBE
+            probe_vertex(bounce, false, direction, NO_MATERIAL, throughput);
+            if (max3(hit.env_radiance) > 0.0) {
+                float pmf = 0.0, pdf = 0.0;
+                if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
+                    pmf = light_pmf(frame.environment_light);
+                    pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+                }
+                probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
+                                  w * contribution, contribution);
+            }
+#endif
             radiance += w * contribution;
             break;
         }
@@ -190,6 +237,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
         // A shading normal facing away from wo cannot shade this side: use the geometry.
         if (dot(ns, wo) <= 0.0) ns = ng;
+        probe_vertex(bounce, true, hit.position, hit.material, throughput);
         if (bounce == 0u && first_sample) {
             vec3 albedo = material.kind == MATERIAL_MIRROR ? material.specular : material.base_color;
             aov_first_hit(pixel_index, true, albedo, ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
@@ -209,6 +257,17 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             }
             vec3 contribution = throughput * material.emission;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+#ifdef PROBE
+            {
+                float pmf = 0.0, pdf = 0.0;
+                if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
+                    pmf = light_pmf(hit.light);
+                    pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
+                }
+                probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,
+                                  contribution);
+            }
+#endif
             radiance += w * contribution;
         }
 
@@ -252,7 +311,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
 }
 
 void main() {
-    uvec2 pixel = gl_LaunchIDEXT.xy;
+    uvec2 pixel = gl_LaunchIDEXT.xy + pass.pixel_offset;
     uint pixel_index = pixel.y * frame.width + pixel.x;
     vec4 mean_n = accumulation[2u * pixel_index];
     vec4 m2_nonfinite = accumulation[2u * pixel_index + 1u];
@@ -265,9 +324,11 @@ void main() {
         uint sample_index = pass.first_sample + s;
         Rng rng = rng_new(pixel_index, sample_index, frame.seed);
         aov_begin_sample();
+        probe_begin_sample(s, pass.probe_detail_samples);
         vec2 jitter = rng_next_2d(rng);
         vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
         vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, rng, rays);
+        probe_end_sample(l);
         // Non-finite samples are dropped and counted, never averaged in silently.
         if (any(isnan(l)) || any(isinf(l))) {
             nonfinite += 1u;
@@ -280,10 +341,13 @@ void main() {
             aov_commit_sample(pixel_index);
         }
     }
+#ifndef PROBE
+    // (A probe only looks: it leaves accumulation and counters alone.)
     accumulation[2u * pixel_index] = vec4(mean, n);
     accumulation[2u * pixel_index + 1u] = vec4(m2, m2_nonfinite.w + float(nonfinite));
     if (nonfinite > 0u) atomicAdd(counters.nonfinite_samples, nonfinite);
     // 64-bit count: carry into the high word when the low word wraps.
     uint before = atomicAdd(counters.rays_traced_low, rays);
     if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
+#endif
 }

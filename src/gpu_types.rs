@@ -128,6 +128,11 @@ gpu_struct! {
         pub first_sample: u32,
         /// Samples per pixel this pass takes.
         pub sample_count: u32,
+        /// Pixel of launch (0, 0): a pass may cover a band of rows, a probe one pixel.
+        pub pixel_offset: [u32; 2],
+        /// PROBE variant: the first this many samples are recorded vertex by vertex.
+        pub probe_detail_samples: u32,
+        pub _reserved: u32,
     }
 }
 
@@ -218,6 +223,85 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// One probed sample (`Renderer::probe`): its radiance and how many vertices it recorded.
+    pub struct GpuProbeSample {
+        pub radiance: [f32; 3],
+        pub vertex_count: u32,
+    }
+}
+
+gpu_struct! {
+    /// One vertex of a probed sample, with the estimator events there (see `render::probe`).
+    /// Vertex k is where the ray after k scattering events ended: a surface, or the
+    /// environment (`PROBE_SURFACE` unset; `position` is then the ray direction).
+    pub struct GpuProbeVertex {
+        pub position: [f32; 3],
+        pub material: u32,
+        /// Path throughput on arrival (camera: 1).
+        pub throughput: [f32; 3],
+        /// `PROBE_*` flags.
+        pub flags: u32,
+        /// NEE at this vertex: light index, selection pmf, light pdf (solid angle, selection
+        /// excluded), BSDF pdf of the same direction (solid angle), its MIS weight and the
+        /// weight the BSDF-hit side would give that direction.
+        pub nee_light: u32,
+        pub nee_pmf: f32,
+        pub nee_pdf_light: f32,
+        pub nee_pdf_bsdf: f32,
+        pub nee_weight: f32,
+        pub nee_weight_bsdf_side: f32,
+        /// `PROBE_NEE_*` status: traced, or why no shadow ray was traced.
+        pub nee_status: u32,
+        /// `SHADOW_HIT_*` of an occluded shadow ray.
+        pub nee_blocker: u32,
+        /// Added to the pixel (throughput × weight included), and before the MIS weight.
+        pub nee_contribution: [f32; 3],
+        /// Emitter found by the ray arriving here: light index (`NO_LIGHT`: not in the list).
+        pub hit_light: u32,
+        pub nee_contribution_unweighted: [f32; 3],
+        pub hit_pmf: f32,
+        pub hit_contribution: [f32; 3],
+        pub hit_pdf_light: f32,
+        pub hit_contribution_unweighted: [f32; 3],
+        pub hit_pdf_bsdf: f32,
+        pub hit_weight: f32,
+        pub _reserved: [u32; 3],
+    }
+}
+
+gpu_struct! {
+    /// Per-light totals over all probed samples of the pixel.
+    pub struct GpuProbeLightStats {
+        pub nee_selections: u32,
+        pub nee_unoccluded: u32,
+        /// Σ luminance added to the pixel by NEE with this light / by rays (camera or BSDF) hitting it.
+        pub nee_contribution: f32,
+        pub emitter_hit_contribution: f32,
+    }
+}
+
+/// Probe buffer sizes: samples recorded in detail, vertices recorded per sample.
+pub const PROBE_MAX_SAMPLES: u32 = 64;
+pub const PROBE_MAX_VERTICES: u32 = 32;
+/// `GpuProbeVertex::flags`.
+pub const PROBE_SURFACE: u32 = 1;
+pub const PROBE_HAS_NEE: u32 = 2;
+pub const PROBE_NEE_VISIBLE: u32 = 4;
+pub const PROBE_NEE_DELTA: u32 = 8;
+pub const PROBE_HAS_HIT: u32 = 16;
+/// `GpuProbeVertex::nee_status`.
+pub const PROBE_NEE_TRACED: u32 = 0;
+pub const PROBE_NEE_NO_LIGHT: u32 = 1;
+pub const PROBE_NEE_SAMPLE_FAILED: u32 = 2;
+pub const PROBE_NEE_BELOW_SURFACE: u32 = 3;
+pub const PROBE_NEE_BSDF_ZERO: u32 = 4;
+/// What blocked a shadow ray (`shadow_class` AOV, probe).
+pub const SHADOW_HIT_OWN_TRIANGLE: u32 = 0;
+pub const SHADOW_HIT_LIGHT_TRIANGLE: u32 = 1;
+pub const SHADOW_HIT_NEAR_LIGHT: u32 = 2;
+pub const SHADOW_HIT_OCCLUDER: u32 = 3;
+
 /// Material kinds (`GpuMaterial::kind`).
 pub const MATERIAL_LAMBERT: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
@@ -231,6 +315,8 @@ pub const LIGHT_DIRECTIONAL: u32 = 3;
 pub const LIGHT_ENVIRONMENT: u32 = 4;
 /// "No light" in light-id buffers and `GpuFrameParams::environment_light`.
 pub const NO_LIGHT: u32 = u32::MAX;
+/// "No material" (a probed vertex where the ray escaped).
+pub const NO_MATERIAL: u32 = u32::MAX;
 
 /// Every integer constant the shaders share, by GLSL name.
 pub const CONSTANTS: &[(&str, u32)] = &[
@@ -243,6 +329,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("LIGHT_DIRECTIONAL", LIGHT_DIRECTIONAL),
     ("LIGHT_ENVIRONMENT", LIGHT_ENVIRONMENT),
     ("NO_LIGHT", NO_LIGHT),
+    ("NO_MATERIAL", NO_MATERIAL),
     ("LIGHT_SAMPLER_UNIFORM", 0),
     ("LIGHT_SAMPLER_POWER", 1),
     ("TRIANGLE_SAMPLING_AREA", 0),
@@ -251,6 +338,22 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("MIS_HEURISTIC_BALANCE", 1),
     ("OFFSET_MODE_FIXED", 0),
     ("OFFSET_MODE_ROBUST", 1),
+    ("PROBE_MAX_SAMPLES", PROBE_MAX_SAMPLES),
+    ("PROBE_MAX_VERTICES", PROBE_MAX_VERTICES),
+    ("PROBE_SURFACE", PROBE_SURFACE),
+    ("PROBE_HAS_NEE", PROBE_HAS_NEE),
+    ("PROBE_NEE_VISIBLE", PROBE_NEE_VISIBLE),
+    ("PROBE_NEE_DELTA", PROBE_NEE_DELTA),
+    ("PROBE_HAS_HIT", PROBE_HAS_HIT),
+    ("PROBE_NEE_TRACED", PROBE_NEE_TRACED),
+    ("PROBE_NEE_NO_LIGHT", PROBE_NEE_NO_LIGHT),
+    ("PROBE_NEE_SAMPLE_FAILED", PROBE_NEE_SAMPLE_FAILED),
+    ("PROBE_NEE_BELOW_SURFACE", PROBE_NEE_BELOW_SURFACE),
+    ("PROBE_NEE_BSDF_ZERO", PROBE_NEE_BSDF_ZERO),
+    ("SHADOW_HIT_OWN_TRIANGLE", SHADOW_HIT_OWN_TRIANGLE),
+    ("SHADOW_HIT_LIGHT_TRIANGLE", SHADOW_HIT_LIGHT_TRIANGLE),
+    ("SHADOW_HIT_NEAR_LIGHT", SHADOW_HIT_NEAR_LIGHT),
+    ("SHADOW_HIT_OCCLUDER", SHADOW_HIT_OCCLUDER),
 ];
 
 /// Descriptor binding indices of the one descriptor set (set 0).
@@ -267,6 +370,9 @@ pub mod binding {
     pub const ENVIRONMENT_CDF: u32 = 9;
     pub const AOV_ACCUMULATION: u32 = 10;
     pub const LIGHT_STATS: u32 = 11;
+    pub const PROBE_SAMPLES: u32 = 12;
+    pub const PROBE_VERTICES: u32 = 13;
+    pub const PROBE_LIGHT_STATS: u32 = 14;
 }
 
 /// What kind of descriptor a binding is.
@@ -291,6 +397,9 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
     ("BINDING_AOV_ACCUMULATION", binding::AOV_ACCUMULATION, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_STATS", binding::LIGHT_STATS, BindingKind::StorageBuffer),
+    ("BINDING_PROBE_SAMPLES", binding::PROBE_SAMPLES, BindingKind::StorageBuffer),
+    ("BINDING_PROBE_VERTICES", binding::PROBE_VERTICES, BindingKind::StorageBuffer),
+    ("BINDING_PROBE_LIGHT_STATS", binding::PROBE_LIGHT_STATS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
@@ -311,6 +420,9 @@ pub fn glsl_header() -> String {
         GpuCounters::glsl_definition(),
         GpuLight::glsl_definition(),
         GpuLightStats::glsl_definition(),
+        GpuProbeSample::glsl_definition(),
+        GpuProbeVertex::glsl_definition(),
+        GpuProbeLightStats::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -331,6 +443,9 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuCounters>(),
         entry::<GpuLight>(),
         entry::<GpuLightStats>(),
+        entry::<GpuProbeSample>(),
+        entry::<GpuProbeVertex>(),
+        entry::<GpuProbeLightStats>(),
     ]
 }
 

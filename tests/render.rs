@@ -262,3 +262,87 @@ fn a_variant_that_fails_to_compile_leaves_the_renderer_as_it_was() {
     assert!(r.is_complete());
     assert_eq!(device.validation_error_count(), 0);
 }
+
+/// A sweep of row bands takes exactly the samples a full pass takes (same sample indices,
+/// same random numbers): bit-identical images, and the sample count advances per sweep.
+#[test]
+fn band_passes_equal_full_passes() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let s = settings(16, 13, 2, 3);
+    let mut full = Renderer::new(&device, &scene, s.clone(), ShaderSources::default()).unwrap();
+    let mut bands = Renderer::new(&device, &scene, s, ShaderSources::default()).unwrap();
+    full.render_pass().unwrap();
+    full.render_pass().unwrap();
+    let mut rows_done = 0;
+    while !bands.is_complete() {
+        let report = bands.render_rows(5, 7).unwrap().expect("not complete yet");
+        assert_eq!(report.samples_per_pixel, 1, "bands take one sample");
+        assert!(report.rows <= 5);
+        rows_done += report.rows;
+        assert_eq!(bands.totals().spp, rows_done / 13);
+    }
+    assert_eq!(rows_done, 26);
+    assert_eq!(bands.render_rows(5, 1).unwrap(), None, "complete");
+    assert_eq!(full.image().unwrap(), bands.image().unwrap());
+    assert_eq!(full.totals().pixel_samples, bands.totals().pixel_samples);
+    assert!(full.totals().gpu_time > std::time::Duration::ZERO, "lavapipe has timestamps");
+    assert_eq!(device.validation_error_count(), 0);
+}
+
+/// The camera moves without reloading; a camera that cannot form a view is refused.
+#[test]
+fn camera_changes_reset_and_bad_cameras_are_refused() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let mut r = Renderer::new(&device, &scene, settings(12, 12, 1, 2), ShaderSources::default()).unwrap();
+    r.render_pass().unwrap();
+    let front = r.image().unwrap();
+    let mut cam = r.camera().clone();
+    cam.from.x += 0.5;
+    r.set_camera(cam.clone()).unwrap();
+    assert_eq!(r.totals().spp, 0, "reset");
+    r.render_pass().unwrap();
+    assert_ne!(r.image().unwrap(), front);
+    let mut bad = cam.clone();
+    bad.to = bad.from;
+    assert!(r.set_camera(bad).is_err());
+    assert_eq!(r.camera(), &cam);
+    assert_eq!(device.validation_error_count(), 0);
+}
+
+/// Compare mode's second renderer shares the scene but not the accumulation; variants built
+/// on another thread install and are then used without compiling; a build from sources a
+/// reload has replaced is dropped.
+#[test]
+fn sharing_renderers_and_background_builds() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let s = settings(10, 10, 2, 2);
+    let mut a = Renderer::new(&device, &scene, s.clone(), ShaderSources::default()).unwrap();
+    let mut b = a.sharing(s.clone()).unwrap();
+    a.render_pass().unwrap();
+    b.render_pass().unwrap();
+    assert_eq!(a.image().unwrap(), b.image().unwrap(), "same settings, same image");
+    let bsdf = RenderSettings { integrator: Integrator::Bsdf, ..s.clone() };
+    let build = b.pipeline_build(&bsdf).expect("bsdf is not compiled yet");
+    let built = std::thread::spawn(move || build.run()).join().unwrap().unwrap();
+    assert!(b.install_pipeline(built).unwrap());
+    assert!(b.pipeline_build(&bsdf).is_none(), "installed");
+    b.set_settings(bsdf).unwrap();
+    b.render_pass().unwrap();
+    assert_ne!(a.image().unwrap(), b.image().unwrap());
+    a.render_pass().unwrap();
+    assert_eq!(a.totals().spp, 2, "b's reset left a alone");
+    // A stale build: made before a reload, installed after it.
+    let stale = a.pipeline_build(&RenderSettings { max_bounces: 3, integrator: Integrator::Nee, ..s }).unwrap();
+    a.reload_shaders(ShaderSources::default()).unwrap();
+    assert!(!a.install_pipeline(stale.run().unwrap()).unwrap());
+    assert_eq!(device.validation_error_count(), 0);
+}

@@ -75,11 +75,7 @@ void aov_nee_event(float mis_w, float audit_error, float pmf, float pdf_sa, bool
 #endif
 }
 
-#define SHADOW_HIT_OWN_TRIANGLE 0u
-#define SHADOW_HIT_LIGHT_TRIANGLE 1u
-#define SHADOW_HIT_NEAR_LIGHT 2u
-#define SHADOW_HIT_OCCLUDER 3u
-
+// SHADOW_HIT_* classes come from shared_layout.glsl.
 void aov_shadow_class(uint cls) {
 #ifdef AOV_SHADOW_CLASS
     aov_sample[AOV_SHADOW_CLASS][cls] += 1.0;

@@ -2,15 +2,21 @@
 //! time. Settings (integrator, bounces, offsets, resolution, …) change between passes without
 //! reloading the scene; a change that needs other shader code compiles (and caches) another
 //! pipeline variant, and any change resets accumulation. `neelab render` is a loop over
-//! [`Renderer::render_pass`], and the inspector will be another.
+//! [`Renderer::render_pass`]; the inspector (`view`) is another, with band passes
+//! ([`Renderer::render_rows`]) sized to its frame budget and pipeline variants built off its
+//! thread ([`Renderer::pipeline_build`]).
 #![forbid(unsafe_code)]
 
 pub mod aov;
 mod gpu_scene;
+pub mod probe;
 mod renderer;
 mod settings;
+mod variants;
 
 pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
-pub use renderer::{RenderError, RenderTotals, Renderer};
+pub use probe::{Probe, ProbeRequest};
+pub use renderer::{PassReport, RenderError, RenderTotals, Renderer};
 pub use settings::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, TriangleSampling};
+pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

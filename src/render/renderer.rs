@@ -1,15 +1,20 @@
 use super::aov::AovLayer;
 use super::gpu_scene::GpuScene;
+use super::probe::{Probe, ProbeRequest};
 use super::settings::{OffsetMode, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
-use crate::gpu_types::{binding, GpuCounters, GpuFrameParams, GpuPassConstants, BINDINGS, NO_LIGHT};
+use super::variants::{BuiltPipeline, PipelineBuild, VariantKey, RAYGEN, TWIN_RAYGEN};
+use crate::gpu_types::{
+    binding, GpuCounters, GpuFrameParams, GpuLightStats, GpuPassConstants, GpuProbeLightStats, GpuProbeSample,
+    GpuProbeVertex, BINDINGS, NO_LIGHT, PROBE_MAX_SAMPLES, PROBE_MAX_VERTICES,
+};
 use crate::lights::LightList;
 use crate::output::Image;
 use crate::scene::{Camera, Environment, Scene};
-use crate::shaders::{ShaderError, ShaderSources, Stage};
+use crate::shaders::{ShaderError, ShaderSources};
 use crate::vk::{
-    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation, RayTracingPipeline,
-    RayTracingShaders, VkError,
+    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation, RayTracingPipeline, TimestampQueries,
+    VkError,
 };
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -35,6 +40,10 @@ pub struct RenderTotals {
     pub rays_traced: u64,
     /// Time in sample passes (submission to completion).
     pub render_time: Duration,
+    /// Device time of the passes (timestamp queries; zero where the queue has none).
+    pub gpu_time: Duration,
+    /// Samples taken over all pixels (a band pass takes fewer than width × height).
+    pub pixel_samples: u64,
 }
 
 /// Light points whose |cos θ_light| is below this are rejected by NEE and get zero light pdf on
@@ -62,38 +71,58 @@ impl EnvironmentParams {
     }
 }
 
-/// What a pipeline variant is compiled from: the raygen shader and the defines.
-#[derive(Debug, Clone, PartialEq, Eq, Hash)]
-struct VariantKey {
-    raygen: &'static str,
-    defines: Vec<(String, String)>,
+/// The part of a renderer that another renderer of the same scene can share (compare mode):
+/// the scene on the device and the layout every variant is built against.
+struct SharedScene {
+    gpu: GpuScene,
+    layout: Arc<DescriptorLayout>,
+    features: ShaderFeatures,
+    environment: EnvironmentParams,
+    light_count: u32,
+    environment_light: u32,
 }
 
-/// The raygen shader of renders.
-const RAYGEN: &str = "raygen.rgen.glsl";
-/// The raygen shader of the shader-twin test entry point.
-const TWIN_RAYGEN: &str = "twin_tests.rgen.glsl";
+/// What one launch did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassReport {
+    /// Rows of the image the launch covered (the whole height, or a band).
+    pub rows: u32,
+    /// Samples each covered pixel took.
+    pub samples_per_pixel: u32,
+    /// Completed samples per pixel added to `RenderTotals::spp` (a band adds 1 when it
+    /// finishes a sweep of the image).
+    pub spp_completed: u32,
+    pub pixel_samples: u64,
+    pub rays: u64,
+    pub nonfinite_samples: u64,
+    /// Submission to completion, on the host.
+    pub wall: Duration,
+    /// Device time of the launch from timestamp queries (`None` where the queue has none).
+    pub gpu: Option<Duration>,
+}
 
 /// A scene on the device plus accumulation state; see the module docs.
 pub struct Renderer {
     device: Arc<Device>,
-    scene: GpuScene,
-    features: ShaderFeatures,
+    shared: Arc<SharedScene>,
     camera: Camera,
-    environment: EnvironmentParams,
-    light_count: u32,
-    environment_light: u32,
     settings: RenderSettings,
     sources: ShaderSources,
-    layout: Arc<DescriptorLayout>,
+    sources_generation: u64,
     descriptors: DescriptorSet,
-    pipelines: HashMap<VariantKey, RayTracingPipeline>,
+    pipelines: HashMap<VariantKey, Arc<RayTracingPipeline>>,
     frame_params: Buffer,
     accumulation: Buffer,
     aov_accumulation: Buffer,
     light_stats: Buffer,
     counters: Buffer,
+    probe_samples: Buffer,
+    probe_vertices: Buffer,
+    probe_light_stats: Buffer,
+    timestamps: Option<TimestampQueries>,
     totals: RenderTotals,
+    /// First row of the next band of a sweep in progress (0: no sweep in progress).
+    row_cursor: u32,
 }
 
 impl Renderer {
@@ -106,52 +135,86 @@ impl Renderer {
         settings.validate().map_err(RenderError::Settings)?;
         Self::check_device_support(device, &settings)?;
         let light_list = LightList::build(scene);
-        let gpu_scene = GpuScene::upload(device, scene, &light_list)?;
+        let gpu = GpuScene::upload(device, scene, &light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
         let layout = DescriptorLayout::new(device, &bindings, std::mem::size_of::<GpuPassConstants>() as u32)?;
-        let descriptors = DescriptorSet::new(&layout)?;
-        let frame_params = Buffer::new(
-            device,
-            std::mem::size_of::<GpuFrameParams>() as u64,
-            BufferUsage::STORAGE_BUFFER,
-            MemoryLocation::CpuToGpu,
-            "frame params",
-        )?;
-        let counters = Buffer::new(
-            device,
-            std::mem::size_of::<GpuCounters>() as u64,
-            BufferUsage::STORAGE_BUFFER,
-            MemoryLocation::CpuToGpu,
-            "counters",
-        )?;
-        let accumulation = Self::make_accumulation(device, &settings)?;
-        let aov_accumulation = Self::make_aov_accumulation(device, &settings)?;
-        let light_stats = Buffer::new(
-            device,
-            (std::mem::size_of::<crate::gpu_types::GpuLightStats>() * light_list.lights.len().max(1)) as u64,
-            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
-            MemoryLocation::GpuOnly,
-            "light stats",
-        )?;
-        let mut renderer = Renderer {
-            device: device.clone(),
-            scene: gpu_scene,
+        let shared = Arc::new(SharedScene {
+            gpu,
+            layout,
             features: ShaderFeatures::of(scene),
-            camera: scene.camera_or_default(),
             environment: EnvironmentParams::of(&scene.environment),
             light_count: light_list.lights.len() as u32,
             environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
+        });
+        Self::with_shared(device, shared, scene.camera_or_default(), settings, sources, HashMap::new())
+    }
+
+    /// A second renderer of the same scene (shared on the device: nothing is uploaded or
+    /// built again) with its own settings and accumulation, starting from this one's camera,
+    /// shader sources and compiled variants.
+    pub fn sharing(&self, settings: RenderSettings) -> Result<Renderer, RenderError> {
+        settings.validate().map_err(RenderError::Settings)?;
+        Self::check_device_support(&self.device, &settings)?;
+        let mut r = Self::with_shared(
+            &self.device,
+            self.shared.clone(),
+            self.camera.clone(),
+            settings,
+            self.sources.clone(),
+            self.pipelines.clone(),
+        )?;
+        r.sources_generation = self.sources_generation;
+        Ok(r)
+    }
+
+    fn with_shared(
+        device: &Arc<Device>,
+        shared: Arc<SharedScene>,
+        camera: Camera,
+        settings: RenderSettings,
+        sources: ShaderSources,
+        pipelines: HashMap<VariantKey, Arc<RayTracingPipeline>>,
+    ) -> Result<Renderer, RenderError> {
+        let host_buffer = |size: usize, name: &str| {
+            Buffer::new(device, size as u64, BufferUsage::STORAGE_BUFFER, MemoryLocation::CpuToGpu, name)
+        };
+        let device_buffer = |size: usize, name: &str| {
+            Buffer::new(
+                device,
+                size as u64,
+                BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
+                MemoryLocation::GpuOnly,
+                name,
+            )
+        };
+        let lights = shared.light_count.max(1) as usize;
+        let descriptors = DescriptorSet::new(&shared.layout)?;
+        let mut renderer = Renderer {
+            device: device.clone(),
+            camera,
+            frame_params: host_buffer(std::mem::size_of::<GpuFrameParams>(), "frame params")?,
+            counters: host_buffer(std::mem::size_of::<GpuCounters>(), "counters")?,
+            accumulation: Self::make_accumulation(device, &settings)?,
+            aov_accumulation: Self::make_aov_accumulation(device, &settings)?,
+            light_stats: device_buffer(std::mem::size_of::<GpuLightStats>() * lights, "light stats")?,
+            probe_samples: device_buffer(
+                std::mem::size_of::<GpuProbeSample>() * PROBE_MAX_SAMPLES as usize,
+                "probe samples",
+            )?,
+            probe_vertices: device_buffer(
+                std::mem::size_of::<GpuProbeVertex>() * (PROBE_MAX_SAMPLES * PROBE_MAX_VERTICES) as usize,
+                "probe vertices",
+            )?,
+            probe_light_stats: device_buffer(std::mem::size_of::<GpuProbeLightStats>() * lights, "probe light stats")?,
+            timestamps: TimestampQueries::new(device, 2)?,
+            shared,
             settings,
             sources,
-            layout,
+            sources_generation: 0,
             descriptors,
-            pipelines: HashMap::new(),
-            frame_params,
-            accumulation,
-            aov_accumulation,
-            light_stats,
-            counters,
+            pipelines,
             totals: RenderTotals::default(),
+            row_cursor: 0,
         };
         renderer.bind_all()?;
         renderer.apply_settings()?;
@@ -185,18 +248,22 @@ impl Renderer {
 
     fn bind_all(&mut self) -> Result<(), VkError> {
         let d = &mut self.descriptors;
-        d.write_acceleration_structure(binding::TLAS, &self.scene.tlas)?;
+        let scene = &self.shared.gpu;
+        d.write_acceleration_structure(binding::TLAS, &scene.tlas)?;
         d.write_buffer(binding::FRAME_PARAMS, &self.frame_params)?;
         d.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
-        d.write_buffer(binding::INSTANCES, &self.scene.instances)?;
-        d.write_buffer(binding::MATERIALS, &self.scene.materials)?;
-        d.write_buffer(binding::ENVIRONMENT, &self.scene.environment)?;
+        d.write_buffer(binding::INSTANCES, &scene.instances)?;
+        d.write_buffer(binding::MATERIALS, &scene.materials)?;
+        d.write_buffer(binding::ENVIRONMENT, &scene.environment)?;
         d.write_buffer(binding::COUNTERS, &self.counters)?;
-        d.write_buffer(binding::LIGHTS, &self.scene.lights)?;
-        d.write_buffer(binding::LIGHT_CDF, &self.scene.light_cdf)?;
-        d.write_buffer(binding::ENVIRONMENT_CDF, &self.scene.environment_cdf)?;
+        d.write_buffer(binding::LIGHTS, &scene.lights)?;
+        d.write_buffer(binding::LIGHT_CDF, &scene.light_cdf)?;
+        d.write_buffer(binding::ENVIRONMENT_CDF, &scene.environment_cdf)?;
         d.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
         d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
+        d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
+        d.write_buffer(binding::PROBE_VERTICES, &self.probe_vertices)?;
+        d.write_buffer(binding::PROBE_LIGHT_STATS, &self.probe_light_stats)?;
         Ok(())
     }
 
@@ -212,9 +279,9 @@ impl Renderer {
     }
 
     /// Per-light NEE statistics since the last reset (zeros unless `settings.light_stats`).
-    pub fn light_stats(&self) -> Result<Vec<crate::gpu_types::GpuLightStats>, RenderError> {
-        let mut v: Vec<crate::gpu_types::GpuLightStats> = self.light_stats.read()?;
-        v.truncate(self.light_count as usize);
+    pub fn light_stats(&self) -> Result<Vec<GpuLightStats>, RenderError> {
+        let mut v: Vec<GpuLightStats> = self.light_stats.read()?;
+        v.truncate(self.shared.light_count as usize);
         Ok(v)
     }
 
@@ -227,11 +294,19 @@ impl Renderer {
     }
 
     pub fn features(&self) -> ShaderFeatures {
-        self.features
+        self.shared.features
     }
 
     pub fn totals(&self) -> RenderTotals {
         self.totals
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    pub fn sources(&self) -> &ShaderSources {
+        &self.sources
     }
 
     /// Whether `settings.spp` samples are accumulated.
@@ -239,8 +314,21 @@ impl Renderer {
         self.totals.spp >= self.settings.spp
     }
 
+    /// Renders from `camera` from now on; resets accumulation.
+    pub fn set_camera(&mut self, camera: Camera) -> Result<(), RenderError> {
+        if camera == self.camera {
+            return Ok(());
+        }
+        if camera.basis().is_none() || !(camera.vfov > 0.0 && camera.vfov < 180.0) || !camera.from.is_finite() {
+            return Err(RenderError::Settings(format!("camera {camera:?} cannot form a view")));
+        }
+        self.camera = camera;
+        self.apply_settings()
+    }
+
     /// Changes settings between passes. Any change resets accumulation; a new resolution
-    /// reallocates it; a new shader variant is compiled on first use and cached.
+    /// reallocates it; a new shader variant is compiled on first use and cached (see
+    /// [`Renderer::pipeline_build`] to compile it elsewhere first).
     pub fn set_settings(&mut self, settings: RenderSettings) -> Result<(), RenderError> {
         if settings == self.settings {
             return Ok(());
@@ -248,11 +336,8 @@ impl Renderer {
         settings.validate().map_err(RenderError::Settings)?;
         Self::check_device_support(&self.device, &settings)?;
         // Compile the variant first: if that fails, the renderer stays as it was.
+        self.ensure_pipeline(&self.variant_key(&settings))?;
         let old = std::mem::replace(&mut self.settings, settings);
-        if let Err(e) = self.ensure_pipeline(&self.variant_key()) {
-            self.settings = old;
-            return Err(e);
-        }
         let resized = (self.settings.width, self.settings.height) != (old.width, old.height);
         let aov_resized = resized || super::aov::slots(&self.settings.aovs).len() != super::aov::slots(&old.aovs).len();
         if resized {
@@ -266,69 +351,110 @@ impl Renderer {
         self.apply_settings()
     }
 
-    /// The shader defines of the current settings.
-    fn variant_key(&self) -> VariantKey {
+    /// The shader defines of `settings` on this scene.
+    fn variant_key(&self, settings: &RenderSettings) -> VariantKey {
         let mut defines: Vec<(String, String)> =
-            self.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
-        defines.push((self.settings.integrator.define().to_string(), "1".to_string()));
-        defines.extend(super::aov::defines(&self.settings.aovs));
-        if self.settings.light_stats {
+            self.shared.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
+        defines.push((settings.integrator.define().to_string(), "1".to_string()));
+        defines.extend(super::aov::defines(&settings.aovs));
+        if settings.light_stats {
             defines.push(("LIGHT_STATS".into(), "1".into()));
         }
         VariantKey { raygen: RAYGEN, defines }
     }
 
+    /// The probe variant of the current settings: the integrator and scene features, no AOVs
+    /// or light statistics (a probe writes only the probe buffers).
+    fn probe_key(&self) -> VariantKey {
+        let plain = RenderSettings { aovs: Vec::new(), light_stats: false, ..self.settings.clone() };
+        let mut key = self.variant_key(&plain);
+        key.defines.push(("PROBE".into(), "1".into()));
+        key
+    }
+
+    fn build_for(&self, key: VariantKey) -> PipelineBuild {
+        PipelineBuild {
+            key,
+            sources: self.sources.clone(),
+            generation: self.sources_generation,
+            reload: false,
+            layout: self.shared.layout.clone(),
+        }
+    }
+
+    /// The build `settings` need before [`Renderer::set_settings`] can apply them without
+    /// compiling, or `None` if their variant is ready.
+    pub fn pipeline_build(&self, settings: &RenderSettings) -> Option<PipelineBuild> {
+        let key = self.variant_key(settings);
+        (!self.pipelines.contains_key(&key)).then(|| self.build_for(key))
+    }
+
+    /// The build [`Renderer::probe`] needs, or `None` if it is ready.
+    pub fn probe_pipeline_build(&self) -> Option<PipelineBuild> {
+        let key = self.probe_key();
+        (!self.pipelines.contains_key(&key)).then(|| self.build_for(key))
+    }
+
+    /// A build of the current variant from new shader sources (a reload).
+    pub fn reload_build(&self, sources: ShaderSources) -> PipelineBuild {
+        PipelineBuild {
+            key: self.variant_key(&self.settings),
+            sources,
+            generation: self.sources_generation,
+            reload: true,
+            layout: self.shared.layout.clone(),
+        }
+    }
+
+    /// Adds a pipeline built elsewhere. A reload replaces the sources and every cached variant
+    /// (and resets accumulation); a plain variant is cached. Returns false (and changes
+    /// nothing) for a build made from sources that a reload has replaced since.
+    pub fn install_pipeline(&mut self, built: BuiltPipeline) -> Result<bool, RenderError> {
+        if built.generation != self.sources_generation {
+            return Ok(false);
+        }
+        if built.reload {
+            self.sources = built.sources;
+            self.sources_generation += 1;
+            self.pipelines.clear();
+            self.pipelines.insert(built.key, built.pipeline);
+            self.reset()?;
+        } else {
+            self.pipelines.entry(built.key).or_insert(built.pipeline);
+        }
+        Ok(true)
+    }
+
     fn ensure_pipeline(&mut self, key: &VariantKey) -> Result<(), RenderError> {
         if !self.pipelines.contains_key(key) {
-            let pipeline = self.build_pipeline(key)?;
-            self.pipelines.insert(key.clone(), pipeline);
+            let built = self.build_for(key.clone()).run()?;
+            self.install_pipeline(built)?;
         }
         Ok(())
     }
 
     fn apply_settings(&mut self) -> Result<(), RenderError> {
-        self.ensure_pipeline(&self.variant_key())?;
+        self.ensure_pipeline(&self.variant_key(&self.settings))?;
         let params = self.frame_params();
         self.frame_params.write(&[params])?;
         self.reset()?;
         Ok(())
     }
 
-    fn build_pipeline(&self, key: &VariantKey) -> Result<RayTracingPipeline, RenderError> {
-        let defines = &key.defines;
-        let raygen = self.sources.compile(key.raygen, Stage::RayGen, defines)?;
-        let miss_path = self.sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
-        let miss_shadow = self.sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
-        let closest_hit = self.sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
-        let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
-        Ok(RayTracingPipeline::new(
-            &self.layout,
-            &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit },
-        )?)
-    }
-
-    /// Recompiles every cached shader variant from the sources (after editing them).
-    /// On a compile error nothing changes: the old sources and pipelines stay in use.
+    /// Recompiles the current variant from `sources` and drops every other cached variant
+    /// (after editing the shaders). On a compile error nothing changes: the old sources and
+    /// pipelines stay in use.
     pub fn reload_shaders(&mut self, sources: ShaderSources) -> Result<(), RenderError> {
-        let old = std::mem::replace(&mut self.sources, sources);
-        let key = self.variant_key();
-        let pipeline = match self.build_pipeline(&key) {
-            Ok(p) => p,
-            Err(e) => {
-                self.sources = old;
-                return Err(e);
-            }
-        };
-        self.pipelines.clear();
-        self.pipelines.insert(key, pipeline);
-        self.reset()
+        let built = self.reload_build(sources).run()?;
+        self.install_pipeline(built)?;
+        Ok(())
     }
 
     fn frame_params(&self) -> GpuFrameParams {
         let s = &self.settings;
         let (forward, right, up) = self.camera.basis().unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
         let EnvironmentParams { color: env_color, scale: env_scale, width: env_width, height: env_height } =
-            self.environment;
+            self.shared.environment;
         GpuFrameParams {
             camera_origin: self.camera.from.to_array(),
             tan_half_vfov: (0.5 * self.camera.vfov.to_radians()).tan(),
@@ -347,7 +473,7 @@ impl Renderer {
             env_width,
             env_height,
             tmax_epsilon: s.tmax_epsilon,
-            light_count: self.light_count,
+            light_count: self.shared.light_count,
             light_sampler: s.light_sampler.gpu_value(),
             triangle_sampling: match s.triangle_sampling {
                 TriangleSampling::Area => 0,
@@ -358,7 +484,7 @@ impl Renderer {
                 OffsetMode::Fixed => 0,
                 OffsetMode::Robust => 1,
             },
-            environment_light: self.environment_light,
+            environment_light: self.shared.environment_light,
             min_light_cos: MIN_LIGHT_COS,
             debug_light_pdf_scale: s.debug_light_pdf_scale,
         }
@@ -368,7 +494,7 @@ impl Renderer {
     /// see that file) over `count` launches with parameter `parameter`, and returns the 8
     /// floats each launch wrote, for comparison with the CPU twins. Resets accumulation.
     pub fn run_shader_twin(&mut self, routine: &str, parameter: u32, count: u32) -> Result<Vec<[f32; 8]>, RenderError> {
-        let mut defines = self.variant_key().defines;
+        let mut defines = self.variant_key(&self.settings).defines;
         defines.push((format!("TWIN_{routine}"), "1".into()));
         let key = VariantKey { raygen: TWIN_RAYGEN, defines };
         self.ensure_pipeline(&key)?;
@@ -378,7 +504,7 @@ impl Renderer {
         s.height = count.div_ceil(s.width);
         let (w, h) = (s.width, s.height);
         self.set_settings(s)?;
-        let push = GpuPassConstants { first_sample: parameter, sample_count: 1 };
+        let push = GpuPassConstants { first_sample: parameter, sample_count: 1, ..Default::default() };
         let pipeline = &self.pipelines[&key];
         let descriptors = &self.descriptors;
         self.device.submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h))?;
@@ -397,30 +523,180 @@ impl Renderer {
             rec.fill_buffer(light_stats, 0);
         })?;
         self.totals = RenderTotals::default();
+        self.row_cursor = 0;
         Ok(())
     }
 
-    /// Takes one pass of up to `samples_per_pass` samples per pixel (fewer at the end).
-    /// Returns the samples taken (0 once complete).
+    /// Takes one pass of up to `samples_per_pass` samples per pixel (fewer at the end) over
+    /// the whole image (finishing a sweep of bands first, if one is in progress). Returns the
+    /// samples per pixel completed (0 once complete).
     pub fn render_pass(&mut self) -> Result<u32, RenderError> {
+        let report = self.render_rows(self.settings.height, self.settings.samples_per_pass)?;
+        Ok(report.map_or(0, |r| r.spp_completed))
+    }
+
+    /// One launch of at most `max_rows` rows. With `max_rows` ≥ the height and no sweep in
+    /// progress it covers the image with up to `samples` samples per pixel; otherwise it takes
+    /// one sample in the next band of rows of a sweep, so that a pass can be shorter than one
+    /// sample of the whole image (the inspector's frame budget on slow devices). `None` once
+    /// `settings.spp` is reached.
+    pub fn render_rows(&mut self, max_rows: u32, samples: u32) -> Result<Option<PassReport>, RenderError> {
         let remaining = self.settings.spp.saturating_sub(self.totals.spp);
-        let count = remaining.min(self.settings.samples_per_pass);
-        if count == 0 {
-            return Ok(0);
+        if remaining == 0 {
+            return Ok(None);
         }
-        self.counters.write(&[GpuCounters::default()])?;
-        let push = GpuPassConstants { first_sample: self.totals.spp, sample_count: count };
-        let pipeline = &self.pipelines[&self.variant_key()];
         let (w, h) = (self.settings.width, self.settings.height);
+        let (first_row, rows, count) = if self.row_cursor == 0 && max_rows >= h {
+            (0, h, remaining.min(samples.max(1)))
+        } else {
+            (self.row_cursor, max_rows.clamp(1, h - self.row_cursor), 1)
+        };
+        self.counters.write(&[GpuCounters::default()])?;
+        let push = GpuPassConstants {
+            first_sample: self.totals.spp,
+            sample_count: count,
+            pixel_offset: [0, first_row],
+            ..Default::default()
+        };
+        let pipeline = &self.pipelines[&self.variant_key(&self.settings)];
         let descriptors = &self.descriptors;
+        let timestamps = self.timestamps.as_ref();
         let start = Instant::now();
-        self.device.submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h))?;
-        self.totals.render_time += start.elapsed();
+        self.device.submit_and_wait(|rec| {
+            if let Some(q) = timestamps {
+                rec.reset_queries(q);
+                rec.write_timestamp(q, 0);
+            }
+            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, rows);
+            if let Some(q) = timestamps {
+                rec.write_timestamp(q, 1);
+            }
+        })?;
+        let wall = start.elapsed();
+        let gpu = match timestamps {
+            Some(q) => q.seconds_between(0, 1)?.map(Duration::from_secs_f64),
+            None => None,
+        };
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
-        self.totals.spp += count;
+        let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
+        let spp_completed = if rows == h && first_row == 0 {
+            count
+        } else {
+            self.row_cursor = first_row + rows;
+            if self.row_cursor == h {
+                self.row_cursor = 0;
+                1
+            } else {
+                0
+            }
+        };
+        self.totals.spp += spp_completed;
+        self.totals.render_time += wall;
+        self.totals.gpu_time += gpu.unwrap_or_default();
         self.totals.nonfinite_samples += counters.nonfinite_samples as u64;
-        self.totals.rays_traced += (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
-        Ok(count)
+        self.totals.rays_traced += rays;
+        let pixel_samples = w as u64 * rows as u64 * count as u64;
+        self.totals.pixel_samples += pixel_samples;
+        Ok(Some(PassReport {
+            rows,
+            samples_per_pixel: count,
+            spp_completed,
+            pixel_samples,
+            rays,
+            nonfinite_samples: counters.nonfinite_samples as u64,
+            wall,
+            gpu,
+        }))
+    }
+
+    /// The global index of the next sample pixel (x, y) will take.
+    pub fn next_sample_index(&self, _x: u32, y: u32) -> u32 {
+        self.totals.spp + u32::from(self.row_cursor > 0 && y < self.row_cursor)
+    }
+
+    /// Traces `request.stat_samples` samples of one pixel — the ones it will take next —
+    /// recording the first `request.detail_samples` vertex by vertex (see `render::probe`).
+    /// Accumulation is left alone. Compiles the PROBE variant on first use (see
+    /// [`Renderer::probe_pipeline_build`] to do that elsewhere).
+    pub fn probe(&mut self, request: &ProbeRequest) -> Result<Probe, RenderError> {
+        let (w, h) = (self.settings.width, self.settings.height);
+        if request.x >= w || request.y >= h {
+            return Err(RenderError::Settings(format!(
+                "probe pixel ({}, {}) is outside the {w}×{h} image",
+                request.x, request.y
+            )));
+        }
+        if request.stat_samples == 0 {
+            return Err(RenderError::Settings("a probe needs at least one sample".into()));
+        }
+        let key = self.probe_key();
+        self.ensure_pipeline(&key)?;
+        let first_sample = self.next_sample_index(request.x, request.y);
+        let push = GpuPassConstants {
+            first_sample,
+            sample_count: request.stat_samples,
+            pixel_offset: [request.x, request.y],
+            probe_detail_samples: request.detail_samples.min(PROBE_MAX_SAMPLES),
+            _reserved: 0,
+        };
+        let pipeline = &self.pipelines[&key];
+        let (descriptors, samples, vertices, stats) =
+            (&self.descriptors, &self.probe_samples, &self.probe_vertices, &self.probe_light_stats);
+        self.device.submit_and_wait(|rec| {
+            rec.fill_buffer(samples, 0);
+            rec.fill_buffer(vertices, 0);
+            rec.fill_buffer(stats, 0);
+            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), 1, 1);
+        })?;
+        let samples: Vec<GpuProbeSample> = self.probe_samples.read()?;
+        let vertices: Vec<GpuProbeVertex> = self.probe_vertices.read()?;
+        let mut stats: Vec<GpuProbeLightStats> = self.probe_light_stats.read()?;
+        stats.truncate(self.shared.light_count as usize);
+        Ok(Probe::decode(request, first_sample, &samples, &vertices, &stats))
+    }
+
+    /// The accumulation buffers and AOV slots, for drawing them on the device (the inspector
+    /// displays them without copying them to the host).
+    pub fn accumulation_buffers(&self) -> (&Buffer, &Buffer, Vec<(super::aov::Aov, u32)>) {
+        (&self.accumulation, &self.aov_accumulation, super::aov::slots(&self.settings.aovs))
+    }
+
+    /// Every AOV of the settings at one pixel, normalised as in [`Renderer::aov_layers`].
+    pub fn pixel_aovs(&self, x: u32, y: u32) -> Result<Vec<(super::aov::Aov, [f32; 4])>, RenderError> {
+        use super::aov::{normalize, slots, Aov};
+        let (w, h) = (self.settings.width, self.settings.height);
+        if x >= w || y >= h {
+            return Ok(Vec::new());
+        }
+        let pixel = (y * w + x) as usize;
+        let main: Vec<[f32; 4]> = self.accumulation.read_range(2 * pixel, 2)?;
+        let n = main[0][3];
+        let slot_list = slots(&self.settings.aovs);
+        let count = slot_list.len();
+        let per_slot: Vec<[f32; 4]> =
+            if count == 0 { Vec::new() } else { self.aov_accumulation.read_range(pixel * count, count)? };
+        let mut aovs = self.settings.aovs.clone();
+        aovs.sort();
+        aovs.dedup();
+        Ok(aovs
+            .into_iter()
+            .map(|aov| {
+                let value = match aov {
+                    Aov::Beauty => [main[0][0], main[0][1], main[0][2], 0.0],
+                    Aov::Variance if n > 1.0 => {
+                        [main[1][0] / (n - 1.0), main[1][1] / (n - 1.0), main[1][2] / (n - 1.0), 0.0]
+                    }
+                    Aov::Variance => [0.0; 4],
+                    Aov::Spp => [n, n, n, 0.0],
+                    Aov::NanInf => [main[1][3]; 4],
+                    _ => {
+                        let slot = slot_list.iter().find(|(a, _)| *a == aov).expect("every shader AOV has a slot").1;
+                        normalize(aov, &[per_slot[slot as usize]], &[n])[0]
+                    }
+                };
+                (aov, value)
+            })
+            .collect())
     }
 
     /// The current estimate: the mean of the finite samples of each pixel.

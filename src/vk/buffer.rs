@@ -166,6 +166,35 @@ impl Buffer {
         self.read_via_staging()
     }
 
+    /// Elements `first .. first + count` of the buffer as `T`s (see [`Buffer::read`]); a
+    /// range past the end is an error.
+    pub fn read_range<T: Pod>(&self, first: usize, count: usize) -> Result<Vec<T>, VkError> {
+        let t = std::mem::size_of::<T>();
+        let (start, len) = (first * t, count * t);
+        if (start + len) as u64 > self.size {
+            return Err(VkError::Usage(format!(
+                "buffer '{}': bytes {start}..{} are past its {} bytes",
+                self.name,
+                start + len,
+                self.size
+            )));
+        }
+        if let Some(slice) = self.allocation.as_ref().and_then(|a| a.mapped_slice()) {
+            return Ok(bytemuck::pod_collect_to_vec(&slice[start..start + len]));
+        }
+        let staging = Buffer::new(
+            &self.device,
+            len as u64,
+            vk::BufferUsageFlags::TRANSFER_DST,
+            MemoryLocation::GpuToCpu,
+            "staging download",
+        )?;
+        self.device.submit_and_wait(|rec| rec.copy_buffer_region(self, start as u64, &staging, 0, len as u64))?;
+        let mut out: Vec<T> = staging.read()?;
+        out.truncate(count);
+        Ok(out)
+    }
+
     pub fn size(&self) -> u64 {
         self.size
     }

@@ -18,6 +18,15 @@ impl Recorder<'_> {
         self.barrier_all();
     }
 
+    /// Copies `size` bytes from `src` at `src_offset` to `dst` at `dst_offset`.
+    pub fn copy_buffer_region(&mut self, src: &Buffer, src_offset: u64, dst: &Buffer, dst_offset: u64, size: u64) {
+        assert!(src_offset + size <= src.size() && dst_offset + size <= dst.size(), "copy out of range");
+        let region = [vk::BufferCopy::default().src_offset(src_offset).dst_offset(dst_offset).size(size)];
+        // SAFETY: both buffers are alive for the whole submission and the region is in range.
+        unsafe { self.device.raw.cmd_copy_buffer(self.cmd, src.raw, dst.raw, &region) };
+        self.barrier_all();
+    }
+
     /// Sets every 32-bit word of `buffer` to `value`.
     pub fn fill_buffer(&mut self, buffer: &Buffer, value: u32) {
         // SAFETY: the buffer has TRANSFER_DST usage (callers create it so) and stays alive.

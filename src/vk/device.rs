@@ -2,6 +2,7 @@
 use super::error::VkError;
 use ash::vk;
 use gpu_allocator::vulkan::{Allocator, AllocatorCreateDesc};
+use raw_window_handle::{HasDisplayHandle, HasWindowHandle};
 use std::ffi::{c_void, CStr};
 use std::mem::ManuallyDrop;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -16,8 +17,17 @@ const REQUIRED_EXTENSIONS: [&CStr; 3] = [
     ash::khr::deferred_host_operations::NAME,
 ];
 
+/// Device extensions presenting to a window needs in addition.
+const PRESENT_EXTENSIONS: [&CStr; 2] = [ash::khr::swapchain::NAME, ash::khr::dynamic_rendering::NAME];
+
+/// A window the device presents to: anything with raw window and display handles. The
+/// device keeps it alive (an `Arc`) for as long as its surface exists, which is what makes
+/// creating the surface sound.
+pub trait PresentTarget: HasWindowHandle + HasDisplayHandle + Send + Sync {}
+impl<T: HasWindowHandle + HasDisplayHandle + Send + Sync> PresentTarget for T {}
+
 /// How to open the device.
-#[derive(Debug, Clone, Default)]
+#[derive(Clone, Default)]
 pub struct DeviceOptions {
     /// Enable VK_LAYER_KHRONOS_validation and count its messages.
     pub validation: bool,
@@ -25,6 +35,20 @@ pub struct DeviceOptions {
     pub require_validation: bool,
     /// Case-insensitive substring of the device name to use instead of the automatic choice.
     pub device_name: Option<String>,
+    /// Present to this window: the device then also needs a queue that can present to it,
+    /// VK_KHR_swapchain and VK_KHR_dynamic_rendering (see `vk::Swapchain`).
+    pub window: Option<Arc<dyn PresentTarget>>,
+}
+
+impl std::fmt::Debug for DeviceOptions {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DeviceOptions")
+            .field("validation", &self.validation)
+            .field("require_validation", &self.require_validation)
+            .field("device_name", &self.device_name)
+            .field("window", &self.window.is_some())
+            .finish()
+    }
 }
 
 impl DeviceOptions {
@@ -36,6 +60,7 @@ impl DeviceOptions {
             validation: cfg!(debug_assertions) || env_on("NEELAB_VALIDATION"),
             require_validation: env_on("NEELAB_REQUIRE_VALIDATION"),
             device_name,
+            window: None,
         }
     }
 }
@@ -55,6 +80,10 @@ pub struct DeviceInfo {
     /// VK_EXT_shader_atomic_float's shaderBufferFloat32AtomicAdd is enabled (optional; the
     /// per-light statistics need it).
     pub float_atomic_add: bool,
+    /// Nanoseconds per timestamp tick.
+    pub timestamp_period_ns: f32,
+    /// Valid bits of timestamps on the queue (0: the queue cannot time work).
+    pub timestamp_valid_bits: u32,
 }
 
 /// One physical device and whether it can run neelab (for `neelab devices`).
@@ -138,6 +167,14 @@ pub struct Device {
     pub(crate) allocator: ManuallyDrop<Mutex<Allocator>>,
     validation: Option<Arc<ValidationLog>>,
     pub info: DeviceInfo,
+    pub(crate) physical: vk::PhysicalDevice,
+    pub(crate) queue_family: u32,
+    /// The window surface (only for a device opened with `DeviceOptions::window`).
+    pub(crate) surface: Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>,
+    pub(crate) dynamic_rendering: Option<ash::khr::dynamic_rendering::Device>,
+    /// Keeps the window of `surface` alive until the surface is destroyed (declared last, so
+    /// it is released after `Drop::drop` destroyed the surface).
+    _window: Option<Arc<dyn PresentTarget>>,
 }
 
 fn load_entry() -> Result<ash::Entry, VkError> {
@@ -157,7 +194,7 @@ fn device_kind(t: vk::PhysicalDeviceType) -> (&'static str, u32) {
 }
 
 /// Why `pd` cannot run neelab, or `None` if it can.
-fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Option<String> {
+fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice, present: bool) -> Option<String> {
     // SAFETY: `pd` was returned by `enumerate_physical_devices` of this live instance; the
     // queried structs are plain outputs with a correctly chained `p_next`.
     unsafe {
@@ -171,17 +208,29 @@ fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice) -> Opt
         }
         let exts = instance.enumerate_device_extension_properties(pd).unwrap_or_default();
         let has = |name: &CStr| exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name));
-        let missing: Vec<String> =
-            REQUIRED_EXTENSIONS.iter().filter(|n| !has(n)).map(|n| n.to_string_lossy().into_owned()).collect();
+        let present_extensions: &[&CStr] = if present { &PRESENT_EXTENSIONS } else { &[] };
+        let missing: Vec<String> = REQUIRED_EXTENSIONS
+            .iter()
+            .chain(present_extensions)
+            .filter(|n| !has(n))
+            .map(|n| n.to_string_lossy().into_owned())
+            .collect();
         if !missing.is_empty() {
             return Some(format!("missing extensions {}", missing.join(", ")));
         }
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default();
         let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default();
         let mut frt = vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default();
+        let mut fdr = vk::PhysicalDeviceDynamicRenderingFeaturesKHR::default();
         let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f12).push_next(&mut fas).push_next(&mut frt);
+        if present {
+            f2 = f2.push_next(&mut fdr);
+        }
         instance.get_physical_device_features2(pd, &mut f2);
         let int64 = f2.features.shader_int64;
+        if present && fdr.dynamic_rendering == vk::FALSE {
+            return Some("missing feature dynamicRendering".into());
+        }
         let checks = [
             (f12.buffer_device_address, "bufferDeviceAddress"),
             (f12.scalar_block_layout, "scalarBlockLayout"),
@@ -210,13 +259,16 @@ fn device_name(instance: &ash::Instance, pd: vk::PhysicalDevice) -> (String, vk:
     (name, props.device_type)
 }
 
-fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance, VkError> {
+fn create_instance(entry: &ash::Entry, validation: bool, extra: &[*const i8]) -> Result<ash::Instance, VkError> {
     let app = vk::ApplicationInfo::default()
         .application_name(c"neelab")
         .engine_name(c"neelab")
         .api_version(vk::API_VERSION_1_2);
     let layers: Vec<*const i8> = if validation { vec![VALIDATION_LAYER.as_ptr()] } else { vec![] };
-    let extensions: Vec<*const i8> = if validation { vec![ash::ext::debug_utils::NAME.as_ptr()] } else { vec![] };
+    let mut extensions: Vec<*const i8> = extra.to_vec();
+    if validation {
+        extensions.push(ash::ext::debug_utils::NAME.as_ptr());
+    }
     let info = vk::InstanceCreateInfo::default()
         .application_info(&app)
         .enabled_layer_names(&layers)
@@ -234,7 +286,7 @@ fn create_instance(entry: &ash::Entry, validation: bool) -> Result<ash::Instance
 /// Every physical device with whether it can run neelab.
 pub fn list_devices() -> Result<Vec<DeviceSummary>, VkError> {
     let entry = load_entry()?;
-    let instance = create_instance(&entry, false)?;
+    let instance = create_instance(&entry, false, &[])?;
     // SAFETY: the instance is live until destroyed at the end of this function, and no
     // object created from it survives.
     unsafe {
@@ -243,7 +295,11 @@ pub fn list_devices() -> Result<Vec<DeviceSummary>, VkError> {
             .iter()
             .map(|&pd| {
                 let (name, t) = device_name(&instance, pd);
-                DeviceSummary { name, kind: device_kind(t).0.into(), missing: missing_requirements(&instance, pd) }
+                DeviceSummary {
+                    name,
+                    kind: device_kind(t).0.into(),
+                    missing: missing_requirements(&instance, pd, false),
+                }
             })
             .collect();
         instance.destroy_instance(None);
@@ -253,7 +309,8 @@ pub fn list_devices() -> Result<Vec<DeviceSummary>, VkError> {
 
 impl Device {
     /// Opens the best ray-tracing device: a discrete GPU, then an integrated one, then any
-    /// other (llvmpipe last); `options.device_name` overrides the order.
+    /// other (llvmpipe last); `options.device_name` overrides the order. With
+    /// `options.window`, only devices that can present to it are candidates.
     pub fn new(options: &DeviceOptions) -> Result<Arc<Device>, VkError> {
         let entry = load_entry()?;
         let mut validation = options.validation;
@@ -269,7 +326,19 @@ impl Device {
                 validation = false;
             }
         }
-        let instance = create_instance(&entry, validation)?;
+        let window_handles = match &options.window {
+            Some(w) => {
+                let display = w.display_handle().map_err(|e| VkError::Usage(format!("window display handle: {e}")))?;
+                let window = w.window_handle().map_err(|e| VkError::Usage(format!("window handle: {e}")))?;
+                Some((display.as_raw(), window.as_raw()))
+            }
+            None => None,
+        };
+        let surface_extensions: &[*const i8] = match window_handles {
+            Some((display, _)) => ash_window::enumerate_required_extensions(display)?,
+            None => &[],
+        };
+        let instance = create_instance(&entry, validation, surface_extensions)?;
         let log = validation.then(|| Arc::new(ValidationLog::default()));
         let debug = match &log {
             Some(log) => {
@@ -294,11 +363,15 @@ impl Device {
         struct Partial {
             instance: ash::Instance,
             debug: Option<(ash::ext::debug_utils::Instance, vk::DebugUtilsMessengerEXT)>,
+            surface: Option<(ash::khr::surface::Instance, vk::SurfaceKHR)>,
         }
         impl Drop for Partial {
             fn drop(&mut self) {
                 // SAFETY: nothing created from the instance is alive when a `Partial` drops.
                 unsafe {
+                    if let Some((l, s)) = self.surface.take() {
+                        l.destroy_surface(s, None);
+                    }
                     if let Some((l, m)) = self.debug.take() {
                         l.destroy_debug_utils_messenger(m, None);
                     }
@@ -306,8 +379,39 @@ impl Device {
                 }
             }
         }
-        let partial = Partial { instance, debug };
+        let mut partial = Partial { instance, debug, surface: None };
+        if let Some((display, window)) = window_handles {
+            let loader = ash::khr::surface::Instance::new(&entry, &partial.instance);
+            // SAFETY: the handles come from a live window that `options.window` keeps alive;
+            // the Device stores that Arc and destroys the surface before releasing it.
+            let surface = unsafe { ash_window::create_surface(&entry, &partial.instance, display, window, None) }?;
+            partial.surface = Some((loader, surface));
+        }
         let instance = &partial.instance;
+        let present = partial.surface.is_some();
+        // A queue family that can run everything: graphics + compute, and present when asked.
+        let usable_family = |pd: vk::PhysicalDevice| -> Option<u32> {
+            // SAFETY: `pd` belongs to this live instance; the surface (if any) too.
+            let families = unsafe { instance.get_physical_device_queue_family_properties(pd) };
+            let presents = |i: usize| match &partial.surface {
+                // SAFETY: `i` is a queue family index of `pd`; the surface is live.
+                Some((loader, surface)) => unsafe {
+                    loader.get_physical_device_surface_support(pd, i as u32, *surface).unwrap_or(false)
+                },
+                None => true,
+            };
+            let all = vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE;
+            (0..families.len())
+                .find(|&i| families[i].queue_flags.contains(all) && presents(i))
+                .or_else(|| {
+                    (!present)
+                        .then(|| {
+                            (0..families.len()).find(|&i| families[i].queue_flags.contains(vk::QueueFlags::COMPUTE))
+                        })
+                        .flatten()
+                })
+                .map(|i| i as u32)
+        };
 
         // SAFETY: enumeration on a live instance.
         let pds = unsafe { instance.enumerate_physical_devices() }?;
@@ -315,7 +419,9 @@ impl Device {
         let mut report = Vec::new();
         for &pd in &pds {
             let (name, t) = device_name(instance, pd);
-            match missing_requirements(instance, pd) {
+            let missing = missing_requirements(instance, pd, present)
+                .or_else(|| usable_family(pd).is_none().then(|| "no queue that can present to the window".to_string()));
+            match missing {
                 None => {
                     report.push(format!("  {name} ({}): ray tracing OK", device_kind(t).0));
                     candidates.push((device_kind(t).1, name, pd));
@@ -359,11 +465,8 @@ impl Device {
             );
             (props, rt_props, as_props, driver_info, instance.get_physical_device_queue_family_properties(physical))
         };
-        let queue_family = families
-            .iter()
-            .position(|f| f.queue_flags.contains(vk::QueueFlags::GRAPHICS | vk::QueueFlags::COMPUTE))
-            .or_else(|| families.iter().position(|f| f.queue_flags.contains(vk::QueueFlags::COMPUTE)))
-            .expect("missing_requirements checked for a compute queue") as u32;
+        let queue_family = usable_family(physical).expect("candidates have a usable queue family");
+        let timestamp_valid_bits = families[queue_family as usize].timestamp_valid_bits;
 
         // Optional: float atomics for per-light statistics.
         // SAFETY: queries on a live physical device with a correctly chained p_next.
@@ -383,6 +486,10 @@ impl Device {
         let queue_info =
             [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
         let mut ext_ptrs: Vec<*const i8> = REQUIRED_EXTENSIONS.iter().map(|n| n.as_ptr()).collect();
+        if present {
+            ext_ptrs.extend(PRESENT_EXTENSIONS.iter().map(|n| n.as_ptr()));
+        }
+        let mut fdr = vk::PhysicalDeviceDynamicRenderingFeaturesKHR::default().dynamic_rendering(true);
         if float_atomic_add {
             ext_ptrs.push(ash::ext::shader_atomic_float::NAME.as_ptr());
         }
@@ -404,6 +511,7 @@ impl Device {
             .push_next(&mut fas)
             .push_next(&mut frt);
         let device_info = if float_atomic_add { device_info.push_next(&mut fatomic) } else { device_info };
+        let device_info = if present { device_info.push_next(&mut fdr) } else { device_info };
         // SAFETY: every requested extension and feature was checked as supported; pointers
         // in `device_info` point into locals alive for the call.
         let raw = unsafe { instance.create_device(physical, &device_info, None) }?;
@@ -459,11 +567,16 @@ impl Device {
             max_ray_recursion_depth: rt_props.max_ray_recursion_depth,
             min_scratch_offset_alignment: as_props.min_acceleration_structure_scratch_offset_alignment,
             float_atomic_add,
+            timestamp_period_ns: props.limits.timestamp_period,
+            timestamp_valid_bits,
         };
-        // Disarm the guard: the Device owns instance and messenger now.
+        let dynamic_rendering = present.then(|| ash::khr::dynamic_rendering::Device::new(instance, &raw));
+        // Disarm the guard: the Device owns instance, messenger and surface now.
         let partial = ManuallyDrop::new(partial);
         // SAFETY: `partial` is never dropped, so each field is moved out exactly once.
-        let (instance, debug) = unsafe { (std::ptr::read(&partial.instance), std::ptr::read(&partial.debug)) };
+        let (instance, debug, surface) = unsafe {
+            (std::ptr::read(&partial.instance), std::ptr::read(&partial.debug), std::ptr::read(&partial.surface))
+        };
         Ok(Arc::new(Device {
             _entry: entry,
             instance,
@@ -476,6 +589,11 @@ impl Device {
             allocator: ManuallyDrop::new(Mutex::new(allocator)),
             validation: log,
             info,
+            physical,
+            queue_family,
+            surface,
+            dynamic_rendering,
+            _window: options.window.clone(),
         }))
     }
 
@@ -500,6 +618,9 @@ impl Drop for Device {
             ManuallyDrop::drop(&mut self.allocator);
             self.raw.destroy_command_pool(*self.command_pool.get_mut().expect("pool lock poisoned"), None);
             self.raw.destroy_device(None);
+            if let Some((loader, surface)) = self.surface.take() {
+                loader.destroy_surface(surface, None);
+            }
             if let Some((loader, messenger)) = self.debug.take() {
                 loader.destroy_debug_utils_messenger(messenger, None);
             }

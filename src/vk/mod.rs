@@ -10,14 +10,22 @@ mod buffer;
 mod commands;
 mod device;
 mod error;
+mod graphics;
+mod overlay;
 mod pipeline;
+mod present;
+mod query;
 
 pub use accel::{build_blases, build_tlas, AccelerationStructure, BlasGeometry, TlasInstance};
 pub use buffer::Buffer;
 pub use commands::Recorder;
-pub use device::{list_devices, Device, DeviceInfo, DeviceOptions, DeviceSummary, ValidationLog};
+pub use device::{list_devices, Device, DeviceInfo, DeviceOptions, DeviceSummary, PresentTarget, ValidationLog};
 pub use error::VkError;
-pub use pipeline::{DescriptorLayout, DescriptorSet, RayTracingPipeline, RayTracingShaders, SbtLayout};
+pub use graphics::{ComputePipeline, FullscreenPipeline, PixelRect};
+pub use overlay::Overlay;
+pub use pipeline::{DescriptorLayout, DescriptorSet, PipelineKind, RayTracingPipeline, RayTracingShaders, SbtLayout};
+pub use present::{FrameStatus, Presenter, Screenshot};
+pub use query::TimestampQueries;
 
 pub use ash::vk::BufferUsageFlags as BufferUsage;
 pub use gpu_allocator::MemoryLocation;

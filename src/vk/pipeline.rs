@@ -7,7 +7,7 @@ use std::sync::Arc;
 
 /// The descriptor-set layout and pipeline layout every shader variant shares.
 pub struct DescriptorLayout {
-    device: Arc<Device>,
+    pub(crate) device: Arc<Device>,
     pub(crate) set_layout: vk::DescriptorSetLayout,
     pub(crate) pipeline_layout: vk::PipelineLayout,
     pub(crate) push_constant_size: u32,
@@ -22,6 +22,31 @@ fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
     }
 }
 
+/// Which pipeline kind a [`DescriptorLayout`] serves (its bindings and push constants are
+/// visible to every stage of that kind).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PipelineKind {
+    /// raygen, miss, closest hit
+    RayTracing,
+    /// vertex + fragment
+    Graphics,
+    Compute,
+}
+
+impl PipelineKind {
+    fn stages(self) -> vk::ShaderStageFlags {
+        match self {
+            PipelineKind::RayTracing => {
+                vk::ShaderStageFlags::RAYGEN_KHR
+                    | vk::ShaderStageFlags::MISS_KHR
+                    | vk::ShaderStageFlags::CLOSEST_HIT_KHR
+            }
+            PipelineKind::Graphics => vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
+            PipelineKind::Compute => vk::ShaderStageFlags::COMPUTE,
+        }
+    }
+}
+
 impl DescriptorLayout {
     /// One set (set 0) with `bindings`, visible to all ray-tracing stages, and a push-constant
     /// block of `push_constant_size` bytes.
@@ -30,8 +55,17 @@ impl DescriptorLayout {
         bindings: &[(u32, BindingKind)],
         push_constant_size: u32,
     ) -> Result<Arc<DescriptorLayout>, VkError> {
-        let stages =
-            vk::ShaderStageFlags::RAYGEN_KHR | vk::ShaderStageFlags::MISS_KHR | vk::ShaderStageFlags::CLOSEST_HIT_KHR;
+        Self::for_pipeline(device, PipelineKind::RayTracing, bindings, push_constant_size)
+    }
+
+    /// As [`DescriptorLayout::new`], for pipelines of `kind`.
+    pub fn for_pipeline(
+        device: &Arc<Device>,
+        kind: PipelineKind,
+        bindings: &[(u32, BindingKind)],
+        push_constant_size: u32,
+    ) -> Result<Arc<DescriptorLayout>, VkError> {
+        let stages = kind.stages();
         let vk_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
             .iter()
             .map(|&(b, kind)| {
@@ -171,6 +205,46 @@ impl Drop for DescriptorSet {
     }
 }
 
+/// Shader modules of one pipeline under construction, destroyed when dropped (they are only
+/// needed while the pipeline is created).
+pub(crate) struct ShaderModules<'a> {
+    device: &'a Device,
+    modules: Vec<(vk::ShaderModule, vk::ShaderStageFlags)>,
+}
+
+impl<'a> ShaderModules<'a> {
+    pub(crate) fn new(device: &'a Device, codes: &[(&[u32], vk::ShaderStageFlags)]) -> Result<Self, VkError> {
+        let mut out = ShaderModules { device, modules: Vec::new() };
+        for &(code, stage) in codes {
+            // SAFETY: `code` is SPIR-V produced (and validated) by glslang. On an early return
+            // `out` drops and destroys the modules made so far.
+            let module =
+                unsafe { device.raw.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None) }?;
+            out.modules.push((module, stage));
+        }
+        Ok(out)
+    }
+
+    /// One stage create info per module, entry point `main`.
+    pub(crate) fn stage_infos(&self) -> Vec<vk::PipelineShaderStageCreateInfo<'static>> {
+        self.modules
+            .iter()
+            .map(|&(module, stage)| {
+                vk::PipelineShaderStageCreateInfo::default().stage(stage).module(module).name(c"main")
+            })
+            .collect()
+    }
+}
+
+impl Drop for ShaderModules<'_> {
+    fn drop(&mut self) {
+        for &(m, _) in &self.modules {
+            // SAFETY: modules are only referenced while a pipeline is created, which is over.
+            unsafe { self.device.raw.destroy_shader_module(m, None) };
+        }
+    }
+}
+
 /// SPIR-V of the stages of one ray-tracing pipeline: one raygen, misses in order (miss index
 /// i = `misses[i]`), one hit group with a closest-hit shader.
 pub struct RayTracingShaders<'a> {
@@ -258,30 +332,8 @@ impl RayTracingPipeline {
         codes.extend(shaders.misses.iter().map(|m| (*m, vk::ShaderStageFlags::MISS_KHR)));
         codes.push((shaders.closest_hit, vk::ShaderStageFlags::CLOSEST_HIT_KHR));
 
-        let mut modules = Vec::new();
-        let destroy_modules = |modules: &[vk::ShaderModule]| {
-            // SAFETY: modules are only referenced during pipeline creation, which is over.
-            for &m in modules {
-                unsafe { device.raw.destroy_shader_module(m, None) };
-            }
-        };
-        for (code, _) in &codes {
-            // SAFETY: `code` is SPIR-V produced by glslang (validated by it).
-            match unsafe { device.raw.create_shader_module(&vk::ShaderModuleCreateInfo::default().code(code), None) } {
-                Ok(m) => modules.push(m),
-                Err(e) => {
-                    destroy_modules(&modules);
-                    return Err(e.into());
-                }
-            }
-        }
-        let stages: Vec<vk::PipelineShaderStageCreateInfo> = codes
-            .iter()
-            .zip(&modules)
-            .map(|((_, stage), &module)| {
-                vk::PipelineShaderStageCreateInfo::default().stage(*stage).module(module).name(c"main")
-            })
-            .collect();
+        let modules = ShaderModules::new(device, &codes)?;
+        let stages = modules.stage_infos();
         let general = |i: u32| {
             vk::RayTracingShaderGroupCreateInfoKHR::default()
                 .ty(vk::RayTracingShaderGroupTypeKHR::GENERAL)
@@ -315,7 +367,7 @@ impl RayTracingPipeline {
                 None,
             )
         };
-        destroy_modules(&modules);
+        drop(modules);
         let raw = created.map_err(|(_, e)| VkError::from(e))?[0];
 
         let make_sbt = || -> Result<(Buffer, [vk::StridedDeviceAddressRegionKHR; 4]), VkError> {

@@ -1,0 +1,101 @@
+//! Pipeline variants: what a ray-tracing pipeline is compiled from, and building one away
+//! from the renderer (on another thread), so the inspector keeps rendering with the old
+//! pipeline while a new variant compiles.
+use super::renderer::RenderError;
+use crate::shaders::{ShaderSources, Stage};
+use crate::vk::{DescriptorLayout, RayTracingPipeline, RayTracingShaders};
+use std::sync::Arc;
+
+/// What a pipeline variant is compiled from: the raygen shader and the defines.
+#[derive(Debug, Clone, PartialEq, Eq, Hash)]
+pub struct VariantKey {
+    pub(crate) raygen: &'static str,
+    pub(crate) defines: Vec<(String, String)>,
+}
+
+impl VariantKey {
+    /// The defines, as `NAME=VALUE` (for messages).
+    pub fn describe(&self) -> String {
+        self.defines.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>().join(" ")
+    }
+}
+
+/// The raygen shader of renders.
+pub(crate) const RAYGEN: &str = "raygen.rgen.glsl";
+/// The raygen shader of the shader-twin test entry point.
+pub(crate) const TWIN_RAYGEN: &str = "twin_tests.rgen.glsl";
+
+/// Everything needed to compile and create one variant, detached from the renderer: run it
+/// anywhere (`Send`), then hand the result to `Renderer::install_pipeline`.
+pub struct PipelineBuild {
+    pub(crate) key: VariantKey,
+    pub(crate) sources: ShaderSources,
+    /// Which snapshot of the sources the renderer had when the build was made; a build from
+    /// an older snapshot is dropped on install.
+    pub(crate) generation: u64,
+    /// Replace the renderer's sources (a shader reload) instead of adding a variant.
+    pub(crate) reload: bool,
+    pub(crate) layout: Arc<DescriptorLayout>,
+}
+
+/// A compiled variant, ready to install.
+pub struct BuiltPipeline {
+    pub(crate) key: VariantKey,
+    pub(crate) sources: ShaderSources,
+    pub(crate) generation: u64,
+    pub(crate) reload: bool,
+    pub(crate) pipeline: Arc<RayTracingPipeline>,
+}
+
+impl PipelineBuild {
+    pub fn key(&self) -> &VariantKey {
+        &self.key
+    }
+
+    /// Compiles the shaders (glslang) and creates the pipeline. Seconds on lavapipe for a
+    /// new variant: call it off the UI thread.
+    pub fn run(self) -> Result<BuiltPipeline, RenderError> {
+        let pipeline = compile_variant(&self.sources, &self.layout, &self.key)?;
+        Ok(BuiltPipeline {
+            key: self.key,
+            sources: self.sources,
+            generation: self.generation,
+            reload: self.reload,
+            pipeline: Arc::new(pipeline),
+        })
+    }
+}
+
+impl BuiltPipeline {
+    pub fn key(&self) -> &VariantKey {
+        &self.key
+    }
+}
+
+pub(crate) fn compile_variant(
+    sources: &ShaderSources,
+    layout: &Arc<DescriptorLayout>,
+    key: &VariantKey,
+) -> Result<RayTracingPipeline, RenderError> {
+    let defines = &key.defines;
+    let raygen = sources.compile(key.raygen, Stage::RayGen, defines)?;
+    let miss_path = sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
+    let miss_shadow = sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
+    let closest_hit = sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
+    let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
+    Ok(RayTracingPipeline::new(
+        layout,
+        &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit },
+    )?)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Builds move to a worker thread and back.
+    #[test]
+    fn builds_are_send() {
+        fn assert_send<T: Send>() {}
+        assert_send::<super::PipelineBuild>();
+        assert_send::<super::BuiltPipeline>();
+    }
+}
