@@ -12,7 +12,6 @@
 
 layout(set = 0, binding = BINDING_TLAS) uniform accelerationStructureEXT tlas;
 layout(set = 0, binding = BINDING_FRAME_PARAMS, scalar) readonly buffer FrameParamsBlock { GpuFrameParams frame; };
-layout(set = 0, binding = BINDING_ACCUMULATION, scalar) buffer AccumulationBlock { vec4 accumulation[]; };
 layout(set = 0, binding = BINDING_INSTANCES, scalar) readonly buffer InstancesBlock { GpuInstance instances[]; };
 layout(set = 0, binding = BINDING_MATERIALS, scalar) readonly buffer MaterialsBlock { GpuMaterial materials[]; };
 layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer EnvironmentBlock { vec3 environment_texels[]; };
@@ -21,8 +20,6 @@ layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { 
 layout(set = 0, binding = BINDING_LIGHT_CDF, scalar) readonly buffer LightCdfBlock { float light_cdf[]; };
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
-// AOV_COUNT vec4 per pixel (see lib/aov.glsl).
-layout(set = 0, binding = BINDING_AOV_ACCUMULATION, scalar) buffer AovAccumulationBlock { vec4 aov_accumulation[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
 #ifdef PROBE
 // The path probe (lib/probe.glsl): PROBE_MAX_SAMPLES samples × PROBE_MAX_VERTICES vertices.
@@ -30,6 +27,12 @@ layout(set = 0, binding = BINDING_PROBE_SAMPLES, scalar) buffer ProbeSamplesBloc
 layout(set = 0, binding = BINDING_PROBE_VERTICES, scalar) buffer ProbeVerticesBlock { GpuProbeVertex probe_vertices[]; };
 layout(set = 0, binding = BINDING_PROBE_LIGHT_STATS, scalar) buffer ProbeLightStatsBlock { GpuProbeLightStats probe_light_stats[]; };
 #endif
+
+// The accumulation buffers, by address (GpuFrameParams): two vec4 per pixel, and AOV_COUNT
+// vec4 per pixel (lib/aov.glsl).
+layout(buffer_reference, scalar, buffer_reference_align = 16) buffer Vec4Buffer { vec4 v[]; };
+#define accumulation Vec4Buffer(frame.accumulation).v
+#define aov_accumulation Vec4Buffer(frame.aov_accumulation).v
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

@@ -74,6 +74,11 @@ gpu_struct! {
     /// Per-frame constants: camera and run-time integrator settings. Changing any of these
     /// resets accumulation (see `render::Renderer::set_settings`).
     pub struct GpuFrameParams {
+        /// Device addresses of the accumulation buffers (reached by address, not descriptor:
+        /// all AOVs of a large image exceed the 128 MiB `maxStorageBufferRange` of lavapipe
+        /// and many GPUs). Two vec4 per pixel, and `AOV_COUNT` vec4 per pixel.
+        pub accumulation: u64,
+        pub aov_accumulation: u64,
         pub camera_origin: [f32; 3],
         /// tan(vfov / 2)
         pub tan_half_vfov: f32,
@@ -118,6 +123,7 @@ gpu_struct! {
         /// Debug switch: scales the light pdf the BSDF-hit side of MIS uses (1 = correct). A
         /// planted inconsistency that the MIS audit and the statistical tests must catch.
         pub debug_light_pdf_scale: f32,
+        pub _reserved: u32,
     }
 }
 
@@ -281,6 +287,75 @@ gpu_struct! {
     }
 }
 
+gpu_struct! {
+    /// Push constants of the inspector's display pass (`shaders/display.frag.glsl`) and of its
+    /// scalar read-out (`display_scalar.comp.glsl`): which layer of which accumulation, mapped how.
+    pub struct GpuDisplayParams {
+        /// Device addresses of A's and B's accumulation and AOV buffers (B = A outside
+        /// compare mode), as in `GpuFrameParams`.
+        pub accumulation_a: u64,
+        pub aov_a: u64,
+        pub accumulation_b: u64,
+        pub aov_b: u64,
+        /// The image's rectangle in framebuffer pixels.
+        pub viewport_origin: [f32; 2],
+        pub viewport_size: [f32; 2],
+        /// Resolution of the accumulation buffers.
+        pub image_size: [u32; 2],
+        /// `DISPLAY_LAYER_*`.
+        pub layer: u32,
+        /// Shader AOV: its slot and the slot count per pixel.
+        pub aov_slot: u32,
+        pub aov_count: u32,
+        /// `DISPLAY_NORM_*` (how the AOV's vec4 sum becomes a value; see `render::aov`).
+        pub normalization: u32,
+        /// `DISPLAY_MAP_*`.
+        pub mapping: u32,
+        /// Radiance multiplier (2^EV) for `DISPLAY_MAP_TONEMAP`.
+        pub exposure: f32,
+        /// False-colour range (`DISPLAY_MAP_FALSE_COLOUR`) or ± range of the difference view.
+        pub range_min: f32,
+        pub range_max: f32,
+        /// `DISPLAY_COMPARE_*`.
+        pub compare: u32,
+        /// Split position as a fraction of the viewport width (`DISPLAY_COMPARE_SPLIT`).
+        pub split: f32,
+        /// Paint pixels with dropped non-finite samples magenta.
+        pub nan_highlight: u32,
+        /// Encode sRGB in the shader (UNORM swapchain formats).
+        pub encode_srgb: u32,
+        pub _reserved: [u32; 2],
+    }
+}
+
+/// Display layers, mappings and compare modes (`GpuDisplayParams`).
+pub const DISPLAY_LAYER_BEAUTY: u32 = 0;
+pub const DISPLAY_LAYER_VARIANCE: u32 = 1;
+pub const DISPLAY_LAYER_SPP: u32 = 2;
+pub const DISPLAY_LAYER_NAN_INF: u32 = 3;
+pub const DISPLAY_LAYER_AOV: u32 = 4;
+pub const DISPLAY_NORM_PER_SAMPLE: u32 = 0;
+pub const DISPLAY_NORM_PER_EVENT: u32 = 1;
+pub const DISPLAY_NORM_FIRST_SAMPLE: u32 = 2;
+pub const DISPLAY_NORM_CLASS_FRACTIONS: u32 = 3;
+pub const DISPLAY_MAP_TONEMAP: u32 = 0;
+pub const DISPLAY_MAP_FALSE_COLOUR: u32 = 1;
+pub const DISPLAY_MAP_COLOUR: u32 = 2;
+pub const DISPLAY_MAP_NORMAL: u32 = 3;
+pub const DISPLAY_COMPARE_OFF: u32 = 0;
+pub const DISPLAY_COMPARE_SPLIT: u32 = 1;
+pub const DISPLAY_COMPARE_DIFFERENCE: u32 = 2;
+
+/// Bindings of the display set (set 0 of the scalar read-out; the accumulations are reached
+/// by address).
+pub mod display_binding {
+    pub const SCALARS: u32 = 0;
+}
+
+/// Every binding of the display set.
+pub const DISPLAY_BINDINGS: &[(&str, u32, BindingKind)] =
+    &[("DISPLAY_BINDING_SCALARS", display_binding::SCALARS, BindingKind::StorageBuffer)];
+
 /// Probe buffer sizes: samples recorded in detail, vertices recorded per sample.
 pub const PROBE_MAX_SAMPLES: u32 = 64;
 pub const PROBE_MAX_VERTICES: u32 = 32;
@@ -354,13 +429,28 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("SHADOW_HIT_LIGHT_TRIANGLE", SHADOW_HIT_LIGHT_TRIANGLE),
     ("SHADOW_HIT_NEAR_LIGHT", SHADOW_HIT_NEAR_LIGHT),
     ("SHADOW_HIT_OCCLUDER", SHADOW_HIT_OCCLUDER),
+    ("DISPLAY_LAYER_BEAUTY", DISPLAY_LAYER_BEAUTY),
+    ("DISPLAY_LAYER_VARIANCE", DISPLAY_LAYER_VARIANCE),
+    ("DISPLAY_LAYER_SPP", DISPLAY_LAYER_SPP),
+    ("DISPLAY_LAYER_NAN_INF", DISPLAY_LAYER_NAN_INF),
+    ("DISPLAY_LAYER_AOV", DISPLAY_LAYER_AOV),
+    ("DISPLAY_NORM_PER_SAMPLE", DISPLAY_NORM_PER_SAMPLE),
+    ("DISPLAY_NORM_PER_EVENT", DISPLAY_NORM_PER_EVENT),
+    ("DISPLAY_NORM_FIRST_SAMPLE", DISPLAY_NORM_FIRST_SAMPLE),
+    ("DISPLAY_NORM_CLASS_FRACTIONS", DISPLAY_NORM_CLASS_FRACTIONS),
+    ("DISPLAY_MAP_TONEMAP", DISPLAY_MAP_TONEMAP),
+    ("DISPLAY_MAP_FALSE_COLOUR", DISPLAY_MAP_FALSE_COLOUR),
+    ("DISPLAY_MAP_COLOUR", DISPLAY_MAP_COLOUR),
+    ("DISPLAY_MAP_NORMAL", DISPLAY_MAP_NORMAL),
+    ("DISPLAY_COMPARE_OFF", DISPLAY_COMPARE_OFF),
+    ("DISPLAY_COMPARE_SPLIT", DISPLAY_COMPARE_SPLIT),
+    ("DISPLAY_COMPARE_DIFFERENCE", DISPLAY_COMPARE_DIFFERENCE),
 ];
 
 /// Descriptor binding indices of the one descriptor set (set 0).
 pub mod binding {
     pub const TLAS: u32 = 0;
     pub const FRAME_PARAMS: u32 = 1;
-    pub const ACCUMULATION: u32 = 2;
     pub const INSTANCES: u32 = 3;
     pub const MATERIALS: u32 = 4;
     pub const ENVIRONMENT: u32 = 5;
@@ -368,7 +458,6 @@ pub mod binding {
     pub const LIGHTS: u32 = 7;
     pub const LIGHT_CDF: u32 = 8;
     pub const ENVIRONMENT_CDF: u32 = 9;
-    pub const AOV_ACCUMULATION: u32 = 10;
     pub const LIGHT_STATS: u32 = 11;
     pub const PROBE_SAMPLES: u32 = 12;
     pub const PROBE_VERTICES: u32 = 13;
@@ -387,7 +476,6 @@ pub enum BindingKind {
 pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_TLAS", binding::TLAS, BindingKind::AccelerationStructure),
     ("BINDING_FRAME_PARAMS", binding::FRAME_PARAMS, BindingKind::StorageBuffer),
-    ("BINDING_ACCUMULATION", binding::ACCUMULATION, BindingKind::StorageBuffer),
     ("BINDING_INSTANCES", binding::INSTANCES, BindingKind::StorageBuffer),
     ("BINDING_MATERIALS", binding::MATERIALS, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT", binding::ENVIRONMENT, BindingKind::StorageBuffer),
@@ -395,7 +483,6 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_LIGHTS", binding::LIGHTS, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_CDF", binding::LIGHT_CDF, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
-    ("BINDING_AOV_ACCUMULATION", binding::AOV_ACCUMULATION, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_STATS", binding::LIGHT_STATS, BindingKind::StorageBuffer),
     ("BINDING_PROBE_SAMPLES", binding::PROBE_SAMPLES, BindingKind::StorageBuffer),
     ("BINDING_PROBE_VERTICES", binding::PROBE_VERTICES, BindingKind::StorageBuffer),
@@ -407,6 +494,9 @@ pub fn glsl_header() -> String {
     let mut s = String::from("// Generated from src/gpu_types.rs — do not edit.\n");
     s.push_str("#ifndef NEELAB_SHARED_LAYOUT\n#define NEELAB_SHARED_LAYOUT\n");
     for (name, index, _) in BINDINGS {
+        s.push_str(&format!("#define {name} {index}\n"));
+    }
+    for (name, index, _) in DISPLAY_BINDINGS {
         s.push_str(&format!("#define {name} {index}\n"));
     }
     for (name, value) in CONSTANTS {
@@ -423,6 +513,7 @@ pub fn glsl_header() -> String {
         GpuProbeSample::glsl_definition(),
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
+        GpuDisplayParams::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -446,6 +537,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuProbeSample>(),
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),
+        entry::<GpuDisplayParams>(),
     ]
 }
 
@@ -466,9 +558,18 @@ mod tests {
 
     #[test]
     fn binding_indices_are_unique() {
-        let mut seen: Vec<u32> = BINDINGS.iter().map(|b| b.1).collect();
-        seen.sort_unstable();
-        seen.dedup();
-        assert_eq!(seen.len(), BINDINGS.len());
+        for list in [BINDINGS, DISPLAY_BINDINGS] {
+            let mut seen: Vec<u32> = list.iter().map(|b| b.1).collect();
+            seen.sort_unstable();
+            seen.dedup();
+            assert_eq!(seen.len(), list.len());
+        }
+    }
+
+    /// Push constants must fit the 128 bytes every Vulkan device guarantees.
+    #[test]
+    fn push_constants_fit_the_guaranteed_minimum() {
+        assert!(std::mem::size_of::<GpuPassConstants>() <= 128);
+        assert!(std::mem::size_of::<GpuDisplayParams>() <= 128);
     }
 }

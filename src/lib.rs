@@ -7,9 +7,11 @@
 //! - [`scene`]: OBJ / glTF / TOML loading; [`materials`]: materials and BSDF twins;
 //!   [`sampling`]: sampling routines (CPU twins of the shader library).
 //! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
+//! - [`view`]: the interactive inspector (window, overlay, probe); [`cli`]: the command line.
 // `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it is true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod cli;
 pub mod gpu_types;
 pub mod lights;
 pub mod materials;
@@ -19,4 +21,5 @@ pub mod sampling;
 pub mod scene;
 pub mod shaders;
 pub mod stats;
+pub mod view;
 pub mod vk;

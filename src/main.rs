@@ -1,119 +1,17 @@
 //! The `neelab` command line. Exit codes: 0 success, 1 bad input or failure, 2 no usable
 //! ray-tracing device (or bad command-line usage, as clap reports it).
-use clap::{Args, Parser, Subcommand};
+use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
-use neelab::lights::{LightList, LightSamplerKind};
+use neelab::cli::{Cli, Command, RenderArgs, ViewArgs};
+use neelab::lights::LightList;
 use neelab::output::{write_exr, write_exr_with_aovs, write_false_colour_png, write_png, RenderStats};
-use neelab::render::{
-    Aov, Integrator, OffsetMode, RenderOverrides, RenderSettings, Renderer, ShaderFeatures, TriangleSampling,
-};
-use neelab::sampling::mis::MisHeuristic;
+use neelab::render::{Aov, RenderSettings, Renderer, ShaderFeatures};
 use neelab::scene::{Environment, Scene};
 use neelab::shaders::ShaderSources;
 use neelab::vk::{list_devices, Device, DeviceOptions};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
-
-#[derive(Parser)]
-#[command(name = "neelab", version, about = "A Vulkan ray-tracing path tracer for getting next event estimation right")]
-struct Cli {
-    #[command(subcommand)]
-    command: Option<Command>,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// Render a scene (the built-in default scene without SCENE) to a linear EXR.
-    Render(Box<RenderArgs>),
-    /// Print the load summary of a scene: triangles, lights, materials, bounds, features.
-    Info {
-        /// Scene file (.toml, .obj, .gltf, .glb); the default scene without it.
-        scene: Option<PathBuf>,
-    },
-    /// List Vulkan devices and whether each can run neelab.
-    Devices,
-    /// List the AOVs `--aov` accepts, with what each holds.
-    Aovs,
-}
-
-#[derive(Args)]
-struct RenderArgs {
-    /// Scene file (.toml, .obj, .gltf, .glb); the built-in default scene without it.
-    scene: Option<PathBuf>,
-    /// Output EXR (default: <scene name>.exr in the current folder).
-    #[arg(short, long)]
-    output: Option<PathBuf>,
-    /// Also write a tonemapped sRGB PNG (linear values clamped to [0, 1]).
-    #[arg(long)]
-    png: Option<PathBuf>,
-    /// Samples per pixel (overrides the scene file's [render] spp; default 64).
-    #[arg(long)]
-    spp: Option<u32>,
-    /// Image width in pixels (overrides [render] width; default 256).
-    #[arg(long)]
-    width: Option<u32>,
-    /// Image height in pixels (overrides [render] height; default 256).
-    #[arg(long)]
-    height: Option<u32>,
-    /// At most this many scattering events per path (0 = emitters seen directly only;
-    /// overrides [render] max_bounces; default 8).
-    #[arg(long)]
-    max_bounces: Option<u32>,
-    /// Random seed (overrides [render] seed; default 0). Same seed, same device: same bits.
-    #[arg(long)]
-    seed: Option<u32>,
-    /// bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis.
-    #[arg(long, value_enum, default_value_t = Integrator::Mis)]
-    integrator: Integrator,
-    /// How NEE chooses a light.
-    #[arg(long, value_enum, default_value_t = LightSamplerKind::Power)]
-    light_sampler: LightSamplerKind,
-    /// How NEE picks a point on a triangle light.
-    #[arg(long, value_enum, default_value_t = TriangleSampling::Area)]
-    triangle_sampling: TriangleSampling,
-    /// MIS heuristic of the `mis` integrator.
-    #[arg(long, value_enum, default_value_t = MisHeuristic::Power)]
-    mis_heuristic: MisHeuristic,
-    /// fixed: origin + n × shadow offset; robust: Wächter & Binder's ulp offset.
-    #[arg(long, value_enum, default_value_t = OffsetMode::Fixed)]
-    offset_mode: OffsetMode,
-    /// Samples per pixel per pass (one ray-tracing launch).
-    #[arg(long, default_value_t = 1)]
-    samples_per_pass: u32,
-    /// Russian roulette after this many scattering events.
-    #[arg(long, default_value_t = 3)]
-    rr_start: u32,
-    /// Ray origin offset along the geometric normal, in world units (--offset-mode fixed).
-    #[arg(long, default_value_t = 1e-4)]
-    shadow_offset: f32,
-    /// Shadow rays end at distance × (1 − E).
-    #[arg(long, default_value_t = 1e-3)]
-    tmax_epsilon: f32,
-    /// Use the ray-tracing device whose name contains NAME (see `neelab devices`).
-    #[arg(long, value_name = "NAME")]
-    device: Option<String>,
-    /// Also fill these AOVs (`all` or a comma-separated list) and write them as layers of
-    /// the output EXR (beauty stays R, G, B; others are `<name>.R/G/B`).
-    #[arg(long, value_name = "all|LIST")]
-    aov: Option<String>,
-    /// Write a false-colour PNG (with a scale bar) per AOV into DIR.
-    #[arg(long, value_name = "DIR")]
-    aov_png: Option<PathBuf>,
-    /// Debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is
-    /// a planted bug that `--aov mis_audit` shows).
-    #[arg(long, default_value_t = 1.0)]
-    debug_light_pdf_scale: f32,
-    /// Write render statistics as JSON.
-    #[arg(long, value_name = "PATH")]
-    stats_json: Option<PathBuf>,
-    /// Read shaders from DIR instead of the embedded copies.
-    #[arg(long, value_name = "DIR")]
-    shader_dir: Option<PathBuf>,
-    /// No progress bar.
-    #[arg(short, long)]
-    quiet: bool,
-}
 
 /// An error and the exit code it maps to.
 struct Failure {
@@ -145,30 +43,14 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     for w in &scene.stats.warnings {
         eprintln!("warning: {w}");
     }
-    let overrides = RenderOverrides {
-        width: args.width,
-        height: args.height,
-        spp: args.spp,
-        max_bounces: args.max_bounces,
-        seed: args.seed,
-    };
+    let (resolved, camera) = args.resolve(&scene).map_err(|m| Failure { message: m, code: 1 })?;
     let settings = RenderSettings {
-        integrator: args.integrator,
-        samples_per_pass: args.samples_per_pass,
-        rr_start_bounce: args.rr_start,
-        ray_offset: args.shadow_offset,
-        tmax_epsilon: args.tmax_epsilon,
-        light_sampler: args.light_sampler,
-        triangle_sampling: args.triangle_sampling,
-        mis_heuristic: args.mis_heuristic,
-        offset_mode: args.offset_mode,
-        debug_light_pdf_scale: args.debug_light_pdf_scale,
         aovs: match &args.aov {
             Some(list) => Aov::parse_list(list).map_err(|m| Failure { message: format!("--aov: {m}"), code: 1 })?,
             None if args.aov_png.is_some() => Aov::ALL.to_vec(),
             None => Vec::new(),
         },
-        ..RenderSettings::resolve(&scene.render, &overrides)
+        ..resolved
     };
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
@@ -187,6 +69,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         None => ShaderSources::from_env()?,
     };
     let mut renderer = Renderer::new(&device, &scene, settings.clone(), sources)?;
+    renderer.set_camera(camera)?;
     let setup_seconds = setup_start.elapsed().as_secs_f64();
 
     let progress = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(settings.spp as u64) };
@@ -307,6 +190,10 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
     Ok(())
 }
 
+fn view(args: ViewArgs) -> Result<(), Failure> {
+    neelab::view::run(args).map_err(|e| Failure { code: if e.no_device { 2 } else { 1 }, message: e.message })
+}
+
 fn devices() -> Result<(), Failure> {
     let list = list_devices().map_err(device_failure)?;
     if list.is_empty() {
@@ -330,7 +217,10 @@ fn main() -> ExitCode {
             }
             Ok(())
         }
-        // Until the inspector exists: exactly `neelab render`.
+        Some(Command::View(args)) => view(*args),
+        // The inspector where a display is named (DISPLAY / WAYLAND_DISPLAY), otherwise
+        // exactly `neelab render`.
+        None if neelab::view::display_available() => view(ViewArgs::default_scene()),
         None => match Cli::parse_from(["neelab", "render"]).command {
             Some(Command::Render(args)) => render(*args),
             _ => unreachable!("`neelab render` parses as the render command"),

@@ -30,6 +30,10 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("miss_path.rmiss.glsl", include_str!("../shaders/miss_path.rmiss.glsl")),
     ("miss_shadow.rmiss.glsl", include_str!("../shaders/miss_shadow.rmiss.glsl")),
     ("closest_hit.rchit.glsl", include_str!("../shaders/closest_hit.rchit.glsl")),
+    ("lib/display.glsl", include_str!("../shaders/lib/display.glsl")),
+    ("display.vert.glsl", include_str!("../shaders/display.vert.glsl")),
+    ("display.frag.glsl", include_str!("../shaders/display.frag.glsl")),
+    ("display_scalar.comp.glsl", include_str!("../shaders/display_scalar.comp.glsl")),
 ];
 
 /// The generated include with every shared struct and binding index.
@@ -41,6 +45,8 @@ pub enum Stage {
     Miss,
     ClosestHit,
     Compute,
+    Vertex,
+    Fragment,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -173,6 +179,8 @@ pub fn compile_glsl(
         Stage::Miss => glslang::ShaderStage::Miss,
         Stage::ClosestHit => glslang::ShaderStage::ClosestHit,
         Stage::Compute => glslang::ShaderStage::Compute,
+        Stage::Vertex => glslang::ShaderStage::Vertex,
+        Stage::Fragment => glslang::ShaderStage::Fragment,
     };
     let err = |e: glslang::error::GlslangError| ShaderError::Compile { file: name.into(), log: e.to_string() };
     let input = ShaderInput::new(&source, gl_stage, &options, Some(&defs[..]), None).map_err(err)?;

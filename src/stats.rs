@@ -107,9 +107,71 @@ pub fn block_z_test(a: &Estimate, b: &Estimate, block: u32, alpha: f64) -> Block
     BlockTest { z, threshold }
 }
 
+/// Relative MSE of `image` against `reference`: the mean over pixels and channels of
+/// (x − ref)² / (ref² + 0.01) (the bench's and the golden report's error measure).
+pub fn rel_mse(image: &Image, reference: &Image) -> f64 {
+    let mut sum = 0.0;
+    for (p, r) in image.pixels.iter().zip(&reference.pixels) {
+        for c in 0..3 {
+            let (x, y) = (p[c] as f64, r[c] as f64);
+            sum += (x - y) * (x - y) / (y * y + 0.01);
+        }
+    }
+    sum / (3 * image.pixels.len()).max(1) as f64
+}
+
+/// The ratio A/B of two independent estimates' image means (all pixels and channels), and
+/// its standard error by the delta method: SE = √(Var Σa + R² Var Σb) / |Σb|.
+/// `*_error` holds each pixel's variance of the mean (sample variance / samples). A path
+/// carries all three channels, so they are treated as fully correlated: a pixel's sum over
+/// channels has variance (Σ_c σ_c)², an upper bound that is tight for grey scenes.
+pub fn ratio_with_error(a: &Image, a_error: &Image, b: &Image, b_error: &Image) -> Option<(f64, f64)> {
+    let sum_and_var = |mean: &Image, err: &Image| {
+        let mut s = 0.0f64;
+        let mut v = 0.0f64;
+        for (m, e) in mean.pixels.iter().zip(&err.pixels) {
+            s += m.iter().map(|&x| x as f64).sum::<f64>();
+            let sd: f64 = e.iter().map(|&x| (x.max(0.0) as f64).sqrt()).sum();
+            v += sd * sd;
+        }
+        (s, v)
+    };
+    let (sa, va) = sum_and_var(a, a_error);
+    let (sb, vb) = sum_and_var(b, b_error);
+    if !(sb.abs() > 0.0) || !sa.is_finite() || !sb.is_finite() {
+        return None;
+    }
+    let r = sa / sb;
+    // Var R ≈ (Var A + R² Var B) / B², which also holds at A = 0.
+    Some((r, (va + r * r * vb).sqrt() / sb.abs()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn image(w: u32, pixels: Vec<[f32; 3]>) -> Image {
+        Image { width: w, height: pixels.len() as u32 / w, pixels }
+    }
+
+    #[test]
+    fn rel_mse_and_ratio() {
+        let r = image(2, vec![[1.0; 3], [0.0; 3]]);
+        let x = image(2, vec![[1.1; 3], [0.1; 3]]);
+        // (0.01/1.01 + 0.01/0.01) / 2
+        assert!((rel_mse(&x, &r) - (0.01 / 1.01 + 1.0) / 2.0).abs() < 1e-6);
+        assert_eq!(rel_mse(&r, &r), 0.0);
+        // A = 2 B exactly: ratio 2; errors propagate by the delta method.
+        let b = image(2, vec![[1.0; 3], [1.0; 3]]);
+        let a = image(2, vec![[2.0; 3], [2.0; 3]]);
+        let e = image(2, vec![[0.01; 3], [0.01; 3]]);
+        let (ratio, se) = ratio_with_error(&a, &e, &b, &e).unwrap();
+        assert!((ratio - 2.0).abs() < 1e-12);
+        // Var Σ = 2 pixels × (3 × 0.1)² = 0.18; Σa = 12, Σb = 6.
+        let expected = 2.0 * (0.18f64 / 144.0 + 0.18 / 36.0).sqrt();
+        assert!((se - expected).abs() < 1e-6 * expected, "{se} vs {expected}");
+        assert!(ratio_with_error(&a, &e, &image(2, vec![[0.0; 3]; 2]), &e).is_none());
+    }
 
     #[test]
     fn normal_tails_and_sidak() {

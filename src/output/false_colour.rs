@@ -66,7 +66,8 @@ fn short_number(v: f32) -> String {
     }
 }
 
-fn is_colour_layer(aov: Aov) -> bool {
+/// Layers shown as colour rather than false colour: albedo, light_id, shadow_class, normal.
+pub fn is_colour_layer(aov: Aov) -> bool {
     matches!(aov, Aov::Albedo | Aov::LightId | Aov::ShadowClass | Aov::Normal)
 }
 
@@ -75,6 +76,19 @@ fn scalar(aov: Aov, p: &[f32; 4]) -> f32 {
         crate::render::aov::Normalization::PerSample => 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2],
         _ => p[0],
     }
+}
+
+/// The range a false colour spans: from 0 (or the minimum, if negative) to the 99.5th
+/// percentile of the finite values ((0, 1) when there are none; never empty).
+pub fn false_colour_range(values: impl Iterator<Item = f32>) -> (f32, f32) {
+    let mut v: Vec<f32> = values.filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return (0.0, 1.0);
+    }
+    let lo = v.iter().copied().fold(0.0f32, f32::min);
+    let k = ((v.len() as f32 * 0.995) as usize).min(v.len() - 1);
+    let hi = *v.select_nth_unstable_by(k, f32::total_cmp).1;
+    (lo, if hi > lo { hi } else { lo + 1.0 })
 }
 
 /// Writes one AOV as a false-colour PNG (see the module docs).
@@ -89,15 +103,8 @@ pub fn write_false_colour_png(path: &Path, layer: &AovLayer) -> Result<(), Outpu
             rgb[(y * out_w + x) * 3 + k] = (linear_to_srgb(c[k].clamp(0.0, 1.0)) * 255.0 + 0.5) as u8;
         }
     };
-    let (lo, hi) = if colour {
-        (0.0, 1.0)
-    } else {
-        let mut v: Vec<f32> = layer.pixels.iter().map(|p| scalar(layer.aov, p)).filter(|x| x.is_finite()).collect();
-        v.sort_by(f32::total_cmp);
-        let lo = v.first().copied().unwrap_or(0.0).min(0.0);
-        let hi = v.get(((v.len() as f32 * 0.995) as usize).min(v.len().saturating_sub(1))).copied().unwrap_or(1.0);
-        (lo, if hi > lo { hi } else { lo + 1.0 })
-    };
+    let (lo, hi) =
+        if colour { (0.0, 1.0) } else { false_colour_range(layer.pixels.iter().map(|p| scalar(layer.aov, p))) };
     for y in 0..h {
         for x in 0..w {
             let p = &layer.pixels[y * w + x];

@@ -4,7 +4,7 @@
 #![forbid(unsafe_code)]
 
 mod false_colour;
-pub use false_colour::{viridis, write_false_colour_png};
+pub use false_colour::{false_colour_range, is_colour_layer, viridis, write_false_colour_png};
 
 use std::path::{Path, PathBuf};
 

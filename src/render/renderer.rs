@@ -251,7 +251,6 @@ impl Renderer {
         let scene = &self.shared.gpu;
         d.write_acceleration_structure(binding::TLAS, &scene.tlas)?;
         d.write_buffer(binding::FRAME_PARAMS, &self.frame_params)?;
-        d.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
         d.write_buffer(binding::INSTANCES, &scene.instances)?;
         d.write_buffer(binding::MATERIALS, &scene.materials)?;
         d.write_buffer(binding::ENVIRONMENT, &scene.environment)?;
@@ -259,7 +258,6 @@ impl Renderer {
         d.write_buffer(binding::LIGHTS, &scene.lights)?;
         d.write_buffer(binding::LIGHT_CDF, &scene.light_cdf)?;
         d.write_buffer(binding::ENVIRONMENT_CDF, &scene.environment_cdf)?;
-        d.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
         d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
         d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
         d.write_buffer(binding::PROBE_VERTICES, &self.probe_vertices)?;
@@ -342,11 +340,9 @@ impl Renderer {
         let aov_resized = resized || super::aov::slots(&self.settings.aovs).len() != super::aov::slots(&old.aovs).len();
         if resized {
             self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
-            self.descriptors.write_buffer(binding::ACCUMULATION, &self.accumulation)?;
         }
         if aov_resized {
             self.aov_accumulation = Self::make_aov_accumulation(&self.device, &self.settings)?;
-            self.descriptors.write_buffer(binding::AOV_ACCUMULATION, &self.aov_accumulation)?;
         }
         self.apply_settings()
     }
@@ -456,6 +452,8 @@ impl Renderer {
         let EnvironmentParams { color: env_color, scale: env_scale, width: env_width, height: env_height } =
             self.shared.environment;
         GpuFrameParams {
+            accumulation: self.accumulation.address(),
+            aov_accumulation: self.aov_accumulation.address(),
             camera_origin: self.camera.from.to_array(),
             tan_half_vfov: (0.5 * self.camera.vfov.to_radians()).tan(),
             camera_right: right.to_array(),
@@ -487,6 +485,7 @@ impl Renderer {
             environment_light: self.shared.environment_light,
             min_light_cos: MIN_LIGHT_COS,
             debug_light_pdf_scale: s.debug_light_pdf_scale,
+            _reserved: 0,
         }
     }
 
@@ -655,10 +654,11 @@ impl Renderer {
         Ok(Probe::decode(request, first_sample, &samples, &vertices, &stats))
     }
 
-    /// The accumulation buffers and AOV slots, for drawing them on the device (the inspector
-    /// displays them without copying them to the host).
-    pub fn accumulation_buffers(&self) -> (&Buffer, &Buffer, Vec<(super::aov::Aov, u32)>) {
-        (&self.accumulation, &self.aov_accumulation, super::aov::slots(&self.settings.aovs))
+    /// Device addresses of the accumulation and AOV buffers and the AOV slots, for drawing
+    /// them on the device (the inspector displays them without copying them to the host).
+    /// The addresses change when the resolution or the AOV set does.
+    pub fn accumulation_addresses(&self) -> (u64, u64, Vec<(super::aov::Aov, u32)>) {
+        (self.accumulation.address(), self.aov_accumulation.address(), super::aov::slots(&self.settings.aovs))
     }
 
     /// Every AOV of the settings at one pixel, normalised as in [`Renderer::aov_layers`].
@@ -717,6 +717,20 @@ impl Renderer {
         }
         let (w, h) = (self.settings.width, self.settings.height);
         Ok((Image { width: w, height: h, pixels: mean }, Image { width: w, height: h, pixels: var }))
+    }
+
+    /// The mean image and each pixel's variance of that mean (sample variance / its own
+    /// sample count, which differs by one between pixels during a band sweep).
+    pub fn mean_and_error(&self) -> Result<(Image, Image), RenderError> {
+        let main: Vec<[f32; 4]> = self.accumulation.read()?;
+        let (mut mean, mut err) = (Vec::with_capacity(main.len() / 2), Vec::with_capacity(main.len() / 2));
+        for px in main.chunks_exact(2) {
+            let n = px[0][3];
+            mean.push([px[0][0], px[0][1], px[0][2]]);
+            err.push(if n > 1.0 { [0, 1, 2].map(|c| px[1][c] / (n - 1.0) / n) } else { [0.0; 3] });
+        }
+        let (w, h) = (self.settings.width, self.settings.height);
+        Ok((Image { width: w, height: h, pixels: mean }, Image { width: w, height: h, pixels: err }))
     }
 
     /// Every AOV of the settings, normalised (see `aov::Normalization`), in `Aov` order.

@@ -206,6 +206,15 @@ impl RenderSettings {
         if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
             return Err(format!("resolution {}×{} must be within 1..=16384", self.width, self.height));
         }
+        // Shaders index the accumulations with 32-bit integers: two vec4 per pixel, and one
+        // per pixel and AOV.
+        let per_pixel = super::aov::slots(&self.aovs).len().max(2) as u64;
+        if self.width as u64 * self.height as u64 * per_pixel > u32::MAX as u64 {
+            return Err(format!(
+                "{}×{} with {} AOV slots per pixel is too many values for one image (at most 2^32)",
+                self.width, self.height, per_pixel
+            ));
+        }
         if self.spp == 0 {
             return Err("spp must be at least 1".into());
         }

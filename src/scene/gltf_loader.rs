@@ -52,13 +52,18 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
             };
             scene.instances.push(Instance { mesh: ours, transform: world });
         }
-        if let (Some(cam), None) = (node.camera(), &scene.camera) {
+        if let Some(cam) = node.camera() {
             match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
                     let from = world.w_axis.xyz();
                     let forward = world.transform_vector3(-Vec3::Z).normalize();
                     let up = world.transform_vector3(Vec3::Y).normalize();
-                    scene.camera = Some(Camera { from, to: from + forward, up, vfov: p.yfov().to_degrees() });
+                    let camera = Camera { from, to: from + forward, up, vfov: p.yfov().to_degrees() };
+                    let name = cam.name().map_or_else(|| format!("{} camera {}", node_name, cam.index()), String::from);
+                    if scene.camera.is_none() {
+                        scene.camera = Some(camera.clone());
+                    }
+                    scene.cameras.push((name, camera));
                 }
                 gltf::camera::Projection::Orthographic(_) => scene
                     .stats

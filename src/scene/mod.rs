@@ -95,6 +95,9 @@ pub struct Scene {
     pub materials: Vec<Material>,
     /// The camera of the file; `None` = frame the scene bounds automatically.
     pub camera: Option<Camera>,
+    /// Every perspective camera of the model files (name, camera), in the order they were
+    /// met; `camera` is the one rendered (the scene file's, or the first of these).
+    pub cameras: Vec<(String, Camera)>,
     pub render: RenderConfig,
     pub point_lights: Vec<PointLight>,
     pub spot_lights: Vec<SpotLight>,
@@ -112,6 +115,7 @@ impl Scene {
             instances: Vec::new(),
             materials: Vec::new(),
             camera: None,
+            cameras: Vec::new(),
             render: RenderConfig::default(),
             point_lights: Vec::new(),
             spot_lights: Vec::new(),

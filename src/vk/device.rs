@@ -602,6 +602,11 @@ impl Device {
         self.validation.as_deref()
     }
 
+    /// The validation log itself, to read after the device is gone (teardown messages).
+    pub fn validation_log(&self) -> Option<Arc<ValidationLog>> {
+        self.validation.clone()
+    }
+
     /// Validation errors + warnings so far (0 when validation is off).
     pub fn validation_error_count(&self) -> u32 {
         self.validation.as_ref().map_or(0, |v| v.error_count())

@@ -38,22 +38,20 @@ impl Overlay {
 
     /// Applies egui's texture changes of this frame. Call after the previous frame finished
     /// (`Presenter::wait_for_previous_frame`): textures freed last frame are released here.
-    pub fn begin_frame(&mut self, delta: &egui::TexturesDelta) -> Result<(), VkError> {
+    pub fn begin_frame(&mut self, mut delta: egui::TexturesDelta) -> Result<(), VkError> {
         for id in self.pending_free.drain(..) {
             self.renderer.free_texture(id).map_err(overlay_error)?;
         }
-        if delta.set.is_empty() {
-            self.pending_free.extend(delta.free.iter().copied());
-            return Ok(());
-        }
-        let queue = self.device.queue.lock().expect("queue lock poisoned");
-        let pool = self.device.command_pool.lock().expect("pool lock poisoned");
-        for (id, deltas) in &delta.set {
-            for d in deltas {
-                self.renderer.set_texture(*queue, *pool, *id, d).map_err(overlay_error)?;
+        self.pending_free.extend(delta.free.drain());
+        if !delta.set.is_empty() {
+            let queue = self.device.queue.lock().expect("queue lock poisoned");
+            let pool = self.device.command_pool.lock().expect("pool lock poisoned");
+            for (id, deltas) in delta.set.drain() {
+                for d in &deltas {
+                    self.renderer.set_texture(*queue, *pool, id, d).map_err(overlay_error)?;
+                }
             }
         }
-        self.pending_free.extend(delta.free.iter().copied());
         Ok(())
     }
 

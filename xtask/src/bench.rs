@@ -42,16 +42,7 @@ impl BenchOptions {
     }
 }
 
-pub fn rel_mse(image: &Image, reference: &Image) -> f64 {
-    let mut sum = 0.0;
-    for (p, r) in image.pixels.iter().zip(&reference.pixels) {
-        for c in 0..3 {
-            let (x, y) = (p[c] as f64, r[c] as f64);
-            sum += (x - y) * (x - y) / (y * y + 0.01);
-        }
-    }
-    sum / (3 * image.pixels.len()) as f64
-}
+pub use neelab::stats::rel_mse;
 
 struct Run {
     image: Image,

@@ -1,0 +1,351 @@
+//! The `neelab` command line: what each subcommand accepts (clap), and how flags, settings
+//! files and the scene file combine into render settings. Lives in the library so that what
+//! the inspector writes (command lines, settings files) is tested against this parser.
+//!
+//! Precedence, lowest first: built-in defaults, the scene file's `[render]` (and camera),
+//! `--settings FILE`, then flags given on the command line.
+pub mod keys;
+
+use crate::lights::LightSamplerKind;
+use crate::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, TriangleSampling};
+use crate::sampling::mis::MisHeuristic;
+use crate::scene::{Camera, Scene};
+use clap::{Args, Parser, Subcommand};
+use keys::{apply_render_key, value_name, CameraOverride};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "neelab", version, about = "A Vulkan ray-tracing path tracer for getting next event estimation right")]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+}
+
+#[derive(Subcommand)]
+pub enum Command {
+    /// Render a scene (the built-in default scene without SCENE) to a linear EXR.
+    Render(Box<RenderArgs>),
+    /// The interactive NEE inspector: live rendering with every switch, AOVs, compare mode,
+    /// path probe. Needs a display (X11 or Wayland).
+    View(Box<ViewArgs>),
+    /// Print the load summary of a scene: triangles, lights, materials, bounds, features.
+    Info {
+        /// Scene file (.toml, .obj, .gltf, .glb); the default scene without it.
+        scene: Option<PathBuf>,
+    },
+    /// List Vulkan devices and whether each can run neelab.
+    Devices,
+    /// List the AOVs `--aov` accepts, with what each holds.
+    Aovs,
+}
+
+/// Values of a flag `x,y,z`.
+fn parse_vec3(text: &str) -> Result<glam::Vec3, String> {
+    let mut s = RenderSettings::default();
+    let mut c = CameraOverride::default();
+    apply_render_key(&mut s, &mut c, "camera_from", text)?;
+    Ok(c.from.expect("set above"))
+}
+
+#[derive(Args)]
+pub struct RenderArgs {
+    /// Scene file (.toml, .obj, .gltf, .glb); the built-in default scene without it.
+    pub scene: Option<PathBuf>,
+    /// Output EXR (default: <scene name>.exr in the current folder).
+    #[arg(short, long)]
+    pub output: Option<PathBuf>,
+    /// Also write a tonemapped sRGB PNG (linear values clamped to [0, 1]).
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// Settings file (keys as `neelab view --set`; the inspector's "save settings" writes one).
+    /// Flags given here override it; it overrides the scene file.
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<PathBuf>,
+    /// Samples per pixel (overrides the scene file's [render] spp; default 64).
+    #[arg(long)]
+    pub spp: Option<u32>,
+    /// Image width in pixels (overrides [render] width; default 256).
+    #[arg(long)]
+    pub width: Option<u32>,
+    /// Image height in pixels (overrides [render] height; default 256).
+    #[arg(long)]
+    pub height: Option<u32>,
+    /// At most this many scattering events per path (0 = emitters seen directly only;
+    /// overrides [render] max_bounces; default 8).
+    #[arg(long)]
+    pub max_bounces: Option<u32>,
+    /// Random seed (overrides [render] seed; default 0). Same seed, same device: same bits.
+    #[arg(long)]
+    pub seed: Option<u32>,
+    /// bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis [default: mis].
+    #[arg(long, value_enum)]
+    pub integrator: Option<Integrator>,
+    /// How NEE chooses a light [default: power].
+    #[arg(long, value_enum)]
+    pub light_sampler: Option<LightSamplerKind>,
+    /// How NEE picks a point on a triangle light [default: area].
+    #[arg(long, value_enum)]
+    pub triangle_sampling: Option<TriangleSampling>,
+    /// MIS heuristic of the `mis` integrator [default: power].
+    #[arg(long, value_enum)]
+    pub mis_heuristic: Option<MisHeuristic>,
+    /// fixed: origin + n × shadow offset; robust: Wächter & Binder's ulp offset [default: fixed].
+    #[arg(long, value_enum)]
+    pub offset_mode: Option<OffsetMode>,
+    /// Samples per pixel per pass (one ray-tracing launch) [default: 1].
+    #[arg(long)]
+    pub samples_per_pass: Option<u32>,
+    /// Russian roulette after this many scattering events [default: 3].
+    #[arg(long)]
+    pub rr_start: Option<u32>,
+    /// Ray origin offset along the geometric normal, in world units (--offset-mode fixed)
+    /// [default: 1e-4].
+    #[arg(long)]
+    pub shadow_offset: Option<f32>,
+    /// Shadow rays end at distance × (1 − E) [default: 1e-3].
+    #[arg(long)]
+    pub tmax_epsilon: Option<f32>,
+    /// Debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is
+    /// a planted bug that `--aov mis_audit` shows) [default: 1].
+    #[arg(long)]
+    pub debug_light_pdf_scale: Option<f32>,
+    /// Camera position x,y,z (overrides the scene's camera).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_from: Option<glam::Vec3>,
+    /// Point the camera looks at, x,y,z.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_to: Option<glam::Vec3>,
+    /// Camera up vector, x,y,z.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_up: Option<glam::Vec3>,
+    /// Full vertical field of view in degrees.
+    #[arg(long)]
+    pub vfov: Option<f32>,
+    /// Use the ray-tracing device whose name contains NAME (see `neelab devices`).
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+    /// Also fill these AOVs (`all` or a comma-separated list) and write them as layers of
+    /// the output EXR (beauty stays R, G, B; others are `<name>.R/G/B`).
+    #[arg(long, value_name = "all|LIST")]
+    pub aov: Option<String>,
+    /// Write a false-colour PNG (with a scale bar) per AOV into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub aov_png: Option<PathBuf>,
+    /// Write render statistics as JSON.
+    #[arg(long, value_name = "PATH")]
+    pub stats_json: Option<PathBuf>,
+    /// Read shaders from DIR instead of the embedded copies.
+    #[arg(long, value_name = "DIR")]
+    pub shader_dir: Option<PathBuf>,
+    /// No progress bar.
+    #[arg(short, long)]
+    pub quiet: bool,
+}
+
+impl RenderArgs {
+    /// The flags given, as `key = value` pairs of [`keys`].
+    fn flag_assignments(&self) -> Vec<(&'static str, String)> {
+        let v3 = |v: glam::Vec3| format!("{},{},{}", v.x, v.y, v.z);
+        let mut out = Vec::new();
+        let mut put = |k: &'static str, v: Option<String>| {
+            if let Some(v) = v {
+                out.push((k, v));
+            }
+        };
+        put("width", self.width.map(|v| v.to_string()));
+        put("height", self.height.map(|v| v.to_string()));
+        put("spp", self.spp.map(|v| v.to_string()));
+        put("max_bounces", self.max_bounces.map(|v| v.to_string()));
+        put("seed", self.seed.map(|v| v.to_string()));
+        put("integrator", self.integrator.map(value_name));
+        put("light_sampler", self.light_sampler.map(value_name));
+        put("triangle_sampling", self.triangle_sampling.map(value_name));
+        put("mis_heuristic", self.mis_heuristic.map(value_name));
+        put("offset_mode", self.offset_mode.map(value_name));
+        put("samples_per_pass", self.samples_per_pass.map(|v| v.to_string()));
+        put("rr_start", self.rr_start.map(|v| v.to_string()));
+        put("shadow_offset", self.shadow_offset.map(|v| v.to_string()));
+        put("tmax_epsilon", self.tmax_epsilon.map(|v| v.to_string()));
+        put("debug_light_pdf_scale", self.debug_light_pdf_scale.map(|v| v.to_string()));
+        put("camera_from", self.camera_from.map(v3));
+        put("camera_to", self.camera_to.map(v3));
+        put("camera_up", self.camera_up.map(v3));
+        put("vfov", self.vfov.map(|v| v.to_string()));
+        out
+    }
+
+    /// Settings and camera for `scene`: defaults, then the scene file, `--settings`, flags.
+    pub fn resolve(&self, scene: &Scene) -> Result<(RenderSettings, Camera), String> {
+        resolve_settings(scene, self.settings.as_deref(), &self.flag_assignments())
+    }
+}
+
+/// Defaults ← the scene's `[render]` and camera ← `settings_file` ← `assignments`.
+pub fn resolve_settings(
+    scene: &Scene,
+    settings_file: Option<&std::path::Path>,
+    assignments: &[(&str, String)],
+) -> Result<(RenderSettings, Camera), String> {
+    let mut settings = RenderSettings::resolve(&scene.render, &RenderOverrides::default());
+    let mut camera = CameraOverride::default();
+    if let Some(path) = settings_file {
+        for (k, v) in keys::read_settings_file(path)? {
+            if !apply_render_key(&mut settings, &mut camera, &k, &v).map_err(|e| format!("{}: {e}", path.display()))? {
+                return Err(format!("{}: unknown key '{k}'", path.display()));
+            }
+        }
+    }
+    for (k, v) in assignments {
+        if !apply_render_key(&mut settings, &mut camera, k, v)? {
+            return Err(format!("unknown key '{k}'"));
+        }
+    }
+    Ok((settings, camera.apply(&scene.camera_or_default())))
+}
+
+/// A window size or resolution `WxH`.
+pub fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text.split_once(['x', 'X', '×']).ok_or_else(|| format!("'{text}' is not WxH"))?;
+    let w: u32 = w.trim().parse().map_err(|_| format!("'{text}' is not WxH"))?;
+    let h: u32 = h.trim().parse().map_err(|_| format!("'{text}' is not WxH"))?;
+    Ok((w, h))
+}
+
+/// A pixel `X,Y`.
+pub fn parse_pixel(text: &str) -> Result<(u32, u32), String> {
+    let (x, y) = text.split_once(',').ok_or_else(|| format!("'{text}' is not X,Y"))?;
+    let x: u32 = x.trim().parse().map_err(|_| format!("'{text}' is not X,Y"))?;
+    let y: u32 = y.trim().parse().map_err(|_| format!("'{text}' is not X,Y"))?;
+    Ok((x, y))
+}
+
+/// `FRAME:WxH`: a test hook resizing the window at a frame.
+pub fn parse_resize(text: &str) -> Result<(u32, (u32, u32)), String> {
+    let (f, size) = text.split_once(':').ok_or_else(|| format!("'{text}' is not FRAME:WxH"))?;
+    let frame: u32 = f.trim().parse().map_err(|_| format!("'{text}' is not FRAME:WxH"))?;
+    Ok((frame, parse_size(size)?))
+}
+
+#[derive(Args, Clone)]
+pub struct ViewArgs {
+    /// Scene file (.toml, .obj, .gltf, .glb); the built-in default scene without it.
+    pub scene: Option<PathBuf>,
+    /// Settings file (as `neelab render --settings`).
+    #[arg(long, value_name = "FILE")]
+    pub settings: Option<PathBuf>,
+    /// Set a render or view setting, e.g. `--set integrator=bsdf`, `--set b.integrator=nee+bsdf`
+    /// (compare mode's B), `--set view=nee`. Keys: README, "The inspector".
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// A reference EXR: the render resolution becomes its size, and the overlay shows the
+    /// live relMSE against it and a plot of relMSE against time per configuration.
+    #[arg(long, value_name = "PATH")]
+    pub reference: Option<PathBuf>,
+    /// Render at this fixed resolution (default: the image area of the window × render scale).
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub size: Option<(u32, u32)>,
+    /// Initial window size [default: 1280x800].
+    #[arg(long, value_name = "WxH", value_parser = parse_size)]
+    pub window: Option<(u32, u32)>,
+    /// Run this many frames and exit (headless checks; with --screenshot, --probe-json).
+    #[arg(long)]
+    pub frames: Option<u32>,
+    /// With --frames: save the last frame as a PNG (overlay included).
+    #[arg(long, value_name = "PATH")]
+    pub screenshot: Option<PathBuf>,
+    /// Probe this pixel of the render (X,Y in render pixels) as if clicked.
+    #[arg(long, value_name = "X,Y", value_parser = parse_pixel)]
+    pub probe: Option<(u32, u32)>,
+    /// Samples the probe records vertex by vertex (1..=64) [default: 8].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub probe_samples: Option<u32>,
+    /// Write the probe (README, "Path probe") as JSON when the window closes.
+    #[arg(long, value_name = "PATH")]
+    pub probe_json: Option<PathBuf>,
+    /// Test hook: resize the window at a frame (FRAME:WxH; 0x0 = minimise). Repeatable.
+    #[arg(long, value_name = "FRAME:WxH", value_parser = parse_resize)]
+    pub resize_at: Vec<(u32, (u32, u32))>,
+    /// Where the save buttons write (EXR, PNG, settings) [default: the current folder].
+    #[arg(long, value_name = "DIR")]
+    pub out_dir: Option<PathBuf>,
+    /// Use the ray-tracing device whose name contains NAME (see `neelab devices`).
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
+    /// Read shaders from DIR (watched: edits are recompiled and swapped in live).
+    #[arg(long, value_name = "DIR")]
+    pub shader_dir: Option<PathBuf>,
+}
+
+impl ViewArgs {
+    /// The inspector with no arguments (`neelab` alone, with a display).
+    pub fn default_scene() -> ViewArgs {
+        match Cli::parse_from(["neelab", "view"]).command {
+            Some(Command::View(args)) => *args,
+            _ => unreachable!("`neelab view` parses as the view command"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_render(line: &str) -> RenderArgs {
+        let words: Vec<&str> = line.split_whitespace().collect();
+        match Cli::try_parse_from(words).unwrap().command {
+            Some(Command::Render(a)) => *a,
+            _ => panic!("not a render command"),
+        }
+    }
+
+    /// The inspector's "copy command line" gives `neelab render` exactly its settings and camera.
+    #[test]
+    fn the_copied_command_line_reproduces_settings_and_camera() {
+        let scene = Scene::load_default().unwrap();
+        let s = RenderSettings {
+            width: 97,
+            height: 55,
+            spp: 33,
+            integrator: Integrator::NeeBsdf,
+            light_sampler: LightSamplerKind::Uniform,
+            mis_heuristic: MisHeuristic::Balance,
+            offset_mode: OffsetMode::Robust,
+            tmax_epsilon: 2.5e-6,
+            debug_light_pdf_scale: 1.5,
+            ..Default::default()
+        };
+        let camera = Camera {
+            from: glam::Vec3::new(-0.3, 1.25, 2.0),
+            to: glam::Vec3::new(0.1, 0.9, -0.1),
+            up: glam::Vec3::new(0.0, 1.0, 0.1),
+            vfov: 41.5,
+        };
+        let line = keys::render_command_line(&scene.source, &s, &camera);
+        let args = parse_render(&line);
+        assert_eq!(args.resolve(&scene).unwrap(), (s, camera), "{line}");
+    }
+
+    #[test]
+    fn flags_override_settings_files_which_override_scene_files() {
+        let scene = Scene::load_default().unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("s.toml");
+        std::fs::write(&file, "integrator = \"nee\"\nspp = 5\nseed = 9\n").unwrap();
+        let line = format!("neelab render --settings {} --spp 7", file.display());
+        let (s, _) = parse_render(&line).resolve(&scene).unwrap();
+        assert_eq!((s.integrator, s.spp, s.seed, s.width), (Integrator::Nee, 7, 9, 256));
+        std::fs::write(&file, "integrater = \"nee\"\n").unwrap();
+        let e = parse_render(&line).resolve(&scene).unwrap_err();
+        assert!(e.contains("s.toml") && e.contains("integrater"), "{e}");
+    }
+
+    #[test]
+    fn view_arguments_parse() {
+        assert_eq!(parse_size("640x480").unwrap(), (640, 480));
+        assert_eq!(parse_pixel("3,4").unwrap(), (3, 4));
+        assert_eq!(parse_resize("5:0x0").unwrap(), (5, (0, 0)));
+        assert!(parse_size("640").is_err());
+        let v = ViewArgs::default_scene();
+        assert!(v.scene.is_none() && v.set.is_empty());
+    }
+}
