@@ -271,3 +271,39 @@ fn aovs_command_lists_every_layer() {
         assert!(out.lines().any(|l| l.starts_with(aov.name())), "{} missing", aov.name());
     }
 }
+
+/// `neelab` alone renders the default scene where no display is named (and would open the
+/// inspector where one is); the inspector refuses bad keys and a missing display clearly.
+#[test]
+fn no_arguments_without_a_display_renders_and_view_errors_are_clear() {
+    let dir = tempfile::tempdir().unwrap();
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_neelab"))
+            .current_dir(dir.path())
+            .args(args)
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .output()
+            .expect("run neelab")
+    };
+    let o = run(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(dir.path().join("cornell.exr").is_file());
+    let o = run(&["view", "--frames", "1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("display"), "{}", stderr(&o));
+    for (args, needle) in [
+        (vec!["view", "--set", "integrater=mis"], "integrater"),
+        (vec!["view", "--set", "view=bogus"], "bogus"),
+        (vec!["view", "--set", "b.camera_from=1,2,3"], "camera"),
+        (vec!["view", "--screenshot", "x.png"], "--frames"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(1), "{args:?}");
+        assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+    std::fs::write(dir.path().join("v.toml"), "view = \"nee\"\n").unwrap();
+    let o = run(&["render", "--settings", "v.toml", "-q"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("v.toml") && stderr(&o).contains("view"), "{}", stderr(&o));
+}

@@ -46,6 +46,9 @@ pub(super) struct App {
     running: Option<Running>,
     pub(super) result: Result<(), ViewError>,
     frames: u32,
+    /// Wall time of all frames (for the mean frame time in the summary).
+    frame_total: Duration,
+    frame_max: Duration,
     frame_limit: Option<u32>,
     resize_at: Vec<(u32, (u32, u32))>,
     screenshot_at_end: Option<std::path::PathBuf>,
@@ -63,6 +66,8 @@ impl App {
             running: None,
             result: Ok(()),
             frames: 0,
+            frame_total: Duration::ZERO,
+            frame_max: Duration::ZERO,
         }
     }
 
@@ -169,7 +174,10 @@ impl App {
         // The last frame's display pass read the accumulation buffers that this frame's
         // settings changes may reallocate: let it finish first.
         r.presenter.wait_for_previous_frame().map_err(ViewError::from_vk)?;
-        let budget = FRAME_TARGET.saturating_sub(r.inspector.frame_overhead).max(Duration::from_millis(5));
+        // Render for what the frame target leaves after the overlay and present, with a 15 %
+        // margin for passes that cost more than the last ones predicted.
+        let budget =
+            FRAME_TARGET.saturating_sub(r.inspector.frame_overhead).mul_f64(0.85).max(Duration::from_millis(5));
         let step = r.inspector.step(budget).map_err(ViewError::from_render)?;
         let insp = &mut r.inspector;
         if insp.wants_stats() || last {
@@ -231,6 +239,11 @@ impl App {
             return Err(ViewError::new("the last frame was not presented (zero-size window): no screenshot".into()));
         }
         let total = start.elapsed();
+        self.frame_total += total;
+        // The first frames compile shaders and size the budget: they do not count as slow.
+        if self.frames > 3 {
+            self.frame_max = self.frame_max.max(total);
+        }
         let overhead = total.saturating_sub(step.render_time);
         let insp = &mut r.inspector;
         insp.frame_overhead += (overhead.min(FRAME_TARGET) / 5).saturating_sub(insp.frame_overhead / 5);
@@ -261,7 +274,7 @@ impl App {
         let s = r.inspector.a.settings();
         let ir = r.image_rect;
         println!(
-            "view: frames {} image_rect {},{},{},{} render {}x{} spp {} pixel_samples {} gpu_ms_per_pass {:.2} frame_ms {:.1} samples_per_second {:.0} rays_per_second {:.0}",
+            "view: frames {} image_rect {},{},{},{} render {}x{} spp {} pixel_samples {} gpu_ms_per_pass {:.2} frame_ms {:.1} mean_frame_ms {:.1} max_frame_ms {:.1} samples_per_second {:.0} rays_per_second {:.0}",
             self.frames,
             ir.x,
             ir.y,
@@ -273,6 +286,8 @@ impl App {
             t.pixel_samples,
             r.inspector.stats_a.gpu_ms_per_pass,
             r.inspector.frame_time.as_secs_f64() * 1e3,
+            self.frame_total.as_secs_f64() * 1e3 / self.frames.max(1) as f64,
+            self.frame_max.as_secs_f64() * 1e3,
             t.pixel_samples as f64 / t.render_time.as_secs_f64().max(1e-9),
             t.rays_traced as f64 / t.render_time.as_secs_f64().max(1e-9),
         );

@@ -116,7 +116,11 @@ pub fn apply_view_key(view: &mut ViewSettings, key: &str, value: &str) -> Result
             view.difference_range = if value.trim() == "auto" {
                 None
             } else {
-                Some(parse_f32(&k, value)?).filter(|r| *r > 0.0).or_else(|| view.difference_range)
+                let r = parse_f32(&k, value)?;
+                if !(r > 0.0) {
+                    return Err(format!("difference_range: {value} is not positive"));
+                }
+                Some(r)
             }
         }
         "render_scale" => {

@@ -215,7 +215,7 @@ fn stats_ui(ui: &mut egui::Ui, insp: &Inspector) {
     ui.label(format!(
         "frame {:.0} ms (render budget {:.0} ms)",
         insp.frame_time.as_secs_f64() * 1e3,
-        (super::inspector::FRAME_TARGET.saturating_sub(insp.frame_overhead)).as_secs_f64() * 1e3
+        (super::inspector::FRAME_TARGET.saturating_sub(insp.frame_overhead)).as_secs_f64() * 0.85e3
     ));
     renderer_stats(ui, "A", &insp.a, &insp.stats_a);
     if let Some(b) = &insp.b {
