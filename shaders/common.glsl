@@ -17,7 +17,7 @@ layout(set = 0, binding = BINDING_MATERIALS, scalar) readonly buffer MaterialsBl
 layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer EnvironmentBlock { vec3 environment_texels[]; };
 layout(set = 0, binding = BINDING_COUNTERS, scalar) buffer CountersBlock { GpuCounters counters; };
 layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { GpuLight lights[]; };
-layout(set = 0, binding = BINDING_LIGHT_CDF, scalar) readonly buffer LightCdfBlock { float light_cdf[]; };
+layout(set = 0, binding = BINDING_LIGHT_ALIAS, scalar) readonly buffer LightAliasBlock { GpuAliasEntry light_alias[]; };
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
@@ -57,6 +57,7 @@ struct PathPayload {
     uint primitive;
     vec3 env_radiance;   // for escaped rays: environment radiance along the ray
     uint instance;
+    vec3 position_error; // bound on |position − the true point on the triangle|, per axis
     uint light;          // index in the light list of the hit triangle, or NO_LIGHT
 };
 
@@ -64,3 +65,9 @@ const float PI = 3.14159265358979323846;
 const float INV_PI = 0.31830988618379067154;
 const float INV_TWO_PI = 0.15915494309189533577;
 const float RAY_TMAX = 1.0e30;
+
+// γ(n) = n·u / (1 − n·u), u = 2^-24: the bound on n successive f32 roundings (pbrt-v4).
+float gamma_bound(float n) {
+    const float u = 5.9604644775390625e-8;
+    return n * u / (1.0 - n * u);
+}

@@ -82,7 +82,7 @@ uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_
 // (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
 vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPayload hit, vec3 ng,
                      vec3 throughput, uint scatterings, inout Rng rng, inout uint rays) {
-    float u_select = rng_next(rng);
+    uint u_select = rng_next_bits(rng);
     vec2 u_light = rng_next_2d(rng);
     if (frame.light_count == 0u) return vec3(0.0);
     float pmf;
@@ -133,16 +133,21 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     }
 #endif
 
-    // --- shadow ray: from the offset origin towards the light point, stopping short of it
-    // by tmax_epsilon (the offset must not carry it past the light) ---
-    vec3 origin = offset_ray_origin(hit.position, ng);
+    // --- shadow ray: from the offset origin towards the light point (aimed from the origin,
+    // so the offset cannot carry it past the light). Exact end (default): a point or spot
+    // light at its distance, a triangle light's point pushed off the light towards the
+    // shading point by its error bound; relative: distance × (1 − tmax_epsilon). ---
+    vec3 origin = offset_ray_origin(hit.position, hit.position_error, ng);
     vec3 shadow_dir = ls.wi;
     float tmax = RAY_TMAX;
     if (ls.distance < RAY_TMAX) {
-        vec3 to_light = hit.position + ls.wi * ls.distance - origin;
+        vec3 target = ls.point;
+        if (frame.shadow_end == SHADOW_END_EXACT && lights[index].kind == LIGHT_TRIANGLE)
+            target = offset_ray_origin_error_bound(ls.point, ls.point_error, lights[index].normal);
+        vec3 to_light = target - origin;
         float len = length(to_light);
         shadow_dir = to_light / len;
-        tmax = len * (1.0 - frame.tmax_epsilon);
+        tmax = frame.shadow_end == SHADOW_END_RELATIVE ? len * (1.0 - frame.tmax_epsilon) : len;
     }
     rays += 1u;
     bool visible = shadow_ray_unoccluded(origin, shadow_dir, tmax);
@@ -297,14 +302,20 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         prev_bsdf_pdf = bs.pdf_solid_angle;
         prev_delta = bs.is_delta;
 
-        // --- Russian roulette (unbiased: survivors are divided by the survival probability) ---
+        // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
+        // component is below 1 can be cut, and it survives with exactly that probability, so
+        // survivors are never amplified above 1 and full-energy paths (albedo 1) go on. The
+        // random number is drawn either way: every path uses the same dimensions. ---
         if (bounce + 1u >= frame.rr_start_bounce) {
-            float q = min(max3(throughput), 0.95);
-            if (rng_next(rng) >= q) break;
-            throughput /= q;
+            float u_rr = rng_next(rng);
+            float q = max3(throughput);
+            if (q < 1.0) {
+                if (u_rr >= q) break;
+                throughput /= q;
+            }
         }
 
-        origin = offset_ray_origin(hit.position, ng);
+        origin = offset_ray_origin(hit.position, hit.position_error, ng);
         direction = wi;
     }
     return radiance;

@@ -58,7 +58,7 @@ void main() {
     b = vec4(environment_pdf_solid_angle(w), environment_radiance(w).x, 0.0, 0.0);
 #elif defined(TWIN_LIGHT_SELECTION)
     float pmf;
-    uint k = light_select(u.x, pmf);
+    uint k = light_select(rng_next_bits(rng), pmf);
     a = vec4(float(k), pmf, light_pmf(k), 0.0);
 #elif defined(TWIN_MIS)
     // Weights of the two strategies for a light-sampled direction: must sum to 1.

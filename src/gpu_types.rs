@@ -123,7 +123,8 @@ gpu_struct! {
         /// Debug switch: scales the light pdf the BSDF-hit side of MIS uses (1 = correct). A
         /// planted inconsistency that the MIS audit and the statistical tests must catch.
         pub debug_light_pdf_scale: f32,
-        pub _reserved: u32,
+        /// `SHADOW_END_*`: where shadow rays towards a light point end.
+        pub shadow_end: u32,
     }
 }
 
@@ -212,6 +213,21 @@ gpu_struct! {
         /// Triangle: the TLAS instance and primitive it is (for shadow-ray classification).
         pub instance: u32,
         pub primitive: u32,
+        /// Triangle: bound on the difference between these vertices and the ones the ray
+        /// tracer intersects (see `lights::Light::Triangle`).
+        pub vertex_error: f32,
+    }
+}
+
+gpu_struct! {
+    /// One bucket of the light alias table (`lights::LightSelection`): of the 32-bit words of
+    /// bucket i, the first `keep` pick light i and the rest pick `alias`; `pmf` is light i's
+    /// exact selection probability under the power sampler.
+    pub struct GpuAliasEntry {
+        pub keep: u32,
+        pub alias: u32,
+        pub pmf: f32,
+        pub _reserved: u32,
     }
 }
 
@@ -393,6 +409,18 @@ pub const NO_LIGHT: u32 = u32::MAX;
 /// "No material" (a probed vertex where the ray escaped).
 pub const NO_MATERIAL: u32 = u32::MAX;
 
+/// Solid-angle sampling of triangle lights (see `sampling::spherical_triangle`): area
+/// sampling below `MIN_SPHERICAL_SOLID_ANGLE`, Arvo's construction up to
+/// `REJECTION_SOLID_ANGLE`, rejection from the hemisphere (at most `REJECTION_TRIES` tries)
+/// above it, up to the whole hemisphere.
+pub const MIN_SPHERICAL_SOLID_ANGLE: f32 = 0.05;
+pub const REJECTION_SOLID_ANGLE: f32 = 2.0;
+pub const REJECTION_TRIES: u32 = 32;
+
+/// Every float constant the shaders share, by GLSL name.
+pub const FLOAT_CONSTANTS: &[(&str, f32)] =
+    &[("MIN_SPHERICAL_SOLID_ANGLE", MIN_SPHERICAL_SOLID_ANGLE), ("REJECTION_SOLID_ANGLE", REJECTION_SOLID_ANGLE)];
+
 /// Every integer constant the shaders share, by GLSL name.
 pub const CONSTANTS: &[(&str, u32)] = &[
     ("MATERIAL_LAMBERT", MATERIAL_LAMBERT),
@@ -413,6 +441,9 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("MIS_HEURISTIC_BALANCE", 1),
     ("OFFSET_MODE_FIXED", 0),
     ("OFFSET_MODE_ROBUST", 1),
+    ("OFFSET_MODE_ERROR_BOUND", 2),
+    ("SHADOW_END_EXACT", 0),
+    ("SHADOW_END_RELATIVE", 1),
     ("PROBE_MAX_SAMPLES", PROBE_MAX_SAMPLES),
     ("PROBE_MAX_VERTICES", PROBE_MAX_VERTICES),
     ("PROBE_SURFACE", PROBE_SURFACE),
@@ -429,6 +460,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("SHADOW_HIT_LIGHT_TRIANGLE", SHADOW_HIT_LIGHT_TRIANGLE),
     ("SHADOW_HIT_NEAR_LIGHT", SHADOW_HIT_NEAR_LIGHT),
     ("SHADOW_HIT_OCCLUDER", SHADOW_HIT_OCCLUDER),
+    ("REJECTION_TRIES", REJECTION_TRIES),
     ("DISPLAY_LAYER_BEAUTY", DISPLAY_LAYER_BEAUTY),
     ("DISPLAY_LAYER_VARIANCE", DISPLAY_LAYER_VARIANCE),
     ("DISPLAY_LAYER_SPP", DISPLAY_LAYER_SPP),
@@ -456,7 +488,7 @@ pub mod binding {
     pub const ENVIRONMENT: u32 = 5;
     pub const COUNTERS: u32 = 6;
     pub const LIGHTS: u32 = 7;
-    pub const LIGHT_CDF: u32 = 8;
+    pub const LIGHT_ALIAS: u32 = 8;
     pub const ENVIRONMENT_CDF: u32 = 9;
     pub const LIGHT_STATS: u32 = 11;
     pub const PROBE_SAMPLES: u32 = 12;
@@ -481,7 +513,7 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_ENVIRONMENT", binding::ENVIRONMENT, BindingKind::StorageBuffer),
     ("BINDING_COUNTERS", binding::COUNTERS, BindingKind::StorageBuffer),
     ("BINDING_LIGHTS", binding::LIGHTS, BindingKind::StorageBuffer),
-    ("BINDING_LIGHT_CDF", binding::LIGHT_CDF, BindingKind::StorageBuffer),
+    ("BINDING_LIGHT_ALIAS", binding::LIGHT_ALIAS, BindingKind::StorageBuffer),
     ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_STATS", binding::LIGHT_STATS, BindingKind::StorageBuffer),
     ("BINDING_PROBE_SAMPLES", binding::PROBE_SAMPLES, BindingKind::StorageBuffer),
@@ -502,6 +534,9 @@ pub fn glsl_header() -> String {
     for (name, value) in CONSTANTS {
         s.push_str(&format!("#define {name} {value}u\n"));
     }
+    for (name, value) in FLOAT_CONSTANTS {
+        s.push_str(&format!("#define {name} {value:?}\n"));
+    }
     for def in [
         GpuFrameParams::glsl_definition(),
         GpuPassConstants::glsl_definition(),
@@ -510,6 +545,7 @@ pub fn glsl_header() -> String {
         GpuCounters::glsl_definition(),
         GpuLight::glsl_definition(),
         GpuLightStats::glsl_definition(),
+        GpuAliasEntry::glsl_definition(),
         GpuProbeSample::glsl_definition(),
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
@@ -534,6 +570,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuCounters>(),
         entry::<GpuLight>(),
         entry::<GpuLightStats>(),
+        entry::<GpuAliasEntry>(),
         entry::<GpuProbeSample>(),
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),

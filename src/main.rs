@@ -164,7 +164,11 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
         println!("emissive triangles left out of the light list (zero world-space area): {}", lights.dropped_zero_area);
     }
     println!("materials: {}", scene.materials.len());
-    for m in &scene.materials {
+    const LISTED: usize = 20;
+    if scene.materials.len() > LISTED {
+        println!("  (the first {LISTED}; {} more not listed)", scene.materials.len() - LISTED);
+    }
+    for m in scene.materials.iter().take(LISTED) {
         println!(
             "  {:<24} {:?} base {:?} emission {:?}",
             m.name,
@@ -174,6 +178,12 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
         );
     }
     println!("bounds: min {:?} max {:?}", lo.to_array(), hi.to_array());
+    if scene.origin != glam::DVec3::ZERO {
+        println!(
+            "render origin: {:?} (the scene is far from the world origin: coordinates above are relative to this)",
+            scene.origin.to_array()
+        );
+    }
     let cam = scene.camera_or_default();
     println!(
         "camera: from {:?} to {:?} up {:?} vfov {}{}",

@@ -4,7 +4,7 @@
 mod common;
 
 use common::*;
-use neelab::render::{Aov, AovLayer, Integrator, RenderSettings, Renderer, TriangleSampling};
+use neelab::render::{Aov, AovLayer, Integrator, OffsetMode, RenderSettings, Renderer, ShadowEnd, TriangleSampling};
 use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
 
@@ -241,9 +241,10 @@ fn light_statistics_match_the_nee_layer_and_the_pmf() {
     assert_eq!(device.validation_error_count(), 0);
 }
 
-/// `shadow_class` makes the classic shadow-ray mistakes visible: with t_max ε = 0 shadow rays
-/// run into the light's own triangle, and with no origin offset they hit the shading point's
-/// own triangle; with the defaults neither happens.
+/// `shadow_class` makes the classic shadow-ray mistakes visible: with the relative end and
+/// t_max ε = 0 shadow rays run into the light's own triangle, and with a fixed offset of 0 they
+/// hit the shading point's own triangle; with the defaults (error-bound origins, exact ends)
+/// neither happens.
 #[test]
 fn shadow_class_shows_self_intersection_and_tmax_overshoot() {
     let scene = Scene::load_default().unwrap();
@@ -255,8 +256,9 @@ fn shadow_class_shows_self_intersection_and_tmax_overshoot() {
     let defaults = RenderSettings::default();
     assert_eq!(fraction(defaults.clone(), 0), 0.0, "no self-intersection with the default offset");
     assert_eq!(fraction(defaults.clone(), 1), 0.0, "no t_max overshoot with the default ε");
-    let overshoot = fraction(RenderSettings { tmax_epsilon: 0.0, ..defaults.clone() }, 1);
+    let relative = RenderSettings { shadow_end: ShadowEnd::Relative, tmax_epsilon: 0.0, ..defaults.clone() };
+    let overshoot = fraction(relative, 1);
     assert!(overshoot > 0.05, "t_max = distance: shadow rays hit the light itself ({overshoot})");
-    let self_hits = fraction(RenderSettings { ray_offset: 0.0, ..defaults }, 0);
+    let self_hits = fraction(RenderSettings { offset_mode: OffsetMode::Fixed, ray_offset: 0.0, ..defaults }, 0);
     assert!(self_hits > 0.01, "no offset: shadow rays hit their own triangle ({self_hits})");
 }

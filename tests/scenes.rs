@@ -30,15 +30,19 @@ fn obj_objects_materials_normals_and_mirror() {
          o b\nv 0 0 1\nv 1 0 1\nv 0 1 1\nusemtl glass\nf 5 6 7\no c\nusemtl lamp\nf 5 7 6\n",
     );
     let scene = Scene::load(&dir.path().join("two.obj")).unwrap();
-    assert_eq!(scene.meshes.len(), 3);
+    // One mesh (one BLAS) for the file, with per-triangle materials.
+    assert_eq!((scene.meshes.len(), scene.instances.len()), (1, 1));
     assert_eq!(scene.triangle_count(), 4, "the quad is triangulated");
-    assert!(scene.meshes[0].normals.is_some() && scene.meshes[1].normals.is_none());
-    let mat = |mesh: usize| &scene.materials[scene.meshes[mesh].material_ids[0] as usize];
+    let mesh = &scene.meshes[0];
+    let normals = mesh.normals.as_ref().expect("object a has normals");
+    assert!(close(normals[0], Vec3::Z), "a's normals kept");
+    assert!(normals[4..].iter().all(|n| *n == Vec3::ZERO), "b and c have none: zero normals shade flat");
+    let mat = |triangle: usize| &scene.materials[mesh.material_ids[triangle] as usize];
     assert_eq!(mat(0).kind, MaterialKind::Lambert);
     assert!(close(mat(0).base_color, Vec3::new(0.8, 0.1, 0.1)));
-    assert_eq!(mat(1).kind, MaterialKind::Mirror);
-    assert!(close(mat(1).specular, Vec3::splat(0.9)));
-    assert!(close(mat(2).emission, Vec3::new(4.0, 3.0, 2.0)));
+    assert_eq!(mat(2).kind, MaterialKind::Mirror);
+    assert!(close(mat(2).specular, Vec3::splat(0.9)));
+    assert!(close(mat(3).emission, Vec3::new(4.0, 3.0, 2.0)));
     assert_eq!(scene.emissive_triangle_count(), 1);
     let f = ShaderFeatures::of(&scene);
     assert!(f.mirror && f.vertex_normals && f.emissive_triangles && !f.metal_rough && !f.environment_map);
@@ -173,8 +177,48 @@ fn gltf_uses_the_first_camera_in_document_order() {
     let json = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],
       "nodes":[{"name":"a","children":[2]},{"name":"b","camera":1,"translation":[0,0,9]},{"name":"a-child","camera":0,"translation":[1,2,3]}],
       "cameras":[{"type":"perspective","perspective":{"yfov":0.5,"znear":0.1}},{"type":"perspective","perspective":{"yfov":1.0,"znear":0.1}}]}"#;
-    let scene = Scene::load(&write(dir.path(), "cams.gltf", json)).unwrap();
+    write(dir.path(), "cams.gltf", json);
+    // Cameras alone are nothing to render: a sky makes it a scene.
+    let toml = write(dir.path(), "cams.toml", "[[mesh]]\npath = \"cams.gltf\"\n[environment]\ncolor = [1, 1, 1]\n");
+    let scene = Scene::load(&toml).unwrap();
+    assert_eq!(scene.cameras.len(), 2, "every camera is listed");
     let cam = scene.camera.unwrap();
     assert!(close(cam.from, Vec3::new(1.0, 2.0, 3.0)), "the camera under the first root node wins: {:?}", cam.from);
     assert!((cam.vfov - 0.5f32.to_degrees()).abs() < 1e-4);
+}
+
+/// A file of many objects is one mesh and one instance; a scene with nothing to render is
+/// refused; a scene far from the world origin is rebased (in f64) on its centre.
+#[test]
+fn one_mesh_per_file_empty_scenes_refused_and_far_scenes_rebased() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = String::new();
+    for i in 0..1000 {
+        let x = i as f64;
+        obj.push_str(&format!("o t{i}\nv {x} 0 0\nv {} 0 0\nv {x} 1 0\nf -3 -2 -1\n", x + 0.5));
+    }
+    let scene = Scene::load(&write(dir.path(), "many.obj", &obj)).unwrap();
+    assert_eq!((scene.meshes.len(), scene.instances.len(), scene.triangle_count()), (1, 1, 1000));
+    let e = Scene::load(&write(dir.path(), "empty.obj", "# nothing\n")).unwrap_err().to_string();
+    assert!(e.contains("empty.obj") && e.contains("nothing to render"), "{e}");
+    // 1e7 away, 1 unit wide: rebased, and the vertices keep their f64 detail.
+    let far = "v 10000000.25 0 0\nv 10000001.25 0 0\nv 10000000.25 1 0\nf 1 2 3\n";
+    let toml = write(
+        dir.path(),
+        "far.toml",
+        "[camera]\nfrom = [10000000.5, 0.5, 3.0]\nto = [10000000.5, 0.5, 0.0]\nvfov = 40\n[[mesh]]\npath = \"far.obj\"\n\
+         [[light]]\ntype = \"point\"\nposition = [10000000.75, 0.5, 1.0]\nintensity = [1, 1, 1]\n",
+    );
+    write(dir.path(), "far.obj", far);
+    let scene = Scene::load(&toml).unwrap();
+    assert!((scene.origin.x - 10000000.75).abs() < 1e-9, "origin {:?}", scene.origin);
+    let p = &scene.meshes[0].positions;
+    assert_eq!((p[0].x, p[1].x), (-0.5, 0.5), "f64 detail kept: {p:?}");
+    let cam = scene.camera.as_ref().unwrap();
+    assert_eq!((cam.from.x, cam.to.x), (-0.25, -0.25));
+    assert_eq!(scene.point_lights[0].position.x, 0.0);
+    // Near the origin nothing moves.
+    let near = Scene::load(&write(dir.path(), "near.obj", "v 3 0 0\nv 4 0 0\nv 3 1 0\nf 1 2 3\n")).unwrap();
+    assert_eq!(near.origin, glam::DVec3::ZERO);
+    assert_eq!(near.meshes[0].positions[0].x, 3.0);
 }

@@ -251,8 +251,10 @@ fn light_selection_and_mis_match_their_cpu_twins() {
         f.renderer.set_settings(s).unwrap();
         let out = f.renderer.run_shader_twin("LIGHT_SELECTION", 0, COUNT).unwrap();
         for (i, o) in out.iter().enumerate() {
-            let (u, _) = inputs(i as u32);
-            let (k, pmf) = selection.sample(kind, &ShadingContext::default(), u[0]).unwrap();
+            // The routine's fourth random number, as 32 bits (after u and u3).
+            let mut rng = Rng::new(i as u32, 0, SEED);
+            let _ = (rng.next_2d(), rng.next_f32());
+            let (k, pmf) = selection.sample(kind, &ShadingContext::default(), rng.next_u32()).unwrap();
             assert_eq!((o[0] as usize, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
         }
     }

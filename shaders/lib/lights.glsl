@@ -2,27 +2,29 @@
 // Twin of src/lights/{selection,environment}.rs and the triangle routines of src/sampling.
 // Requires lib/sampling.glsl and lib/environment.glsl.
 
-// --- light selection: sample(u) → (light, pmf) and pmf(light) ---
+// --- light selection: sample(x) → (light, pmf) and pmf(light) (twin of src/lights/selection.rs) ---
+
+// The first 32-bit word of bucket b of n: ⌈b·2³²/n⌉.
+uint64_t bucket_start(uint b, uint n) {
+    return ((uint64_t(b) << 32) + uint64_t(n - 1u)) / uint64_t(n);
+}
 
 float light_pmf(uint index) {
     if (index >= frame.light_count) return 0.0;
-    if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM) return 1.0 / float(frame.light_count);
-    return light_cdf[index + 1u] - light_cdf[index];
+    if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM)
+        return float(bucket_start(index + 1u, frame.light_count) - bucket_start(index, frame.light_count)) * 2.3283064365386963e-10;
+    return light_alias[index].pmf;
 }
 
-uint light_select(float u, out float pmf) {
+// One 32-bit word x picks bucket ⌊x·n/2³²⌋; uniform takes it, power keeps it for the first
+// `keep` words of the bucket and takes its alias for the rest (zero-power lights never).
+uint light_select(uint x, out float pmf) {
     uint n = frame.light_count;
-    uint i;
-    if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM) {
-        i = min(uint(u * float(n)), n - 1u);
-    } else {
-        // The i with cdf[i] <= u < cdf[i + 1] (zero-power lights are never chosen).
-        uint lo = 0u, hi = n - 1u;
-        while (lo < hi) {
-            uint mid = (lo + hi) / 2u;
-            if (light_cdf[mid + 1u] <= u) lo = mid + 1u; else hi = mid;
-        }
-        i = lo;
+    uint b = uint((uint64_t(x) * uint64_t(n)) >> 32);
+    uint i = b;
+    if (frame.light_sampler != LIGHT_SAMPLER_UNIFORM) {
+        GpuAliasEntry e = light_alias[b];
+        i = uint64_t(x) - bucket_start(b, n) < uint64_t(e.keep) ? b : e.alias;
     }
     pmf = light_pmf(i);
     return i;
@@ -92,7 +94,9 @@ struct LightSample {
     float distance;   // to the light point; RAY_TMAX for directional and environment
     vec3 radiance;    // what arrives before visibility and BSDF: Le, or I·falloff/r², or E
     float pdf;        // per steradian, selection excluded (1 for delta lights)
+    vec3 point;       // the light point (triangle, point and spot lights)
     bool is_delta;
+    vec3 point_error; // bound on the rounding of `point` (triangle lights; 0 otherwise)
 };
 
 // The glTF spot falloff (twin of lights::spot_attenuation).
@@ -107,7 +111,11 @@ float spot_attenuation(float cos_angle, float cos_inner, float cos_outer) {
 float triangle_light_pdf_solid_angle(GpuLight l, vec3 x, vec3 y) {
     if (frame.triangle_sampling == TRIANGLE_SAMPLING_SOLID_ANGLE) {
         float omega = spherical_triangle_solid_angle(x, l.p0, l.p1, l.p2);
-        if (spherical_sampling_is_safe(omega)) return pdf_spherical_triangle_solid_angle(omega);
+        if (spherical_sampling_is_safe(omega)) {
+            // The light is one-sided: from behind it NEE never samples it.
+            if (dot(l.normal, x - l.p0) <= 0.0) return 0.0;
+            return pdf_solid_angle_sampling(omega);
+        }
     }
     vec3 d = y - x;
     float dist2 = dot(d, d);
@@ -116,14 +124,31 @@ float triangle_light_pdf_solid_angle(GpuLight l, vec3 x, vec3 y) {
     return pdf_area_to_solid_angle(pdf_triangle_area(l.p0, l.p1, l.p2), dist2, cos_light, frame.min_light_cos);
 }
 
+// Bound on the rounding of a point on triangle light `l`, isotropic as the hit points' (see
+// closest_hit.rchit.glsl), plus how far its vertices can be from the traced triangle's.
+vec3 triangle_point_error(GpuLight l) {
+    vec3 m = max(abs(l.p0), max(abs(l.p1), abs(l.p2)));
+    return vec3(gamma_bound(7.0) * max(m.x, max(m.y, m.z)) + l.vertex_error);
+}
+
 bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
     s.is_delta = false;
     s.radiance = l.emission;
     if (frame.triangle_sampling == TRIANGLE_SAMPLING_SOLID_ANGLE) {
         float omega = spherical_triangle_solid_angle(x, l.p0, l.p1, l.p2);
         if (spherical_sampling_is_safe(omega)) {
-            if (!sample_spherical_triangle(u, x, l.p0, l.p1, l.p2, s.wi, s.pdf)) return false;
-            s.distance = distance_to_triangle_plane(x, s.wi, l.p0, l.normal);
+            // One-sided emission: the back of the light gives nothing.
+            if (dot(l.normal, x - l.p0) <= 0.0) return false;
+            if (spherical_sampling_by_rejection(omega)) {
+                if (!sample_triangle_by_rejection(u, x, l.p0, l.p1, l.p2, l.normal, s.wi, s.distance)) return false;
+                s.pdf = pdf_triangle_rejection_solid_angle(omega);
+            } else {
+                if (!sample_spherical_triangle(u, x, l.p0, l.p1, l.p2, s.wi, s.pdf)) return false;
+                s.distance = distance_to_triangle_plane(x, s.wi, l.p0, l.normal);
+            }
+            s.point = x + s.wi * s.distance;
+            // A ray-plane intersection: a generous bound on its rounding.
+            s.point_error = gamma_bound(16.0) * (abs(x) + abs(s.point)) + triangle_point_error(l);
             // One-sided emission: the back of the light gives nothing.
             return s.distance > 0.0 && dot(l.normal, -s.wi) > 0.0;
         }
@@ -131,6 +156,8 @@ bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
     vec2 bary;
     float pdf_area;
     vec3 y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf_area);
+    s.point = y;
+    s.point_error = triangle_point_error(l);
     vec3 d = y - x;
     float dist2 = dot(d, d);
     if (!(dist2 > 0.0)) return false;
@@ -149,6 +176,8 @@ bool sample_light(uint index, vec3 x, vec2 u, out LightSample s) {
     s.radiance = vec3(0.0);
     s.pdf = 1.0;
     s.is_delta = true;
+    s.point = l.p0;
+    s.point_error = vec3(0.0);
 #ifdef FEATURE_EMISSIVE_TRIANGLES
     if (l.kind == LIGHT_TRIANGLE) return sample_triangle_light(l, x, u, s);
 #endif

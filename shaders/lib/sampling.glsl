@@ -68,8 +68,9 @@ vec3 sample_uniform_sphere(vec2 u, out float pdf_sa) {
 
 // --- spherical triangles (Arvo 1995; twin of src/sampling/spherical_triangle.rs) ---
 
-const float MIN_SPHERICAL_SOLID_ANGLE = 3e-4;
-const float MAX_SPHERICAL_SOLID_ANGLE = 6.22;
+// Regimes (MIN_SPHERICAL_SOLID_ANGLE, REJECTION_SOLID_ANGLE, REJECTION_TRIES come from
+// shared_layout.glsl; reasons in src/sampling/spherical_triangle.rs): area sampling below the
+// minimum, Arvo up to the rejection threshold, rejection from the hemisphere above it.
 
 float spherical_triangle_solid_angle(vec3 p, vec3 v0, vec3 v1, vec3 v2) {
     vec3 a = v0 - p, b = v1 - p, c = v2 - p;
@@ -81,7 +82,59 @@ float spherical_triangle_solid_angle(vec3 p, vec3 v0, vec3 v1, vec3 v2) {
 }
 
 bool spherical_sampling_is_safe(float solid_angle) {
-    return solid_angle >= MIN_SPHERICAL_SOLID_ANGLE && solid_angle <= MAX_SPHERICAL_SOLID_ANGLE;
+    return solid_angle >= MIN_SPHERICAL_SOLID_ANGLE;
+}
+
+bool spherical_sampling_by_rejection(float solid_angle) {
+    return solid_angle >= REJECTION_SOLID_ANGLE;
+}
+
+// (1 − (1 − Ω/2π)^K)/Ω: uniform over the triangle, times the chance that a try hits.
+float pdf_triangle_rejection_solid_angle(float solid_angle) {
+    float miss = max(1.0 - solid_angle * INV_TWO_PI, 0.0);
+    float all_miss = 1.0;
+    for (uint k = 0u; k < REJECTION_TRIES; ++k) all_miss *= miss;
+    return (1.0 - all_miss) / solid_angle;
+}
+
+// Density per steradian of the solid-angle sampler Ω selects (0: area sampling is used).
+float pdf_solid_angle_sampling(float solid_angle) {
+    if (!spherical_sampling_is_safe(solid_angle)) return 0.0;
+    if (spherical_sampling_by_rejection(solid_angle)) return pdf_triangle_rejection_solid_angle(solid_angle);
+    return 1.0 / solid_angle;
+}
+
+// Möller–Trumbore: the distance along w from p to triangle (v0, v1, v2), or 0 for a miss.
+float ray_triangle_distance(vec3 p, vec3 w, vec3 v0, vec3 v1, vec3 v2) {
+    vec3 e1 = v1 - v0, e2 = v2 - v0;
+    vec3 q = cross(w, e2);
+    float det = dot(e1, q);
+    if (det == 0.0) return 0.0;
+    float inv = 1.0 / det;
+    vec3 s = p - v0;
+    float b1 = dot(s, q) * inv;
+    vec3 r = cross(s, e1);
+    float b2 = dot(w, r) * inv;
+    float t = dot(e2, r) * inv;
+    return (b1 >= 0.0 && b2 >= 0.0 && b1 + b2 <= 1.0 && t > 0.0 && !isinf(t)) ? t : 0.0;
+}
+
+// Uniform over the triangle's solid angle by rejection from the hemisphere around −normal
+// (the side the triangle is on; p on its front side): at most REJECTION_TRIES tries, the
+// first with u, the others from a stream hashed from u (twin: sample_triangle_by_rejection).
+bool sample_triangle_by_rejection(vec2 u, vec3 p, vec3 v0, vec3 v1, vec3 v2, vec3 normal, out vec3 w, out float t) {
+    Frame f = frame_from_normal(-normal);
+    Rng retry = Rng(pcg_hash(floatBitsToUint(u.x) ^ pcg_hash(floatBitsToUint(u.y) + 0x9e3779b9u)));
+    for (uint k = 0u; k < REJECTION_TRIES; ++k) {
+        vec2 uk = k == 0u ? u : rng_next_2d(retry);
+        float z = uk.x;
+        float r = sqrt(max(1.0 - z * z, 0.0));
+        float phi = 2.0 * PI * uk.y;
+        w = frame_to_world(f, vec3(r * cos(phi), r * sin(phi), z));
+        t = ray_triangle_distance(p, w, v0, v1, v2);
+        if (t > 0.0) return true;
+    }
+    return false;
 }
 
 float pdf_spherical_triangle_solid_angle(float solid_angle) { return solid_angle > 0.0 ? 1.0 / solid_angle : 0.0; }
@@ -160,9 +213,39 @@ vec3 offset_ray_origin_robust(vec3 p, vec3 n) {
         abs(p.z) < origin ? p.z + float_scale * n.z : p_i.z);
 }
 
+float next_float_up(float v) {
+    if (isinf(v) && v > 0.0) return v;
+    if (v == 0.0) return 1.4e-45; // −0 and +0
+    uint bits = floatBitsToUint(v);
+    return uintBitsToFloat(v > 0.0 ? bits + 1u : bits - 1u);
+}
+
+float next_float_down(float v) {
+    if (isinf(v) && v < 0.0) return v;
+    if (v == 0.0) return -1.4e-45;
+    uint bits = floatBitsToUint(v);
+    return uintBitsToFloat(v > 0.0 ? bits - 1u : bits + 1u);
+}
+
+// pbrt-v4's OffsetRayOrigin: p, whose coordinates are within `p_error` of the true surface
+// point, moves along n (towards the new ray) just far enough that no rounding can leave it on
+// the other side — dot(|n|, p_error) — then one more float away from p. Scale-free: the bound
+// is relative to |p| (and the scene is rebased near the origin on load, so |p| is its size).
+vec3 offset_ray_origin_error_bound(vec3 p, vec3 p_error, vec3 n) {
+    float d = dot(abs(n), p_error);
+    vec3 offset = d * n;
+    vec3 po = p + offset;
+    po.x = offset.x > 0.0 ? next_float_up(po.x) : (offset.x < 0.0 ? next_float_down(po.x) : po.x);
+    po.y = offset.y > 0.0 ? next_float_up(po.y) : (offset.y < 0.0 ? next_float_down(po.y) : po.y);
+    po.z = offset.z > 0.0 ? next_float_up(po.z) : (offset.z < 0.0 ? next_float_down(po.z) : po.z);
+    return po;
+}
+
 // Moves a ray origin off the surface along the geometric normal on the side of the new ray,
-// by the run-time offset mode (fixed: frame.ray_offset world units; robust: a few ulps).
-vec3 offset_ray_origin(vec3 p, vec3 n_towards_ray) {
+// by the run-time offset mode (error-bound: pbrt-v4's floating-point error bound of the hit
+// point; fixed: frame.ray_offset world units; robust: a few ulps, Wächter & Binder).
+vec3 offset_ray_origin(vec3 p, vec3 p_error, vec3 n_towards_ray) {
+    if (frame.offset_mode == OFFSET_MODE_ERROR_BOUND) return offset_ray_origin_error_bound(p, p_error, n_towards_ray);
     if (frame.offset_mode == OFFSET_MODE_ROBUST) return offset_ray_origin_robust(p, n_towards_ray);
     return p + n_towards_ray * frame.ray_offset;
 }

@@ -6,11 +6,12 @@
 //! Keys (a `-` in a key may be written `_` and vice versa):
 //! `width`, `height`, `spp`, `max_bounces`, `seed`, `integrator` (bsdf | nee | nee+bsdf | mis),
 //! `light_sampler` (uniform | power), `triangle_sampling` (area | solid-angle),
-//! `mis_heuristic` (power | balance), `offset_mode` (fixed | robust), `shadow_offset`,
-//! `tmax_epsilon`, `samples_per_pass`, `rr_start`, `debug_light_pdf_scale`,
+//! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
+//! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
+//! `rr_start`, `debug_light_pdf_scale`,
 //! `camera_from`, `camera_to`, `camera_up` (x,y,z), `vfov` (degrees).
 use crate::lights::LightSamplerKind;
-use crate::render::{Integrator, OffsetMode, RenderSettings, TriangleSampling};
+use crate::render::{Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
 use crate::scene::Camera;
 use clap::ValueEnum;
@@ -28,9 +29,10 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("light_sampler", "uniform | power"),
     ("triangle_sampling", "area | solid-angle"),
     ("mis_heuristic", "power | balance"),
-    ("offset_mode", "fixed | robust"),
+    ("offset_mode", "error-bound | fixed | robust"),
     ("shadow_offset", "ray offset in world units (offset_mode fixed)"),
-    ("tmax_epsilon", "shadow rays end at distance × (1 − ε)"),
+    ("shadow_end", "exact | relative"),
+    ("tmax_epsilon", "shadow_end relative: shadow rays end at distance × (1 − ε)"),
     ("samples_per_pass", "samples per pixel per launch (neelab render)"),
     ("rr_start", "Russian roulette after this many scattering events"),
     ("debug_light_pdf_scale", "planted MIS bug: the BSDF-hit side uses S × the light pdf (1 = correct)"),
@@ -127,6 +129,7 @@ pub fn apply_render_key(
         "triangle_sampling" => s.triangle_sampling = choice::<TriangleSampling>(k, value)?,
         "mis_heuristic" => s.mis_heuristic = choice::<MisHeuristic>(k, value)?,
         "offset_mode" => s.offset_mode = choice::<OffsetMode>(k, value)?,
+        "shadow_end" => s.shadow_end = choice::<ShadowEnd>(k, value)?,
         "shadow_offset" => s.ray_offset = finite(k, value)?,
         "tmax_epsilon" => s.tmax_epsilon = finite(k, value)?,
         "debug_light_pdf_scale" => s.debug_light_pdf_scale = finite(k, value)?,
@@ -163,6 +166,7 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("mis_heuristic", value_name(s.mis_heuristic)),
         ("offset_mode", value_name(s.offset_mode)),
         ("shadow_offset", format!("{:?}", s.ray_offset)),
+        ("shadow_end", value_name(s.shadow_end)),
         ("tmax_epsilon", format!("{:?}", s.tmax_epsilon)),
         ("samples_per_pass", s.samples_per_pass.to_string()),
         ("rr_start", s.rr_start_bounce.to_string()),
@@ -200,7 +204,7 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     );
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
-            "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" => {
+            "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end" => {
                 format!("\"{value}\"")
             }
             "camera_from" | "camera_to" | "camera_up" => format!("[{}]", value.replace(',', ", ")),

@@ -7,7 +7,7 @@
 pub mod keys;
 
 use crate::lights::LightSamplerKind;
-use crate::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, TriangleSampling};
+use crate::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
 use crate::scene::{Camera, Scene};
 use clap::{Args, Parser, Subcommand};
@@ -89,9 +89,14 @@ pub struct RenderArgs {
     /// MIS heuristic of the `mis` integrator [default: power].
     #[arg(long, value_enum)]
     pub mis_heuristic: Option<MisHeuristic>,
-    /// fixed: origin + n × shadow offset; robust: Wächter & Binder's ulp offset [default: fixed].
+    /// error-bound: pbrt-v4's floating-point error bound of the hit point; fixed: origin + n ×
+    /// shadow offset; robust: Wächter & Binder's ulp offset [default: error-bound].
     #[arg(long, value_enum)]
     pub offset_mode: Option<OffsetMode>,
+    /// exact: point/spot lights at their distance, triangle light points pushed off the light
+    /// by their error bound; relative: distance × (1 − tmax epsilon) [default: exact].
+    #[arg(long, value_enum)]
+    pub shadow_end: Option<ShadowEnd>,
     /// Samples per pixel per pass (one ray-tracing launch) [default: 1].
     #[arg(long)]
     pub samples_per_pass: Option<u32>,
@@ -102,7 +107,7 @@ pub struct RenderArgs {
     /// [default: 1e-4].
     #[arg(long)]
     pub shadow_offset: Option<f32>,
-    /// Shadow rays end at distance × (1 − E) [default: 1e-3].
+    /// --shadow-end relative: shadow rays end at distance × (1 − E) [default: 1e-3].
     #[arg(long)]
     pub tmax_epsilon: Option<f32>,
     /// Debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is
@@ -162,6 +167,7 @@ impl RenderArgs {
         put("triangle_sampling", self.triangle_sampling.map(value_name));
         put("mis_heuristic", self.mis_heuristic.map(value_name));
         put("offset_mode", self.offset_mode.map(value_name));
+        put("shadow_end", self.shadow_end.map(value_name));
         put("samples_per_pass", self.samples_per_pass.map(|v| v.to_string()));
         put("rr_start", self.rr_start.map(|v| v.to_string()));
         put("shadow_offset", self.shadow_offset.map(|v| v.to_string()));

@@ -32,6 +32,10 @@ pub enum Light {
         emission: Vec3,
         instance: u32,
         primitive: u32,
+        /// Bound on how far the vertices (rounded to f32 here) can be from the triangle the
+        /// ray tracer intersects (the same vertices through the instance transform, rounded
+        /// there): shadow rays end that much in front of the light (README, "Shadow rays").
+        vertex_error: f32,
     },
     Point {
         position: Vec3,
@@ -66,7 +70,7 @@ impl Light {
     pub fn to_gpu(&self) -> GpuLight {
         let z = [0.0; 3];
         match *self {
-            Light::Triangle { v0, v1, v2, normal, area, emission, instance, primitive } => GpuLight {
+            Light::Triangle { v0, v1, v2, normal, area, emission, instance, primitive, vertex_error } => GpuLight {
                 p0: v0.to_array(),
                 kind: LIGHT_TRIANGLE,
                 p1: v1.to_array(),
@@ -78,6 +82,7 @@ impl Light {
                 normal: normal.to_array(),
                 instance,
                 primitive,
+                vertex_error,
             },
             Light::Point { position, intensity } => GpuLight {
                 p0: position.to_array(),
@@ -97,6 +102,7 @@ impl Light {
                 area: 0.0,
                 instance: 0,
                 primitive: 0,
+                vertex_error: 0.0,
             },
             Light::Directional { direction, irradiance } => GpuLight {
                 kind: LIGHT_DIRECTIONAL,
@@ -107,6 +113,26 @@ impl Light {
             Light::Environment => GpuLight { kind: LIGHT_ENVIRONMENT, ..Default::default() },
         }
     }
+}
+
+/// γ(n) = n·u / (1 − n·u), u = 2^-24: the bound on n successive f32 roundings (pbrt-v4).
+pub fn gamma_bound(n: f32) -> f32 {
+    let u = f32::EPSILON * 0.5;
+    n * u / (1.0 - n * u)
+}
+
+/// How far `transform · p` computed in f32 (as the ray tracer applies instance transforms)
+/// can be from its exact value, plus half an ulp for our own rounding of it: the largest
+/// component of γ3 (|M| |p| + |t|) + u |M p| (pbrt-v4's transform error).
+pub fn transform_error_bound(transform: &glam::Mat4, p: Vec3) -> f32 {
+    let abs = glam::Mat3::from_cols(
+        transform.x_axis.truncate().abs(),
+        transform.y_axis.truncate().abs(),
+        transform.z_axis.truncate().abs(),
+    );
+    let hw = gamma_bound(3.0) * (abs * p.abs() + transform.w_axis.truncate().abs());
+    let ours = transform.transform_point3(p).abs() * (f32::EPSILON * 0.5);
+    (hw + ours).max_element()
 }
 
 /// The glTF (KHR_lights_punctual) spot falloff: t = clamp((cos − cos_outer) / (cos_inner −
@@ -161,7 +187,11 @@ impl LightList {
                     continue;
                 }
                 let [a, b, c] = tri.map(|i| mesh.positions[i as usize]);
-                let [v0, v1, v2] = [a, b, c].map(|p| inst.transform.transform_point3(p));
+                // In f64, then rounded once: within half an ulp of the exact transform.
+                let m = inst.transform.as_dmat4();
+                let [v0, v1, v2] = [a, b, c].map(|p| m.transform_point3(p.as_dvec3()).as_vec3());
+                let vertex_error =
+                    [a, b, c].iter().map(|&p| transform_error_bound(&inst.transform, p)).fold(0.0, f32::max);
                 if TriangleFilter::is_degenerate(v0, v1, v2) {
                     dropped_zero_area += 1;
                     continue;
@@ -179,6 +209,7 @@ impl LightList {
                     emission,
                     instance: instance_index as u32,
                     primitive: t as u32,
+                    vertex_error,
                 });
             }
             triangle_light_ids.push(ids);

@@ -25,7 +25,7 @@ pub struct GpuScene {
     pub materials: Buffer,
     pub environment: Buffer,
     pub lights: Buffer,
-    pub light_cdf: Buffer,
+    pub light_alias: Buffer,
     pub environment_cdf: Buffer,
     _light_ids: Vec<Option<Buffer>>,
 }
@@ -118,8 +118,12 @@ impl GpuScene {
         let environment = Buffer::from_slice(device, &texels, BufferUsage::STORAGE_BUFFER, "environment texels")?;
         let gpu_lights: Vec<GpuLight> = light_list.lights.iter().map(|l| l.to_gpu()).collect();
         let lights = Buffer::from_slice(device, &gpu_lights, BufferUsage::STORAGE_BUFFER, "lights")?;
-        let light_cdf =
-            Buffer::from_slice(device, &light_list.selection().power_cdf, BufferUsage::STORAGE_BUFFER, "light CDF")?;
+        let light_alias = Buffer::from_slice(
+            device,
+            &light_list.selection().table,
+            BufferUsage::STORAGE_BUFFER,
+            "light alias table",
+        )?;
         // Marginal CDF over rows, then the conditional CDF of each row.
         let env_cdf: Vec<f32> = match &light_list.environment {
             Some(EnvironmentDistribution::Map { marginal_cdf, conditional_cdf, .. }) => {
@@ -136,7 +140,7 @@ impl GpuScene {
             materials,
             environment,
             lights,
-            light_cdf,
+            light_alias,
             environment_cdf,
             _light_ids: light_ids,
         })

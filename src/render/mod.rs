@@ -18,5 +18,7 @@ pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
 pub use probe::{Probe, ProbeRequest};
 pub use renderer::{PassReport, RenderError, RenderTotals, Renderer};
-pub use settings::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, TriangleSampling};
+pub use settings::{
+    Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, ShadowEnd, TriangleSampling,
+};
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

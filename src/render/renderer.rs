@@ -1,7 +1,7 @@
 use super::aov::AovLayer;
 use super::gpu_scene::GpuScene;
 use super::probe::{Probe, ProbeRequest};
-use super::settings::{OffsetMode, TriangleSampling};
+use super::settings::{OffsetMode, ShadowEnd, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
 use super::variants::{BuiltPipeline, PipelineBuild, VariantKey, RAYGEN, TWIN_RAYGEN};
 use crate::gpu_types::{
@@ -80,6 +80,8 @@ struct SharedScene {
     environment: EnvironmentParams,
     light_count: u32,
     environment_light: u32,
+    /// The scene's render origin (world f64): added back to the `position` AOV.
+    origin: glam::DVec3,
 }
 
 /// What one launch did.
@@ -145,6 +147,7 @@ impl Renderer {
             environment: EnvironmentParams::of(&scene.environment),
             light_count: light_list.lights.len() as u32,
             environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
+            origin: scene.origin,
         });
         Self::with_shared(device, shared, scene.camera_or_default(), settings, sources, HashMap::new())
     }
@@ -256,7 +259,7 @@ impl Renderer {
         d.write_buffer(binding::ENVIRONMENT, &scene.environment)?;
         d.write_buffer(binding::COUNTERS, &self.counters)?;
         d.write_buffer(binding::LIGHTS, &scene.lights)?;
-        d.write_buffer(binding::LIGHT_CDF, &scene.light_cdf)?;
+        d.write_buffer(binding::LIGHT_ALIAS, &scene.light_alias)?;
         d.write_buffer(binding::ENVIRONMENT_CDF, &scene.environment_cdf)?;
         d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
         d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
@@ -481,11 +484,15 @@ impl Renderer {
             offset_mode: match s.offset_mode {
                 OffsetMode::Fixed => 0,
                 OffsetMode::Robust => 1,
+                OffsetMode::ErrorBound => 2,
             },
             environment_light: self.shared.environment_light,
             min_light_cos: MIN_LIGHT_COS,
             debug_light_pdf_scale: s.debug_light_pdf_scale,
-            _reserved: 0,
+            shadow_end: match s.shadow_end {
+                ShadowEnd::Exact => 0,
+                ShadowEnd::Relative => 1,
+            },
         }
     }
 
@@ -661,6 +668,16 @@ impl Renderer {
         (self.accumulation.address(), self.aov_accumulation.address(), super::aov::slots(&self.settings.aovs))
     }
 
+    /// A `position` AOV value back in world coordinates (render coordinates + the origin);
+    /// pixels the camera ray missed (written as 0) stay 0.
+    fn world_position(&self, v: [f32; 4]) -> [f32; 4] {
+        if self.shared.origin == glam::DVec3::ZERO || v[..3] == [0.0; 3] {
+            return v;
+        }
+        let w = glam::DVec3::new(v[0] as f64, v[1] as f64, v[2] as f64) + self.shared.origin;
+        [w.x as f32, w.y as f32, w.z as f32, v[3]]
+    }
+
     /// Every AOV of the settings at one pixel, normalised as in [`Renderer::aov_layers`].
     pub fn pixel_aovs(&self, x: u32, y: u32) -> Result<Vec<(super::aov::Aov, [f32; 4])>, RenderError> {
         use super::aov::{normalize, slots, Aov};
@@ -691,7 +708,12 @@ impl Renderer {
                     Aov::NanInf => [main[1][3]; 4],
                     _ => {
                         let slot = slot_list.iter().find(|(a, _)| *a == aov).expect("every shader AOV has a slot").1;
-                        normalize(aov, &[per_slot[slot as usize]], &[n])[0]
+                        let v = normalize(aov, &[per_slot[slot as usize]], &[n])[0];
+                        if aov == Aov::Position {
+                            self.world_position(v)
+                        } else {
+                            v
+                        }
                     }
                 };
                 (aov, value)
@@ -758,7 +780,11 @@ impl Renderer {
                     let slot =
                         slot_list.iter().find(|(a, _)| *a == aov).expect("every shader AOV has a slot").1 as usize;
                     let sums: Vec<[f32; 4]> = (0..(w * h) as usize).map(|p| per_slot[p * count + slot]).collect();
-                    normalize(aov, &sums, &n)
+                    let mut values = normalize(aov, &sums, &n);
+                    if aov == Aov::Position {
+                        values.iter_mut().for_each(|v| *v = self.world_position(*v));
+                    }
+                    values
                 }
             };
             layers.push(AovLayer { aov, width: w, height: h, pixels });

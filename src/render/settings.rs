@@ -60,11 +60,29 @@ pub enum TriangleSampling {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum OffsetMode {
-    /// p + n × shadow offset (world units).
+    /// pbrt-v4's: the hit point is rebuilt from the triangle's object-space vertices with a
+    /// bound on its rounding error, carried through the instance transform, and the origin
+    /// moves along the geometric normal by exactly that bound (then one float further).
+    /// Right at every scale; the default.
+    ErrorBound,
+    /// p + n × shadow offset (world units): NEE-NOTES' recipe.
     Fixed,
-    /// The floating-point-error-aware offset of Wächter & Binder (Ray Tracing Gems, ch. 6):
-    /// a few ulps along n, scale-independent; the shadow offset setting is unused.
+    /// Wächter & Binder (Ray Tracing Gems, ch. 6): 256 ulps along n, or 1/65536 absolute
+    /// within 1/32 of the origin. Kept to compare with; not scale-free (README, "Shadow rays").
     Robust,
+}
+
+/// Where a shadow ray towards a light point ends (`--shadow-end`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShadowEnd {
+    /// By kind of light: a point or spot light at its exact distance (it has no surface to
+    /// miss), a triangle light's sample point pushed off the light's surface towards the
+    /// shading point by its error bound, directional and environment at infinity. The default.
+    Exact,
+    /// distance × (1 − `--tmax-epsilon`): ignores every occluder within ε·distance of the
+    /// light point — kept so the leak it causes can be shown.
+    Relative,
 }
 
 /// The shader features a scene needs; what is false is compiled out (`#define FEATURE_*`).
@@ -160,7 +178,9 @@ pub struct RenderSettings {
     /// (tests/nee.rs measured exactly that with an extent-relative offset). Scenes at other
     /// scales set it, or use `OffsetMode::Robust`.
     pub ray_offset: f32,
-    /// Shadow rays end at distance × (1 − tmax_epsilon).
+    /// Where shadow rays end (`ShadowEnd`).
+    pub shadow_end: ShadowEnd,
+    /// `ShadowEnd::Relative`: shadow rays end at distance × (1 − tmax_epsilon).
     pub tmax_epsilon: f32,
     pub light_sampler: crate::lights::LightSamplerKind,
     pub triangle_sampling: TriangleSampling,
@@ -250,7 +270,8 @@ impl Default for RenderSettings {
             light_sampler: crate::lights::LightSamplerKind::Power,
             triangle_sampling: TriangleSampling::Area,
             mis_heuristic: crate::sampling::mis::MisHeuristic::Power,
-            offset_mode: OffsetMode::Fixed,
+            offset_mode: OffsetMode::ErrorBound,
+            shadow_end: ShadowEnd::Exact,
             aovs: Vec::new(),
             debug_light_pdf_scale: 1.0,
             light_stats: false,

@@ -21,12 +21,16 @@ impl Rng {
         Rng { state: pcg_hash(pixel ^ pcg_hash(sample ^ pcg_hash(seed))) }
     }
 
-    /// A uniform number in [0, 1) with 24 random bits (exactly representable in f32).
-    pub fn next_f32(&mut self) -> f32 {
+    /// The next 32 random bits.
+    pub fn next_u32(&mut self) -> u32 {
         self.state = self.state.wrapping_mul(747_796_405).wrapping_add(2_891_336_453);
         let word = ((self.state >> ((self.state >> 28) + 4)) ^ self.state).wrapping_mul(277_803_737);
-        let out = (word >> 22) ^ word;
-        (out >> 8) as f32 * (1.0 / 16_777_216.0)
+        (word >> 22) ^ word
+    }
+
+    /// A uniform number in [0, 1) from the top 24 of the next 32 bits (exact in f32).
+    pub fn next_f32(&mut self) -> f32 {
+        (self.next_u32() >> 8) as f32 * (1.0 / 16_777_216.0)
     }
 
     pub fn next_2d(&mut self) -> [f32; 2] {

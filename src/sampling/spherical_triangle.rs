@@ -1,14 +1,27 @@
-//! Uniform sampling of the solid angle a triangle subtends (Arvo 1995, "Stratified Sampling
-//! of Spherical Triangles", in the formulation of pbrt-v4). Twin of the spherical-triangle
-//! routines in `shaders/lib/sampling.glsl`.
+//! Uniform sampling of the solid angle a triangle subtends: Arvo 1995 ("Stratified Sampling
+//! of Spherical Triangles", in the formulation of pbrt-v4) in the range where f32 holds it,
+//! rejection from the hemisphere for triangles that fill much of it, area sampling for tiny
+//! ones. Twin of the spherical-triangle routines in `shaders/lib/sampling.glsl`.
+//!
+//! The three regimes by the solid angle Ω (`solid_angle_method`; NEE and the MIS weight of
+//! BSDF hits decide from the same Ω):
+//! - Ω < `MIN_SPHERICAL_SOLID_ANGLE` (0.05 sr): area sampling. Arvo works on angle sums of
+//!   size π whose f32 rounding (a few 1e-7 absolute) is a relative error of the density that
+//!   grows as 1/Ω: measured ≤ 4.4e-6 above 0.05 sr, 2.2e-3 near pbrt-v4's 3e-4 sr (the
+//!   `arvo_area_is_accurate_above_the_minimum` test); a light this small is sampled as well by
+//!   area.
+//! - up to `REJECTION_SOLID_ANGLE` (2 sr): Arvo, pdf 1/Ω.
+//! - above, up to the whole hemisphere: directions uniform over the hemisphere facing the
+//!   light's plane, kept when they hit the triangle, at most `REJECTION_TRIES` tries (the
+//!   acceptance is Ω/2π ≥ 1/π). The pdf is exact including the chance that every try misses:
+//!   (1 − (1 − Ω/2π)^K) / Ω. Arvo's construction divides by sin α, which vanishes as the
+//!   triangle approaches a hemisphere (pbrt-v4 gives up above 6.22 sr): rejection does not.
+use crate::sampling::frame::Frame;
+use crate::sampling::rng::{pcg_hash, Rng};
 use glam::Vec3;
 use std::f32::consts::PI;
 
-/// Below this solid angle (sr) the spherical construction loses precision to cancellation,
-/// above it the triangle is nearly a hemisphere: area sampling is used instead (pbrt-v4's
-/// thresholds). Both NEE and the MIS weight of BSDF hits use [`spherical_sampling_is_safe`].
-pub const MIN_SPHERICAL_SOLID_ANGLE: f32 = 3e-4;
-pub const MAX_SPHERICAL_SOLID_ANGLE: f32 = 6.22;
+pub use crate::gpu_types::{MIN_SPHERICAL_SOLID_ANGLE, REJECTION_SOLID_ANGLE, REJECTION_TRIES};
 
 /// Solid angle of triangle (v0, v1, v2) seen from `p` (Van Oosterom & Strackee 1983:
 /// tan(Ω/2) = |a·(b×c)| / (1 + a·b + b·c + c·a) with unit a, b, c).
@@ -22,9 +35,89 @@ pub fn spherical_triangle_solid_angle(p: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> 
     2.0 * num.atan2(den)
 }
 
-/// Whether solid-angle sampling is used for this (point, triangle) pair.
+/// How a triangle of solid angle Ω is sampled in solid-angle mode (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolidAngleMethod {
+    Area,
+    Arvo,
+    Rejection,
+}
+
+pub fn solid_angle_method(solid_angle: f32) -> SolidAngleMethod {
+    if !(solid_angle >= MIN_SPHERICAL_SOLID_ANGLE) {
+        SolidAngleMethod::Area
+    } else if solid_angle < REJECTION_SOLID_ANGLE {
+        SolidAngleMethod::Arvo
+    } else {
+        SolidAngleMethod::Rejection
+    }
+}
+
+/// Whether solid-angle sampling (Arvo or rejection) is used for this (point, triangle) pair.
 pub fn spherical_sampling_is_safe(solid_angle: f32) -> bool {
-    (MIN_SPHERICAL_SOLID_ANGLE..=MAX_SPHERICAL_SOLID_ANGLE).contains(&solid_angle)
+    solid_angle_method(solid_angle) != SolidAngleMethod::Area
+}
+
+/// Density per steradian, inside the triangle, of the solid-angle sampler Ω selects: 1/Ω for
+/// Arvo, (1 − (1 − Ω/2π)^K)/Ω for rejection (the chance of a sample at all, spread uniformly).
+pub fn pdf_solid_angle_sampling(solid_angle: f32) -> f32 {
+    match solid_angle_method(solid_angle) {
+        SolidAngleMethod::Area => 0.0,
+        SolidAngleMethod::Arvo => pdf_spherical_triangle_solid_angle(solid_angle),
+        SolidAngleMethod::Rejection => {
+            let miss = (1.0 - solid_angle / (2.0 * PI)).max(0.0);
+            (1.0 - miss.powi(REJECTION_TRIES as i32)) / solid_angle
+        }
+    }
+}
+
+/// Where the ray p + t·w meets triangle (v0, v1, v2) (Möller–Trumbore), if it does.
+pub fn ray_triangle_distance(p: Vec3, w: Vec3, v0: Vec3, v1: Vec3, v2: Vec3) -> Option<f32> {
+    let (e1, e2) = (v1 - v0, v2 - v0);
+    let q = w.cross(e2);
+    let det = e1.dot(q);
+    if det == 0.0 {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let s = p - v0;
+    let b1 = s.dot(q) * inv;
+    let r = s.cross(e1);
+    let b2 = w.dot(r) * inv;
+    let t = e2.dot(r) * inv;
+    (b1 >= 0.0 && b2 >= 0.0 && b1 + b2 <= 1.0 && t > 0.0 && t.is_finite()).then_some(t)
+}
+
+/// The random stream of the rejection sampler's further tries, from its first two numbers.
+pub fn rejection_stream(u: [f32; 2]) -> Rng {
+    Rng { state: pcg_hash(u[0].to_bits() ^ pcg_hash(u[1].to_bits().wrapping_add(0x9e37_79b9))) }
+}
+
+/// Rejection sampling (see the module docs): a direction uniform over the triangle's solid
+/// angle and its distance to it, or `None` when all `REJECTION_TRIES` tries missed.
+/// `normal` is the triangle's front normal; `p` must be on its front side.
+pub fn sample_triangle_by_rejection(
+    u: [f32; 2],
+    p: Vec3,
+    v0: Vec3,
+    v1: Vec3,
+    v2: Vec3,
+    normal: Vec3,
+) -> Option<(Vec3, f32)> {
+    let frame = Frame::from_normal(-normal);
+    let mut retry = rejection_stream(u);
+    for k in 0..REJECTION_TRIES {
+        let uk = if k == 0 { u } else { retry.next_2d() };
+        // Uniform over the hemisphere around −normal (the side the triangle is on).
+        let z = uk[0];
+        let r = (1.0 - z * z).max(0.0).sqrt();
+        let phi = 2.0 * PI * uk[1];
+        let w = frame.to_world(Vec3::new(r * phi.cos(), r * phi.sin(), z));
+        if let Some(t) = ray_triangle_distance(p, w, v0, v1, v2) {
+            return Some((w, t));
+        }
+    }
+    None
 }
 
 /// Density per steradian of [`sample_spherical_triangle`] for any direction inside the
@@ -221,5 +314,100 @@ mod irradiance_tests {
         }
         let expected = std::f64::consts::PI * ff;
         assert!((total - expected).abs() < 4.0 * var.sqrt(), "{total} ± {} vs {expected}", var.sqrt());
+    }
+}
+
+#[cfg(test)]
+mod regime_tests {
+    use super::*;
+    use crate::sampling::chi2::chi2_test_sphere;
+    use glam::DVec3;
+
+    /// ∫ cos θ dω over a polygon seen from p, about the polygon's plane normal at p (Lambert's
+    /// formula, in f64): Σ_edges angle(v_i, v_i+1) · n·normalize(v_i × v_i+1) / 2.
+    fn projected_solid_angle(p: Vec3, axis: Vec3, poly: &[Vec3]) -> f64 {
+        let (p, axis) = (p.as_dvec3(), axis.as_dvec3());
+        let mut sum = 0.0;
+        for i in 0..poly.len() {
+            let (a, b) =
+                ((poly[i].as_dvec3() - p).normalize(), (poly[(i + 1) % poly.len()].as_dvec3() - p).normalize());
+            let c = a.cross(b);
+            sum += c.length().atan2(a.dot(b)) * axis.dot(c.normalize());
+        }
+        (sum / 2.0).abs()
+    }
+
+    fn exact_solid_angle(p: Vec3, v: [Vec3; 3]) -> f64 {
+        let [a, b, c] = v.map(|x| (x.as_dvec3() - p.as_dvec3()).normalize());
+        2.0 * a.dot(b.cross(c)).abs().atan2(1.0 + a.dot(b) + b.dot(c) + c.dot(a))
+    }
+
+    /// Arvo's area, from the same f32 angles the sampler uses: its relative error against f64 is
+    /// what biases the density. Measured on these 200 triangles: at most 4.4e-6 from
+    /// MIN_SPHERICAL_SOLID_ANGLE (0.05 sr) up; 2.2e-3 between 1e-4 and 1e-3 sr, around the old
+    /// pbrt-v4 threshold of 3e-4 sr (the error grows as 1/Ω).
+    #[test]
+    fn arvo_area_is_accurate_above_the_minimum() {
+        let p = Vec3::new(0.013, -0.021, 0.007);
+        let mut worst_above = 0.0f64;
+        let mut at_old_threshold = 0.0f64;
+        for k in 0..200 {
+            // Triangles of decreasing size at distance 1, varied shapes.
+            let s = 2.0f32.powf(-(k as f32) / 20.0);
+            let t = k as f32 * 0.37;
+            let v = [
+                Vec3::new(-s * t.cos(), -s * 0.5, -1.0),
+                Vec3::new(s * 0.8, s * (0.3 + 0.2 * t.sin()), -1.1),
+                Vec3::new(0.1 * s, s, -0.95),
+            ];
+            let omega = exact_solid_angle(p, v);
+            let (a, b, c) = ((v[0] - p).normalize(), (v[1] - p).normalize(), (v[2] - p).normalize());
+            let (n_ab, n_bc, n_ca) = (a.cross(b).normalize(), b.cross(c).normalize(), c.cross(a).normalize());
+            let area = angle_between(n_ab, -n_ca) + angle_between(n_bc, -n_ab) + angle_between(n_ca, -n_bc) - PI;
+            let rel = ((area as f64 - omega) / omega).abs();
+            if omega >= MIN_SPHERICAL_SOLID_ANGLE as f64 {
+                worst_above = worst_above.max(rel);
+            } else if (1e-4..1e-3).contains(&omega) {
+                at_old_threshold = at_old_threshold.max(rel);
+            }
+        }
+        assert!(worst_above < 2e-5, "relative error of Arvo's area above the minimum: {worst_above}");
+        assert!(at_old_threshold > 1e-4, "the old threshold was too low: {at_old_threshold}");
+    }
+
+    /// A triangle filling most of the hemisphere (the point 1e-3 under its interior) is sampled
+    /// by rejection: uniform over its solid angle (chi-square), and ∫cos dω estimated with the
+    /// pdf matches Lambert's exact formula.
+    #[test]
+    fn rejection_sampling_of_a_near_hemisphere() {
+        let p = Vec3::ZERO;
+        let v = [Vec3::new(-3.0, 1e-3, -2.0), Vec3::new(3.0, 1e-3, -2.0), Vec3::new(0.0, 1e-3, 4.0)];
+        let normal = -Vec3::Y;
+        let omega = spherical_triangle_solid_angle(p, v[0], v[1], v[2]);
+        assert_eq!(solid_angle_method(omega), SolidAngleMethod::Rejection, "Ω = {omega}");
+        assert!(omega > 6.22, "beyond pbrt-v4's limit: {omega}");
+        let pdf = pdf_solid_angle_sampling(omega);
+        let mut rng = Rng::new(5, 6, 7);
+        let (n, mut dirs, mut sum, mut sum2) = (200_000, Vec::new(), 0.0f64, 0.0f64);
+        for _ in 0..n {
+            let (w, t) =
+                sample_triangle_by_rejection(rng.next_2d(), p, v[0], v[1], v[2], normal).expect("Ω ≈ 2π: a hit");
+            assert!(t > 0.0);
+            let x = w.y as f64 / pdf as f64;
+            sum += x;
+            sum2 += x * x;
+            dirs.push(w);
+        }
+        let inside = |w: Vec3| ray_triangle_distance(p, w, v[0], v[1], v[2]).is_some();
+        chi2_test_sphere(&dirs, |w| if inside(w) { 1.0 / omega as f64 } else { 0.0 }, 64, 128)
+            .assert_passes("rejection");
+        let mean = sum / n as f64;
+        let se = ((sum2 / n as f64 - mean * mean) / n as f64).sqrt();
+        let exact = projected_solid_angle(p, Vec3::Y, &v);
+        assert!((mean - exact).abs() < 4.0 * se, "∫cos dω: {mean} ± {se} vs {exact}");
+        // The pdf counts the (tiny) chance that every try misses.
+        let q = omega / (2.0 * PI);
+        assert!((pdf * omega - (1.0 - (1.0 - q).powi(REJECTION_TRIES as i32))).abs() < 1e-6);
+        let _ = DVec3::ZERO;
     }
 }

@@ -6,7 +6,7 @@
 //! Textures are not supported: factors only (a warning names what was ignored).
 use super::{Camera, DirectionalLight, Instance, Mesh, PointLight, Scene, SceneError, SpotLight};
 use crate::materials::{Material, MaterialKind};
-use glam::{Mat4, Vec3, Vec4Swizzles};
+use glam::{DMat4, DVec3, Vec3, Vec4Swizzles};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -29,17 +29,46 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
         return Ok(());
     };
 
+    // World transforms are composed in f64. A first pass bounds the mesh instances (from the
+    // POSITION accessors' min/max) so the render origin is known before anything is rounded
+    // to f32 (Scene::origin).
+    let node_matrix =
+        |node: &gltf::Node| DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    let mut stack: Vec<(gltf::Node, DMat4)> = root_scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * node_matrix(&node);
+        if let Some(mesh) = node.mesh() {
+            for prim in mesh.primitives() {
+                let b = prim.bounding_box();
+                for corner in 0..8 {
+                    let pick = |axis: usize| if corner >> axis & 1 == 0 { b.min[axis] } else { b.max[axis] } as f64;
+                    let p = world.transform_point3(DVec3::new(pick(0), pick(1), pick(2)));
+                    if p.is_finite() {
+                        lo = lo.min(p);
+                        hi = hi.max(p);
+                    }
+                }
+            }
+        }
+        stack.extend(node.children().map(|c| (c, world)));
+    }
+    scene.establish_origin(lo, hi);
+    let to_render = DMat4::from_translation(-scene.origin);
+
     let mut mesh_map: HashMap<usize, usize> = HashMap::new();
     // Depth-first in document order (the stack holds siblings reversed), so "the first
     // camera" is the first one a reader of the file meets.
-    let mut stack: Vec<(gltf::Node, Mat4)> = root_scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    let mut stack: Vec<(gltf::Node, DMat4)> = root_scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
     stack.reverse();
     while let Some((node, parent)) = stack.pop() {
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        let world_f64 = parent * node_matrix(&node);
         let node_name = node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("'{n}'"));
-        if !world.is_finite() {
+        if !world_f64.is_finite() {
             return Err(SceneError::new(path, format!("node {node_name}: transform is not finite")));
         }
+        // Render coordinates: rebased in f64, then rounded once.
+        let world = (to_render * world_f64).as_mat4();
         if let Some(mesh) = node.mesh() {
             let ours = match mesh_map.get(&mesh.index()) {
                 Some(&i) => i,
@@ -93,7 +122,7 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                 ));
             }
         }
-        let children: Vec<_> = node.children().map(|c| (c, world)).collect();
+        let children: Vec<_> = node.children().map(|c| (c, world_f64)).collect();
         stack.extend(children.into_iter().rev());
     }
     Ok(())

@@ -18,12 +18,13 @@ pub struct TriangleFilter;
 impl TriangleFilter {
     /// A triangle is degenerate when |cross(e1, e2)| is zero, or below the rounding error of
     /// computing it in f32 (≈ 1e-7 · |e_max|²): its normal is then noise and its area pdf
-    /// would be ∞. Such triangles are dropped at load and counted, never rendered.
+    /// would be ∞ (below 1e-30 absolute, 1/area overflows f32). Such triangles are dropped at
+    /// load and counted, never rendered.
     pub fn is_degenerate(v0: Vec3, v1: Vec3, v2: Vec3) -> bool {
         let (e1, e2, e3) = (v1 - v0, v2 - v0, v2 - v1);
         let cross = e1.cross(e2).length();
         let max_edge_sq = e1.length_squared().max(e2.length_squared()).max(e3.length_squared());
-        !(cross > 1e-15) || !(cross > 1e-7 * max_edge_sq) || !cross.is_finite()
+        !(cross > 1e-30) || !(cross > 1e-7 * max_edge_sq) || !cross.is_finite()
     }
 }
 

@@ -18,11 +18,16 @@ pub use mesh::{Mesh, TriangleFilter};
 pub use obj_writer::{icosphere, ObjWriter};
 
 use crate::materials::Material;
-use glam::{Mat4, Vec3};
+use glam::{DVec3, Mat4, Vec3};
 use std::path::{Path, PathBuf};
 
 /// Where the built-in default scene lives (made by `cargo xtask gen-assets`).
 pub const DEFAULT_SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/scenes/cornell/cornell.toml");
+
+/// A scene whose bounds' centre is more than this many diagonals from the world origin is
+/// rebased on that centre (`Scene::origin`). Below it, f32 keeps coordinates within ~1e-5 of
+/// the scene's size, and scenes keep the coordinates their files give.
+pub const REBASE_DISTANCE: f64 = 64.0;
 
 /// One placement of a mesh in the world.
 #[derive(Debug, Clone)]
@@ -65,6 +70,16 @@ pub enum Environment {
     Map { map: EnvironmentMap, scale: f32 },
 }
 
+impl Environment {
+    /// Whether it emits anything.
+    pub fn has_energy(&self) -> bool {
+        match self {
+            Environment::Color(c) => c.max_element() > 0.0,
+            Environment::Map { map, scale } => *scale > 0.0 && map.texels.iter().any(|t| t.max_element() > 0.0),
+        }
+    }
+}
+
 /// Render settings a scene file may set; the CLI overrides them (`render::RenderSettings`).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct RenderConfig {
@@ -104,6 +119,13 @@ pub struct Scene {
     pub directional_lights: Vec<DirectionalLight>,
     pub environment: Environment,
     pub stats: LoadStats,
+    /// The world position (f64) of the render origin: vertices (through instance
+    /// transforms), camera and lights are all held relative to it, in f32. Zero unless the
+    /// first model file's bounds lie farther from the world origin than `REBASE_DISTANCE`
+    /// times their own diagonal; then it is their centre, computed from f64 coordinates, so a
+    /// scene far from the origin keeps the precision of one at it (README, "Precision").
+    pub origin: DVec3,
+    origin_fixed: bool,
 }
 
 impl Scene {
@@ -122,7 +144,27 @@ impl Scene {
             directional_lights: Vec::new(),
             environment: Environment::Color(Vec3::ZERO),
             stats: LoadStats::default(),
+            origin: DVec3::ZERO,
+            origin_fixed: false,
         }
+    }
+
+    /// Fixes the render origin from the world bounds of the first geometry loaded (see
+    /// `origin`); later calls change nothing.
+    fn establish_origin(&mut self, lo: DVec3, hi: DVec3) {
+        if self.origin_fixed || !(lo.cmple(hi).all()) {
+            return;
+        }
+        self.origin_fixed = true;
+        let centre = 0.5 * (lo + hi);
+        if centre.length() > REBASE_DISTANCE * (hi - lo).length() {
+            self.origin = centre;
+        }
+    }
+
+    /// A world position (f64) in render coordinates.
+    fn to_render(&self, world: DVec3) -> Vec3 {
+        (world - self.origin).as_vec3()
     }
 
     /// Loads a scene by extension: `.toml`, `.obj`, `.gltf`, `.glb`.
@@ -141,6 +183,20 @@ impl Scene {
             _ => return Err(SceneError::new(path, "unsupported scene format (expected .toml, .obj, .gltf or .glb)")),
         };
         scene.finish(path)?;
+        let nothing = scene.triangle_count() == 0
+            && scene.point_lights.is_empty()
+            && scene.spot_lights.is_empty()
+            && scene.directional_lights.is_empty()
+            && !scene.environment.has_energy();
+        if nothing {
+            let dropped = scene.stats.dropped_degenerate_triangles;
+            let why = if dropped > 0 {
+                format!("nothing to render: all {dropped} triangles are degenerate (zero area in f32), and there are no lights and no environment")
+            } else {
+                "nothing to render: no triangles, no lights and no environment".to_string()
+            };
+            return Err(SceneError::new(path, why));
+        }
         Ok(scene)
     }
 

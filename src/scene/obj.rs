@@ -1,11 +1,12 @@
-//! OBJ + MTL via tobj: triangulated, one mesh per OBJ object/group, per-triangle materials.
+//! OBJ + MTL via tobj: triangulated, one mesh (one BLAS) per file with per-triangle
+//! materials, positions read in f64 and rebased on the scene's render origin.
 //!
 //! Material conventions: `Kd` = Lambert albedo (0.8 grey when absent), `Ke` = emitted radiance
 //! (front side), `illum` 3 or 5 = perfect mirror with reflectance `Ks`. `Ks`/`Ns` of other
 //! illumination models are read but not rendered (a warning says so).
 use super::{Instance, Scene, SceneError};
 use crate::materials::Material;
-use glam::{Mat4, Vec3};
+use glam::{DVec3, Mat4, Vec3};
 use std::path::Path;
 
 /// Albedo of OBJ faces without a material, or of materials without `Kd`.
@@ -36,17 +37,48 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     }
     let mut default_material = None;
 
+    // Positions are read as f64: the render origin is chosen from them, and each is rebased
+    // on it before it is rounded to f32 (Scene::origin).
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for model in &models {
+        for p in model.mesh.positions.chunks_exact(3) {
+            let p = DVec3::new(p[0], p[1], p[2]);
+            lo = lo.min(p);
+            hi = hi.max(p);
+        }
+    }
+    scene.establish_origin(lo, hi);
+
+    // One mesh (one BLAS) for the whole file, with per-triangle materials: a file of a
+    // thousand `o` objects is one acceleration structure, not a thousand instances.
+    let any_normals =
+        models.iter().any(|m| !m.mesh.normals.is_empty() && m.mesh.normals.len() == m.mesh.positions.len());
+    let name = path.file_stem().map_or_else(|| "obj".to_string(), |s| s.to_string_lossy().into_owned());
+    let mut out = super::Mesh {
+        name,
+        positions: Vec::new(),
+        normals: any_normals.then(Vec::new),
+        indices: Vec::new(),
+        material_ids: Vec::new(),
+    };
     for model in models {
         let mesh = &model.mesh;
         if mesh.indices.is_empty() {
             continue;
         }
-        let positions: Vec<Vec3> = mesh.positions.chunks_exact(3).map(|p| Vec3::new(p[0], p[1], p[2])).collect();
-        let normals = if mesh.normals.len() == mesh.positions.len() {
-            Some(mesh.normals.chunks_exact(3).map(|n| Vec3::new(n[0], n[1], n[2]).normalize_or_zero()).collect())
-        } else {
-            None
-        };
+        let base = out.positions.len() as u32;
+        out.positions.extend(mesh.positions.chunks_exact(3).map(|p| scene.to_render(DVec3::new(p[0], p[1], p[2]))));
+        if let Some(all) = out.normals.as_mut() {
+            if mesh.normals.len() == mesh.positions.len() {
+                all.extend(
+                    mesh.normals.chunks_exact(3).map(|n| DVec3::new(n[0], n[1], n[2]).as_vec3().normalize_or_zero()),
+                );
+            } else {
+                // No normals in this object: zero normals, which the closest-hit shader
+                // replaces by the geometric normal (flat shading).
+                all.extend(std::iter::repeat_n(Vec3::ZERO, mesh.positions.len() / 3));
+            }
+        }
         let material = match mesh.material_id {
             Some(id) if id < materials.len() => first_material + id as u32,
             _ => *default_material.get_or_insert_with(|| {
@@ -54,21 +86,19 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                 (scene.materials.len() - 1) as u32
             }),
         };
-        let indices: Vec<[u32; 3]> = mesh.indices.chunks_exact(3).map(|t| [t[0], t[1], t[2]]).collect();
+        let triangles = mesh.indices.len() / 3;
+        out.indices.extend(mesh.indices.chunks_exact(3).map(|t| [t[0] + base, t[1] + base, t[2] + base]));
+        out.material_ids.extend(std::iter::repeat_n(material, triangles));
+    }
+    if !out.indices.is_empty() {
         scene.instances.push(Instance { mesh: scene.meshes.len(), transform: Mat4::IDENTITY });
-        scene.meshes.push(super::Mesh {
-            name: model.name.clone(),
-            material_ids: vec![material; indices.len()],
-            positions,
-            normals,
-            indices,
-        });
+        scene.meshes.push(out);
     }
     Ok(())
 }
 
 fn convert_material(m: &tobj::Material, warnings: &mut Vec<String>, path: &Path) -> Material {
-    let rgb = |c: Option<[f32; 3]>| c.map(Vec3::from_array);
+    let rgb = |c: Option<[f64; 3]>| c.map(|c| glam::DVec3::from_array(c).as_vec3());
     let kd = rgb(m.diffuse).unwrap_or(Vec3::splat(DEFAULT_OBJ_ALBEDO));
     let ks = rgb(m.specular).unwrap_or(Vec3::ZERO);
     let ke = rgb(m.emissive).unwrap_or(Vec3::ZERO);

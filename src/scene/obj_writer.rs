@@ -29,9 +29,17 @@ fn fmt(x: f64) -> String {
 pub struct ObjWriter {
     text: String,
     vertex_count: usize,
+    /// Write coordinates exactly (shortest round-trip form) instead of to 6 decimals.
+    precise: bool,
 }
 
 impl ObjWriter {
+    /// A writer that keeps every coordinate exactly (for geometry at tiny or huge scales; the
+    /// default 6 decimals keep the generated assets readable).
+    pub fn precise() -> ObjWriter {
+        ObjWriter { precise: true, ..Default::default() }
+    }
+
     /// Starts an object (`o`) using material `material` (`usemtl`).
     pub fn object(&mut self, name: &str, material: &str) {
         let _ = writeln!(self.text, "\no {name}\nusemtl {material}");
@@ -51,8 +59,9 @@ impl ObjWriter {
     }
 
     fn polygon(&mut self, p: &[P3]) {
+        let f = |x: f64| if self.precise { format!("{x:?}") } else { fmt(x) };
         for v in p {
-            let _ = writeln!(self.text, "v {} {} {}", fmt(v[0]), fmt(v[1]), fmt(v[2]));
+            let _ = writeln!(self.text, "v {} {} {}", f(v[0]), f(v[1]), f(v[2]));
         }
         let n = self.vertex_count;
         let face: Vec<String> = (1..=p.len()).map(|i| (n + i).to_string()).collect();

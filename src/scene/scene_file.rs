@@ -21,8 +21,9 @@ struct SceneFile {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct CameraSection {
-    from: [f32; 3],
-    to: [f32; 3],
+    // Positions are read as f64 and rebased on the render origin (Scene::origin).
+    from: [f64; 3],
+    to: [f64; 3],
     #[serde(default = "default_up")]
     up: [f32; 3],
     vfov: f32,
@@ -55,12 +56,12 @@ struct MeshSection {
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 enum LightSection {
     Point {
-        position: [f32; 3],
+        position: [f64; 3],
         intensity: [f32; 3],
     },
     /// Extension: a spot light as KHR_lights_punctual defines it (angles in degrees).
     Spot {
-        position: [f32; 3],
+        position: [f64; 3],
         direction: [f32; 3],
         intensity: [f32; 3],
         inner_angle: f32,
@@ -94,6 +95,15 @@ fn finite(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
     }
 }
 
+/// A position of the file, finite, in render coordinates (rebased on the scene's origin).
+fn position(scene: &Scene, path: &Path, what: &str, v: [f64; 3]) -> Result<Vec3, SceneError> {
+    if v.iter().all(|x| x.is_finite()) {
+        Ok(scene.to_render(glam::DVec3::from_array(v)))
+    } else {
+        Err(SceneError::new(path, format!("{what} is not finite: {v:?}")))
+    }
+}
+
 fn non_negative(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
     let v = finite(path, what, v)?;
     if v.min_element() < 0.0 {
@@ -114,21 +124,6 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     let dir = path.parent().unwrap_or(Path::new("."));
     let mut scene = Scene::empty(path);
 
-    if let Some(c) = file.camera {
-        let camera = Camera {
-            from: finite(path, "camera.from", c.from)?,
-            to: finite(path, "camera.to", c.to)?,
-            up: finite(path, "camera.up", c.up)?,
-            vfov: c.vfov,
-        };
-        if !(c.vfov > 0.0 && c.vfov < 180.0) {
-            return Err(SceneError::new(path, format!("camera.vfov must be in (0, 180) degrees, got {}", c.vfov)));
-        }
-        if camera.basis().is_none() {
-            return Err(SceneError::new(path, "camera: `from` equals `to`, or `up` is parallel to the view direction"));
-        }
-        scene.camera = Some(camera);
-    }
     if let Some(r) = file.render {
         scene.render =
             RenderConfig { width: r.width, height: r.height, spp: r.spp, max_bounces: r.max_bounces, seed: r.seed };
@@ -167,14 +162,30 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         }
     }
 
+    // After the meshes, which fix the render origin the camera and lights are rebased on.
+    if let Some(c) = file.camera {
+        let camera = Camera {
+            from: position(&scene, path, "camera.from", c.from)?,
+            to: position(&scene, path, "camera.to", c.to)?,
+            up: finite(path, "camera.up", c.up)?,
+            vfov: c.vfov,
+        };
+        if !(c.vfov > 0.0 && c.vfov < 180.0) {
+            return Err(SceneError::new(path, format!("camera.vfov must be in (0, 180) degrees, got {}", c.vfov)));
+        }
+        if camera.basis().is_none() {
+            return Err(SceneError::new(path, "camera: `from` equals `to`, or `up` is parallel to the view direction"));
+        }
+        scene.camera = Some(camera);
+    }
     for (i, l) in file.light.into_iter().enumerate() {
         let what = |k: &str| format!("light[{i}].{k}");
         match l {
-            LightSection::Point { position, intensity } => scene.point_lights.push(PointLight {
-                position: finite(path, &what("position"), position)?,
+            LightSection::Point { position: p, intensity } => scene.point_lights.push(PointLight {
+                position: position(&scene, path, &what("position"), p)?,
                 intensity: non_negative(path, &what("intensity"), intensity)?,
             }),
-            LightSection::Spot { position, direction, intensity, inner_angle, outer_angle } => {
+            LightSection::Spot { position: p, direction, intensity, inner_angle, outer_angle } => {
                 let direction = finite(path, &what("direction"), direction)?
                     .try_normalize()
                     .ok_or_else(|| SceneError::new(path, format!("{} is zero", what("direction"))))?;
@@ -185,7 +196,7 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
                     ));
                 }
                 scene.spot_lights.push(SpotLight {
-                    position: finite(path, &what("position"), position)?,
+                    position: position(&scene, path, &what("position"), p)?,
                     direction,
                     intensity: non_negative(path, &what("intensity"), intensity)?,
                     inner_cone_angle: inner_angle.to_radians(),

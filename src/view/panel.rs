@@ -7,7 +7,7 @@ use crate::gpu_types::{DISPLAY_COMPARE_DIFFERENCE, DISPLAY_MAP_FALSE_COLOUR};
 use crate::lights::LightSamplerKind;
 use crate::output::viridis;
 use crate::render::probe::{Probe, ProbeVertex};
-use crate::render::{Aov, Integrator, OffsetMode, RenderSettings, TriangleSampling};
+use crate::render::{Aov, Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
 use clap::ValueEnum;
 use egui::{Color32, RichText};
@@ -58,6 +58,9 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str) {
         ui.end_row();
         ui.label("offset mode");
         radio_enum::<OffsetMode>(ui, &mut s.offset_mode);
+        ui.end_row();
+        ui.label("shadow ray end");
+        radio_enum::<ShadowEnd>(ui, &mut s.shadow_end);
         ui.end_row();
         ui.label("shadow offset");
         ui.add(

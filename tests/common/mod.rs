@@ -120,3 +120,12 @@ pub fn mean_and_standard_error(image: &Image, channel: usize) -> (f64, f64) {
     let var = image.pixels.iter().map(|p| (p[channel] as f64 - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
 }
+
+/// Mean of one channel over all pixels and its standard error from the per-pixel sample
+/// variances (correct for an image with structure, unlike the spread of pixel values).
+pub fn image_mean_and_error(r: &Rendered, channel: usize) -> (f64, f64) {
+    let n = r.mean.pixels.len() as f64;
+    let mean = r.mean.pixels.iter().map(|p| p[channel] as f64).sum::<f64>() / n;
+    let var: f64 = r.variance.pixels.iter().map(|v| v[channel] as f64 / r.totals.spp as f64).sum::<f64>() / (n * n);
+    (mean, var.sqrt())
+}
