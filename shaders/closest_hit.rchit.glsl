@@ -1,68 +1,13 @@
 #version 460
-// Reports the hit surface to raygen: position, normals, material.
+// Reports the hit surface to raygen: position (with its rounding bound), normals, material
+// (lib/hit.glsl).
 #include "common.glsl"
+#include "lib/hit.glsl"
 
 layout(location = PAYLOAD_PATH) rayPayloadInEXT PathPayload payload;
 hitAttributeEXT vec2 hit_barycentrics;
 
 void main() {
-    GpuInstance inst = instances[gl_InstanceCustomIndexEXT];
-    uvec3 tri = IndexBuffer(inst.indices).v[gl_PrimitiveID];
-    PositionBuffer positions = PositionBuffer(inst.positions);
-    vec3 p0 = positions.v[tri.x];
-    vec3 p1 = positions.v[tri.y];
-    vec3 p2 = positions.v[tri.z];
-    vec3 b = vec3(1.0 - hit_barycentrics.x - hit_barycentrics.y, hit_barycentrics.x, hit_barycentrics.y);
-
-    // Rounding bound of the rebuilt hit point, isotropic: pbrt-v4 bounds the interpolation
-    // per axis by γ7 Σ|b_i p_i|, which is 0 along an axis where every vertex is 0 (a floor at
-    // y = 0) — enough for pbrt's own watertight intersector, not for the device's, whose
-    // error scales with the triangle's coordinates on every axis (lavapipe re-hit a floor
-    // from 1e-45 above it). So: γ7 × the largest vertex coordinate.
-    vec3 a0 = abs(p0), a1 = abs(p1), a2 = abs(p2);
-    float largest = max(max(max(a0.x, a0.y), max(a0.z, a1.x)), max(max(a1.y, a1.z), max(a2.x, max(a2.y, a2.z))));
-    float error_bound = gamma_bound(7.0) * largest;
-    // Keep the point off the triangle's edges by twice that bound (barycentric b_i is the
-    // distance to the opposite edge over the altitude h_i): a point rounded onto the far side
-    // of an edge can lie outside the neighbouring face, and a path leaving it escapes a
-    // closed box (measured: 1 path in 1e7 before). Moves points by < 1e-6 of the triangle.
-    vec3 lengths = vec3(length(p2 - p1), length(p0 - p2), length(p1 - p0));
-    float twice_area = length(cross(p1 - p0, p2 - p0));
-    vec3 margin = 2.0 * error_bound * lengths / max(twice_area, 1e-30);
-    if (all(lessThan(margin, vec3(0.25)))) {
-        b = max(b, margin);
-        b /= b.x + b.y + b.z;
-    }
-
-    // The hit point from the vertices (more accurate than origin + t·dir), and normals
-    // transformed with the inverse transpose, so the front side stays the CCW side in
-    // object space even under mirroring transforms (as glTF defines).
-    vec3 p_object = b.x * p0 + b.y * p1 + b.z * p2;
-    mat3 normal_to_world = transpose(mat3(gl_WorldToObjectEXT));
-    vec3 geo_normal = normalize(normal_to_world * cross(p1 - p0, p2 - p0));
-    vec3 shading_normal = geo_normal;
-#ifdef FEATURE_VERTEX_NORMALS
-    if (inst.normals != 0ul) {
-        NormalBuffer normals = NormalBuffer(inst.normals);
-        vec3 n = b.x * normals.v[tri.x] + b.y * normals.v[tri.y] + b.z * normals.v[tri.z];
-        vec3 n_world = normal_to_world * n;
-        // Opposing vertex normals can cancel: fall back to the geometric normal.
-        if (dot(n_world, n_world) > 1e-12) shading_normal = normalize(n_world);
-    }
-#endif
-    // The bound carried through the instance transform (pbrt-v4's Transform of a Point3fi:
-    // (γ3 + 1)|M| e + γ3 (|M p| + |t|)).
-    mat4x3 m = gl_ObjectToWorldEXT;
-    mat3 abs_m = mat3(abs(m[0]), abs(m[1]), abs(m[2]));
-    vec3 error_object = vec3(error_bound);
-    payload.position = m * vec4(p_object, 1.0);
-    payload.position_error = (gamma_bound(3.0) + 1.0) * (abs_m * error_object)
-                           + gamma_bound(3.0) * (abs_m * abs(p_object) + abs(m[3]));
-    payload.hit = 1u;
-    payload.geo_normal = geo_normal;
-    payload.material = MaterialIdBuffer(inst.material_ids).v[gl_PrimitiveID];
-    payload.shading_normal = shading_normal;
-    payload.primitive = uint(gl_PrimitiveID);
-    payload.instance = uint(gl_InstanceCustomIndexEXT);
-    payload.light = inst.light_ids != 0ul ? LightIdBuffer(inst.light_ids).v[gl_PrimitiveID] : NO_LIGHT;
+    payload = surface_hit(uint(gl_InstanceCustomIndexEXT), uint(gl_PrimitiveID), hit_barycentrics, gl_ObjectToWorldEXT,
+                          gl_WorldToObjectEXT);
 }

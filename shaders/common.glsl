@@ -1,5 +1,10 @@
 // Declarations every ray-tracing stage shares: extensions, bindings, payloads.
+#ifdef RAY_QUERY_KERNEL
+// A compute shader that traces with ray queries (trace_bench.comp.glsl).
+#extension GL_EXT_ray_query : require
+#else
 #extension GL_EXT_ray_tracing : require
+#endif
 #extension GL_EXT_scalar_block_layout : require
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require

@@ -36,6 +36,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("samples_per_pass", "samples per pixel per launch (neelab render)"),
     ("rr_start", "Russian roulette after this many scattering events"),
     ("debug_light_pdf_scale", "planted MIS bug: the BSDF-hit side uses S × the light pdf (1 = correct)"),
+    ("all_features", "debugging: compile every scene feature in (true | false)"),
     ("camera_from", "x,y,z"),
     ("camera_to", "x,y,z"),
     ("camera_up", "x,y,z"),
@@ -133,6 +134,13 @@ pub fn apply_render_key(
         "shadow_offset" => s.ray_offset = finite(k, value)?,
         "tmax_epsilon" => s.tmax_epsilon = finite(k, value)?,
         "debug_light_pdf_scale" => s.debug_light_pdf_scale = finite(k, value)?,
+        "all_features" => {
+            s.all_features = match value.trim() {
+                "true" => true,
+                "false" => false,
+                _ => return Err(format!("{k}: '{value}' is not true or false")),
+            }
+        }
         "camera_from" => camera.from = Some(vector(k, value)?),
         "camera_to" => camera.to = Some(vector(k, value)?),
         "camera_up" => camera.up = Some(vector(k, value)?),

@@ -114,6 +114,10 @@ pub struct RenderArgs {
     /// a planted bug that `--aov mis_audit` shows) [default: 1].
     #[arg(long)]
     pub debug_light_pdf_scale: Option<f32>,
+    /// Debugging switch: compile every scene feature into the shaders, not only those the scene
+    /// needs (what specialisation saves: `cargo xtask bench`).
+    #[arg(long)]
+    pub all_features: bool,
     /// Camera position x,y,z (overrides the scene's camera).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_from: Option<glam::Vec3>,
@@ -177,6 +181,7 @@ impl RenderArgs {
         put("camera_to", self.camera_to.map(v3));
         put("camera_up", self.camera_up.map(v3));
         put("vfov", self.vfov.map(|v| v.to_string()));
+        put("all_features", self.all_features.then(|| "true".to_string()));
         out
     }
 

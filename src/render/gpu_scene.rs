@@ -145,4 +145,37 @@ impl GpuScene {
             _light_ids: light_ids,
         })
     }
+
+    /// What the scene occupies on the device.
+    pub fn memory(&self) -> SceneMemory {
+        let mesh_bytes: u64 = self
+            ._meshes
+            .iter()
+            .map(|m| {
+                m.positions.size()
+                    + m.indices.size()
+                    + m.normals.as_ref().map_or(0, |n| n.size())
+                    + m.material_ids.size()
+            })
+            .sum::<u64>()
+            + self._light_ids.iter().flatten().map(|b| b.size()).sum::<u64>();
+        SceneMemory {
+            blas_bytes: self._blases.iter().map(|b| b.size_bytes()).sum(),
+            tlas_bytes: self.tlas.size_bytes() + self.instances.size(),
+            geometry_bytes: mesh_bytes,
+            light_bytes: self.lights.size() + self.light_alias.size(),
+        }
+    }
+}
+
+/// Bytes a scene occupies on the device (`GpuScene::memory`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize)]
+pub struct SceneMemory {
+    pub blas_bytes: u64,
+    /// The TLAS and the per-instance records.
+    pub tlas_bytes: u64,
+    /// Vertex, index, normal, material-id and light-id buffers.
+    pub geometry_bytes: u64,
+    /// The light list and its alias table.
+    pub light_bytes: u64,
 }

@@ -16,8 +16,9 @@ mod variants;
 
 pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
+pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
-pub use renderer::{PassReport, RenderError, RenderTotals, Renderer};
+pub use renderer::{PassReport, RenderError, RenderTotals, Renderer, TraceBackend, TraceKernel, TraceMeasurement};
 pub use settings::{
     Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, ShadowEnd, TriangleSampling,
 };

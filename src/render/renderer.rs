@@ -84,6 +84,64 @@ struct SharedScene {
     origin: glam::DVec3,
 }
 
+/// A trace-only kernel of the bench (see `shaders/lib/trace_bench.glsl`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TraceKernel {
+    /// One camera ray per sample.
+    Primary,
+    /// A camera ray, then cosine-distributed bounces up to `max_bounces`.
+    Incoherent,
+    /// A camera ray, then 4 shadow rays (terminate on first hit) to sampled light points.
+    Shadow,
+    /// The `mis` integrator's ray mix without shading: per vertex one shadow ray and one bounce.
+    MisMix,
+}
+
+impl TraceKernel {
+    pub const ALL: [TraceKernel; 4] =
+        [TraceKernel::Primary, TraceKernel::Incoherent, TraceKernel::Shadow, TraceKernel::MisMix];
+
+    fn define(self) -> &'static str {
+        match self {
+            TraceKernel::Primary => "TRACE_PRIMARY",
+            TraceKernel::Incoherent => "TRACE_INCOHERENT",
+            TraceKernel::Shadow => "TRACE_SHADOW",
+            TraceKernel::MisMix => "TRACE_MIS_MIX",
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            TraceKernel::Primary => "primary",
+            TraceKernel::Incoherent => "incoherent",
+            TraceKernel::Shadow => "shadow",
+            TraceKernel::MisMix => "mis-mix",
+        }
+    }
+}
+
+/// How a trace-only kernel traces: the ray-tracing pipeline, or ray queries in a compute shader.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum TraceBackend {
+    Pipeline,
+    Query,
+}
+
+/// What a trace-only launch did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TraceMeasurement {
+    pub rays: u64,
+    pub wall: Duration,
+    pub gpu: Option<Duration>,
+}
+
+impl TraceMeasurement {
+    /// Rays per second, by device time where there is one.
+    pub fn rays_per_second(&self) -> f64 {
+        self.rays as f64 / self.gpu.unwrap_or(self.wall).as_secs_f64().max(1e-12)
+    }
+}
+
 /// What one launch did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PassReport {
@@ -352,8 +410,9 @@ impl Renderer {
 
     /// The shader defines of `settings` on this scene.
     fn variant_key(&self, settings: &RenderSettings) -> VariantKey {
+        let features = if settings.all_features { ShaderFeatures::everything() } else { self.shared.features };
         let mut defines: Vec<(String, String)> =
-            self.shared.features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
+            features.enabled_defines().into_iter().map(|d| (d.to_string(), "1".to_string())).collect();
         defines.push((settings.integrator.define().to_string(), "1".to_string()));
         defines.extend(super::aov::defines(&settings.aovs));
         if settings.light_stats {
@@ -566,23 +625,9 @@ impl Renderer {
         };
         let pipeline = &self.pipelines[&self.variant_key(&self.settings)];
         let descriptors = &self.descriptors;
-        let timestamps = self.timestamps.as_ref();
-        let start = Instant::now();
-        self.device.submit_and_wait(|rec| {
-            if let Some(q) = timestamps {
-                rec.reset_queries(q);
-                rec.write_timestamp(q, 0);
-            }
-            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, rows);
-            if let Some(q) = timestamps {
-                rec.write_timestamp(q, 1);
-            }
+        let (wall, gpu) = Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
+            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, rows)
         })?;
-        let wall = start.elapsed();
-        let gpu = match timestamps {
-            Some(q) => q.seconds_between(0, 1)?.map(Duration::from_secs_f64),
-            None => None,
-        };
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
         let spp_completed = if rows == h && first_row == 0 {
@@ -613,6 +658,78 @@ impl Renderer {
             wall,
             gpu,
         }))
+    }
+
+    /// Submits `record` between two timestamps and waits: (wall time, device time if the queue
+    /// has timestamps).
+    fn timed(
+        device: &Device,
+        timestamps: Option<&TimestampQueries>,
+        record: impl FnOnce(&mut crate::vk::Recorder),
+    ) -> Result<(Duration, Option<Duration>), RenderError> {
+        let start = Instant::now();
+        device.submit_and_wait(|rec| {
+            if let Some(q) = timestamps {
+                rec.reset_queries(q);
+                rec.write_timestamp(q, 0);
+            }
+            record(rec);
+            if let Some(q) = timestamps {
+                rec.write_timestamp(q, 1);
+            }
+        })?;
+        let wall = start.elapsed();
+        let gpu = match timestamps {
+            Some(q) => q.seconds_between(0, 1)?.map(Duration::from_secs_f64),
+            None => None,
+        };
+        Ok((wall, gpu))
+    }
+
+    /// One launch of a trace-only kernel (`shaders/lib/trace_bench.glsl`) over the image,
+    /// `samples` per pixel, through the ray-tracing pipeline or ray queries: what the device's
+    /// traversal costs without shading (the bench's ceiling). Accumulation is left alone.
+    pub fn trace_benchmark(
+        &mut self,
+        kernel: TraceKernel,
+        backend: TraceBackend,
+        samples: u32,
+    ) -> Result<TraceMeasurement, RenderError> {
+        let mut defines = self.variant_key(&RenderSettings { aovs: Vec::new(), ..self.settings.clone() }).defines;
+        defines.retain(|(k, _)| k.starts_with("FEATURE_"));
+        defines.push((kernel.define().to_string(), "1".to_string()));
+        let (w, h) = (self.settings.width, self.settings.height);
+        let push = GpuPassConstants { first_sample: 0, sample_count: samples.max(1), ..Default::default() };
+        self.counters.write(&[GpuCounters::default()])?;
+        let (wall, gpu) = match backend {
+            TraceBackend::Pipeline => {
+                let key = VariantKey { raygen: "trace_bench.rgen.glsl", defines };
+                self.ensure_pipeline(&key)?;
+                let (pipeline, descriptors) = (&self.pipelines[&key], &self.descriptors);
+                Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
+                    rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h)
+                })?
+            }
+            TraceBackend::Query => {
+                if !self.device.info.ray_query {
+                    return Err(RenderError::Settings("this device has no VK_KHR_ray_query".into()));
+                }
+                let spirv = self.sources.compile("trace_bench.comp.glsl", crate::shaders::Stage::Compute, &defines)?;
+                let pipeline = crate::vk::ComputePipeline::new(&self.shared.layout, &spirv)?;
+                let descriptors = &self.descriptors;
+                Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
+                    rec.dispatch(&pipeline, descriptors, bytemuck::bytes_of(&push), [w.div_ceil(8), h.div_ceil(8), 1])
+                })?
+            }
+        };
+        let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
+        let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
+        Ok(TraceMeasurement { rays, wall, gpu })
+    }
+
+    /// Device memory of the scene: (BLAS, TLAS, geometry buffers, light tables) in bytes.
+    pub fn scene_memory(&self) -> super::gpu_scene::SceneMemory {
+        self.shared.gpu.memory()
     }
 
     /// The global index of the next sample pixel (x, y) will take.

@@ -101,6 +101,21 @@ pub struct ShaderFeatures {
 }
 
 impl ShaderFeatures {
+    /// Every feature (the `--all-features` debugging switch).
+    pub fn everything() -> ShaderFeatures {
+        ShaderFeatures {
+            mirror: true,
+            metal_rough: true,
+            vertex_normals: true,
+            environment_map: true,
+            environment: true,
+            emissive_triangles: true,
+            point_lights: true,
+            spot_lights: true,
+            directional_lights: true,
+        }
+    }
+
     /// The features `scene` needs (the rest is compiled out).
     pub fn of(scene: &Scene) -> ShaderFeatures {
         use crate::materials::MaterialKind;
@@ -193,6 +208,9 @@ pub struct RenderSettings {
     /// Per-light NEE statistics (selections, unoccluded shadow rays, contributions); needs
     /// float atomics (VK_EXT_shader_atomic_float), compiled in only when on.
     pub light_stats: bool,
+    /// Debugging switch (`--all-features`): compile every scene feature in, not only those the
+    /// scene needs — the bench measures what specialisation saves with it.
+    pub all_features: bool,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -275,6 +293,7 @@ impl Default for RenderSettings {
             aovs: Vec::new(),
             debug_light_pdf_scale: 1.0,
             light_stats: false,
+            all_features: false,
         }
     }
 }

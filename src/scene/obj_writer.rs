@@ -45,6 +45,11 @@ impl ObjWriter {
         let _ = writeln!(self.text, "\no {name}\nusemtl {material}");
     }
 
+    /// Switches the material of the faces that follow (`usemtl`) within the current object.
+    pub fn use_material(&mut self, material: &str) {
+        let _ = writeln!(self.text, "usemtl {material}");
+    }
+
     /// A planar quad p0 p1 p2 p3 (in order around it), wound so it faces `normal`.
     pub fn quad(&mut self, mut p: [P3; 4], normal: P3) {
         if dot(cross(sub(p[1], p[0]), sub(p[2], p[0])), normal) < 0.0 {

@@ -16,6 +16,11 @@ impl AccelerationStructure {
     pub fn device_address(&self) -> u64 {
         self.address
     }
+
+    /// Bytes of device memory the structure occupies.
+    pub fn size_bytes(&self) -> u64 {
+        self._storage.size()
+    }
 }
 
 impl Drop for AccelerationStructure {

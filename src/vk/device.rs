@@ -80,6 +80,9 @@ pub struct DeviceInfo {
     /// VK_EXT_shader_atomic_float's shaderBufferFloat32AtomicAdd is enabled (optional; the
     /// per-light statistics need it).
     pub float_atomic_add: bool,
+    /// VK_KHR_ray_query is enabled (optional; the bench's trace-only ceiling through compute
+    /// shaders needs it).
+    pub ray_query: bool,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
     /// Valid bits of timestamps on the queue (0: the queue cannot time work).
@@ -482,6 +485,18 @@ impl Device {
             }
             has && f.shader_buffer_float32_atomic_add == vk::TRUE
         };
+        // Optional: ray queries (compute shaders that trace), for the bench's ceiling.
+        // SAFETY: as above.
+        let ray_query = unsafe {
+            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
+            let has = exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::ray_query::NAME));
+            let mut f = vk::PhysicalDeviceRayQueryFeaturesKHR::default();
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
+            if has {
+                instance.get_physical_device_features2(physical, &mut f2);
+            }
+            has && f.ray_query == vk::TRUE
+        };
         let priorities = [1.0f32];
         let queue_info =
             [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
@@ -493,6 +508,10 @@ impl Device {
         if float_atomic_add {
             ext_ptrs.push(ash::ext::shader_atomic_float::NAME.as_ptr());
         }
+        if ray_query {
+            ext_ptrs.push(ash::khr::ray_query::NAME.as_ptr());
+        }
+        let mut frq = vk::PhysicalDeviceRayQueryFeaturesKHR::default().ray_query(true);
         let mut fatomic = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default()
             .shader_buffer_float32_atomic_add(float_atomic_add);
         let features = vk::PhysicalDeviceFeatures::default().shader_int64(true);
@@ -512,6 +531,7 @@ impl Device {
             .push_next(&mut frt);
         let device_info = if float_atomic_add { device_info.push_next(&mut fatomic) } else { device_info };
         let device_info = if present { device_info.push_next(&mut fdr) } else { device_info };
+        let device_info = if ray_query { device_info.push_next(&mut frq) } else { device_info };
         // SAFETY: every requested extension and feature was checked as supported; pointers
         // in `device_info` point into locals alive for the call.
         let raw = unsafe { instance.create_device(physical, &device_info, None) }?;
@@ -567,6 +587,7 @@ impl Device {
             max_ray_recursion_depth: rt_props.max_ray_recursion_depth,
             min_scratch_offset_alignment: as_props.min_acceleration_structure_scratch_offset_alignment,
             float_atomic_add,
+            ray_query,
             timestamp_period_ns: props.limits.timestamp_period,
             timestamp_valid_bits,
         };

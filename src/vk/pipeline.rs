@@ -36,10 +36,12 @@ pub enum PipelineKind {
 impl PipelineKind {
     fn stages(self) -> vk::ShaderStageFlags {
         match self {
+            // Compute too: the bench's ray-query kernels share the renderer's set.
             PipelineKind::RayTracing => {
                 vk::ShaderStageFlags::RAYGEN_KHR
                     | vk::ShaderStageFlags::MISS_KHR
                     | vk::ShaderStageFlags::CLOSEST_HIT_KHR
+                    | vk::ShaderStageFlags::COMPUTE
             }
             PipelineKind::Graphics => vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
             PipelineKind::Compute => vk::ShaderStageFlags::COMPUTE,

@@ -113,7 +113,7 @@ const SYSTEM_FONTS: &[&str] = &[
     "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
 ];
 
-fn register_system_font() -> Result<()> {
+pub(crate) fn register_system_font() -> Result<()> {
     let path = SYSTEM_FONTS
         .iter()
         .find(|p| Path::new(p).exists())

@@ -186,7 +186,7 @@ fn write_golden(root: &Path, case: &str, candidate: &Image, reference: &Estimate
 }
 
 pub fn rel_mse(a: &Image, reference: &Image) -> f64 {
-    crate::bench::rel_mse(a, reference)
+    neelab::stats::rel_mse(a, reference)
 }
 
 /// Mean NVIDIA FLIP error (LDR: sRGB of values clamped to [0, 1]) of `test` against `reference`.

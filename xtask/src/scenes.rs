@@ -240,6 +240,76 @@ fn grazing() -> Vec<(String, Content)> {
     ]
 }
 
+/// A thousand emissive triangles in one mesh, their powers over four decades, under a ceiling
+/// above a floor with two blocks (the bench's many-light scene).
+fn many_lights_1k() -> Vec<(String, Content)> {
+    let mut obj = ObjWriter::default();
+    floor(&mut obj, 2.0, "grey");
+    obj.object("blocks", "grey");
+    obj.rotated_box(-0.6, -0.2, [0.5, 0.8, 0.5], 15.0);
+    obj.rotated_box(0.7, 0.4, [0.6, 0.4, 0.6], -30.0);
+    let mut mtl = format!("{HEADER}newmtl grey\nKd 0.6 0.6 0.6\n");
+    obj.object("lights", "lamp0");
+    for k in 0..1000u32 {
+        let (i, j) = (k % 40, k / 40);
+        let (x, z) = (-1.9 + 3.8 * i as f64 / 39.0, -1.9 + 3.8 * j as f64 / 24.0);
+        // Emission 10^(−2 … 2), spread by a fixed hash so neighbours differ.
+        let h = neelab::sampling::rng::pcg_hash(k ^ 0x5bd1) as f64 / u32::MAX as f64;
+        let e = 10f64.powf(-2.0 + 4.0 * h);
+        let _ = write!(mtl, "newmtl lamp{k}\nKd 0 0 0\nKe {e:.6} {:.6} {:.6}\n", e * 0.85, e * 0.7);
+        obj.use_material(&format!("lamp{k}"));
+        let s = 0.035;
+        // Counter-clockwise seen from below: facing down.
+        obj.triangle([[x - s, 1.5, z - s], [x + s, 1.5, z - s], [x, 1.5, z + s]]);
+    }
+    vec![
+        text("scenes/many_lights_1k/many_lights_1k.obj", obj.finish(HEADER, "many_lights_1k.mtl")),
+        text("scenes/many_lights_1k/many_lights_1k.mtl", mtl),
+        text(
+            "scenes/many_lights_1k/many_lights_1k.toml",
+            toml(([0.0, 1.2, 3.6], [0.0, 0.4, 0.0], 50.0), &["many_lights_1k.obj"], ""),
+        ),
+    ]
+}
+
+/// A 2 × 2 emitter 1e-5 above a floor, the camera between them (the hard case of an emitter
+/// touching a surface: exactly ρ·Le = 0.5 everywhere).
+fn touching_light() -> Vec<(String, Content)> {
+    let mut obj = ObjWriter::precise();
+    floor(&mut obj, 1.0, "half");
+    obj.object("emitter", "lamp");
+    let h = 1e-5;
+    obj.quad([[-1.0, h, -1.0], [1.0, h, -1.0], [1.0, h, 1.0], [-1.0, h, 1.0]], [0.0, -1.0, 0.0]);
+    let mtl = format!("{HEADER}newmtl half\nKd 0.5 0.5 0.5\nnewmtl lamp\nKd 0 0 0\nKe 1 1 1\n");
+    let toml = format!(
+        "{HEADER}\n[camera]\nfrom = [0.3, 5e-6, -0.2]\nto = [0.3, 0.0, -0.2]\nup = [0.0, 0.0, -1.0]\nvfov = 20.0\n\n\
+         [render]\nwidth = 128\nheight = 128\nspp = 64\nmax_bounces = 6\nseed = 1\n\n[[mesh]]\npath = \"touching_light.obj\"\n"
+    );
+    vec![
+        text("scenes/touching_light/touching_light.obj", obj.finish(HEADER, "touching_light.mtl")),
+        text("scenes/touching_light/touching_light.mtl", mtl),
+        text("scenes/touching_light/touching_light.toml", toml),
+    ]
+}
+
+/// Two rooms split by a thin wall, a point light 5 mm from it (the hard case of a light next
+/// to a wall: the far room gets only indirect light, over the wall).
+fn divider() -> Vec<(String, Content)> {
+    let mut obj = ObjWriter::default();
+    floor(&mut obj, 3.0, "grey");
+    obj.object("wall", "grey");
+    obj.quad([[0.0, 0.0, -3.0], [0.0, 1.5, -3.0], [0.0, 1.5, 3.0], [0.0, 0.0, 3.0]], [-1.0, 0.0, 0.0]);
+    obj.object("back", "grey");
+    obj.quad([[-3.0, 0.0, -3.0], [3.0, 0.0, -3.0], [3.0, 3.0, -3.0], [-3.0, 3.0, -3.0]], [0.0, 0.0, 1.0]);
+    let mtl = format!("{HEADER}newmtl grey\nKd 0.7 0.7 0.7\n");
+    let light = "[[light]]\ntype = \"point\"\nposition = [-0.005, 0.8, 0.0]\nintensity = [6, 6, 6]\n";
+    vec![
+        text("scenes/divider/divider.obj", obj.finish(HEADER, "divider.mtl")),
+        text("scenes/divider/divider.mtl", mtl),
+        text("scenes/divider/divider.toml", toml(([0.0, 5.0, 5.0], [0.0, 0.0, -0.5], 55.0), &["divider.obj"], light)),
+    ]
+}
+
 pub fn golden_scenes() -> Result<Vec<(String, Content)>> {
     let mut all = punctual();
     all.extend(sun()?);
@@ -247,5 +317,8 @@ pub fn golden_scenes() -> Result<Vec<(String, Content)>> {
     all.extend(glossy());
     all.extend(many_lights());
     all.extend(grazing());
+    all.extend(many_lights_1k());
+    all.extend(touching_light());
+    all.extend(divider());
     Ok(all)
 }

@@ -1,0 +1,81 @@
+//! The bench's figure: relMSE against seconds, log-log, a curve per configuration.
+use super::analysis::Point;
+use super::Config;
+use anyhow::Result;
+use neelab::render::Integrator;
+use plotters::prelude::*;
+use std::path::Path;
+
+/// A distinct colour per configuration: hue by index, darker for `nee+bsdf` (biased on purpose).
+fn colour(k: usize, n: usize, integrator: Integrator) -> RGBColor {
+    let h = k as f64 / n.max(1) as f64;
+    let (r, g, b) = hsv(h, 0.75, if integrator == Integrator::NeeBsdf { 0.55 } else { 0.85 });
+    RGBColor((r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8)
+}
+
+fn hsv(h: f64, s: f64, v: f64) -> (f64, f64, f64) {
+    let i = (h * 6.0).floor();
+    let f = h * 6.0 - i;
+    let (p, q, t) = (v * (1.0 - s), v * (1.0 - f * s), v * (1.0 - (1.0 - f) * s));
+    match i as i32 % 6 {
+        0 => (v, t, p),
+        1 => (q, v, p),
+        2 => (p, v, t),
+        3 => (p, q, v),
+        4 => (t, p, v),
+        _ => (v, p, q),
+    }
+}
+
+pub fn convergence(path: &Path, scene: &str, runs: &[(Config, Vec<Point>, f64)]) -> Result<()> {
+    let e = |x: DrawingAreaErrorKind<_>| anyhow::anyhow!("{path:?}: {x:?}");
+    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
+    let pts = runs.iter().flat_map(|r| r.1.iter()).filter(|p| p.seconds > 0.0 && p.rel_mse > 0.0);
+    let (mut t0, mut t1, mut e0, mut e1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
+    for p in pts {
+        t0 = t0.min(p.seconds);
+        t1 = t1.max(p.seconds);
+        e0 = e0.min(p.rel_mse);
+        e1 = e1.max(p.rel_mse);
+    }
+    if !(t0 < t1 && e0 < e1) {
+        (t0, t1, e0, e1) = (1e-3, 1.0, 1e-4, 1.0);
+    }
+    let mut chart = ChartBuilder::on(&root)
+        .caption(format!("{scene}: relMSE against time"), ("sans-serif", 22))
+        .margin(14)
+        .x_label_area_size(48)
+        .y_label_area_size(72)
+        .build_cartesian_2d((t0 * 0.8..t1 * 1.25).log_scale(), (e0 * 0.7..e1 * 1.4).log_scale())
+        .map_err(e)?;
+    chart
+        .configure_mesh()
+        .x_desc("seconds (GPU)")
+        .y_desc("relMSE")
+        .x_label_formatter(&|x| format!("{x:.0e}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .draw()
+        .map_err(e)?;
+    for (k, (config, points, _)) in runs.iter().enumerate() {
+        let c = colour(k, runs.len(), config.integrator);
+        let line: Vec<(f64, f64)> =
+            points.iter().filter(|p| p.seconds > 0.0 && p.rel_mse > 0.0).map(|p| (p.seconds, p.rel_mse)).collect();
+        chart
+            .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+            .map_err(e)?
+            .label(config.label())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
+        chart.draw_series(line.into_iter().map(move |p| Circle::new(p, 3, c.filled()))).map_err(e)?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .label_font(("sans-serif", 12))
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .draw()
+        .map_err(e)?;
+    root.present().map_err(e)?;
+    Ok(())
+}
