@@ -139,7 +139,9 @@ gpu_struct! {
         pub pixel_offset: [u32; 2],
         /// PROBE variant: the first this many samples are recorded vertex by vertex.
         pub probe_detail_samples: u32,
-        pub _reserved: u32,
+        /// Pixels (width, rows) the launch covers: a compute dispatch rounds up to whole
+        /// 8×8 groups and skips the invocations past them (`--backend query`).
+        pub launch_size: [u32; 2],
     }
 }
 

@@ -111,6 +111,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         device: device.info.name.clone(),
         scene: scene.source.display().to_string(),
         integrator: settings.integrator.name().into(),
+        backend: renderer.trace_backend(&settings).name().into(),
         width: settings.width,
         height: settings.height,
         spp: totals.spp,

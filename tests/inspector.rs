@@ -44,13 +44,11 @@ fn step_until(i: &mut Inspector, what: &str, mut done: impl FnMut(&Inspector) ->
 fn variants_compile_in_the_background_and_failures_keep_the_last_good_pipeline() {
     let dir = tempfile::tempdir().unwrap();
     copy_shader_folder(dir.path());
-    let raygen = dir.path().join("raygen.rgen.glsl");
-    let text = std::fs::read_to_string(&raygen).unwrap().replacen(
-        "#version 460\n",
-        "#version 460\n#ifdef INTEGRATOR_NEE\n#error planted\n#endif\n",
-        1,
-    );
-    std::fs::write(&raygen, text).unwrap();
+    // Planted in the integrator's one source, which both backends compile.
+    let integrator = dir.path().join("lib/integrator.glsl");
+    let text =
+        format!("#ifdef INTEGRATOR_NEE\n#error planted\n#endif\n{}", std::fs::read_to_string(&integrator).unwrap());
+    std::fs::write(&integrator, text).unwrap();
     let mut i = inspector(settings(1 << 20), ShaderSources::from_dir(dir.path()).unwrap(), None);
     i.step(BUDGET).unwrap();
     assert!(i.a.totals().pixel_samples > 0);
@@ -83,17 +81,19 @@ fn an_edited_shader_folder_is_reloaded_live() {
     let lit = i.a.image().unwrap().mean();
     assert!(lit[1] > 0.01);
     // Edit the integrator: every path's radiance is multiplied by 0, so the box goes dark.
-    let miss = dir.path().join("raygen.rgen.glsl");
-    let text = std::fs::read_to_string(&miss).unwrap().replace("vec3 l = trace_path(", "vec3 l = 0.0 * trace_path(");
+    let integrator = dir.path().join("lib/integrator.glsl");
+    let original = std::fs::read_to_string(&integrator).unwrap();
+    let text = original.replace("vec3 l = trace_path(", "vec3 l = 0.0 * trace_path(");
+    assert_ne!(text, original, "the edit applies");
     // The watch compares modification times: make sure this edit gets a new one.
     std::thread::sleep(Duration::from_millis(20));
-    std::fs::write(&miss, text).unwrap();
+    std::fs::write(&integrator, text).unwrap();
     step_until(&mut i, "the reload", |i| i.message.as_deref() == Some("shaders reloaded"));
     step_until(&mut i, "a sample of every pixel with the new shaders", |i| i.a.totals().spp >= 1);
     assert_eq!(i.a.image().unwrap().mean(), [0.0; 3], "the edited shader renders black");
     // A broken edit keeps the last good shaders.
     std::thread::sleep(Duration::from_millis(20));
-    std::fs::write(&miss, "#version 460\nbroken\n").unwrap();
+    std::fs::write(&integrator, "broken\n").unwrap();
     step_until(&mut i, "the reload error", |i| i.error.is_some());
     let before = i.a.totals().pixel_samples;
     i.step(BUDGET).unwrap();

@@ -202,7 +202,8 @@ fn shaders_reload_from_a_folder() {
     );
     let scene = Scene::load(&toml).unwrap();
     let device = device();
-    let s = settings(4, 4, 1, 0);
+    // The pipeline backend: the miss shader is its own (ray queries call environment_radiance).
+    let s = RenderSettings { backend: neelab::render::Backend::Pipeline, ..settings(4, 4, 1, 0) };
     let mut r = Renderer::new(&device, &scene, s, ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
     r.render_pass().unwrap();
     assert_eq!(r.image().unwrap().pixels[0], [0.25, 0.5, 1.0]);
@@ -222,7 +223,7 @@ fn shaders_reload_from_a_folder() {
     r.render_pass().unwrap();
     assert_eq!(r.image().unwrap().pixels[0], [0.0, 1.0, 0.0], "the last good shaders stay in use");
     // A variant that does not compile leaves the renderer as it was.
-    std::fs::write(dir.path().join("raygen.rgen.glsl"), "#version 460\nbroken\n").unwrap();
+    std::fs::write(dir.path().join("lib/integrator.glsl"), "broken\n").unwrap();
     r.reload_shaders(ShaderSources::from_dir(dir.path()).unwrap()).unwrap_err();
     // …and the last good shaders serve variants compiled later (here: another integrator).
     r.set_settings(RenderSettings { integrator: Integrator::Bsdf, ..r.settings().clone() }).unwrap();
@@ -239,13 +240,11 @@ fn a_variant_that_fails_to_compile_leaves_the_renderer_as_it_was() {
     use neelab::shaders::ShaderSources;
     let dir = tempfile::tempdir().unwrap();
     copy_shader_folder(dir.path());
-    let raygen = dir.path().join("raygen.rgen.glsl");
-    let text = std::fs::read_to_string(&raygen).unwrap().replacen(
-        "#version 460\n",
-        "#version 460\n#ifdef INTEGRATOR_BSDF\n#error planted\n#endif\n",
-        1,
-    );
-    std::fs::write(&raygen, text).unwrap();
+    // Planted in the integrator's one source, which both backends compile.
+    let integrator = dir.path().join("lib/integrator.glsl");
+    let text =
+        format!("#ifdef INTEGRATOR_BSDF\n#error planted\n#endif\n{}", std::fs::read_to_string(&integrator).unwrap());
+    std::fs::write(&integrator, text).unwrap();
     let scene = Scene::load_default().unwrap();
     let device = device();
     let mut r =

@@ -1,7 +1,8 @@
 // The trace-only kernels of `cargo xtask bench` (the platform's ceiling): a path tracer's rays
 // without its shading, one kernel chosen by define, traced through the ray-tracing pipeline
-// (trace_bench.rgen.glsl) or ray queries (trace_bench.comp.glsl), which supply
-//   bool trace_closest(vec3 origin, vec3 direction, out PathPayload hit)
+// (trace_bench.rgen.glsl) or ray queries (trace_bench.comp.glsl): a backend,
+// lib/trace_pipeline.glsl or lib/trace_query.glsl, included first, supplies
+//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
 //   bool trace_unoccluded(vec3 origin, vec3 direction, float tmax)
 // Every ray is counted (counters.rays_traced_*). Per sample:
 //   TRACE_PRIMARY     one camera ray.
@@ -11,9 +12,6 @@
 //                     max_bounces, the path continued by the integrator's Russian roulette
 //                     on the surfaces' albedo: the ray mix of `mis` without its shading.
 // Needs common.glsl, rng, sampling, environment, lights.
-
-bool trace_closest(vec3 origin, vec3 direction, out PathPayload hit);
-bool trace_unoccluded(vec3 origin, vec3 direction, float tmax);
 
 vec3 trace_camera_direction(vec2 pixel_position) {
     vec2 ndc = pixel_position / vec2(frame.width, frame.height) * 2.0 - 1.0;
@@ -46,7 +44,7 @@ uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
     vec3 origin = frame.camera_origin;
     PathPayload hit;
     uint rays = 1u;
-    bool found = trace_closest(origin, direction, hit);
+    bool found = trace_closest(origin, direction, RAY_TMAX, hit);
 #if defined(TRACE_PRIMARY)
     return rays;
 #else
@@ -78,7 +76,7 @@ uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
         }
 #endif
         rays += 1u;
-        found = trace_closest(origin, direction, hit);
+        found = trace_closest(origin, direction, RAY_TMAX, hit);
 #endif
     }
     return rays;

@@ -7,7 +7,7 @@
 pub mod keys;
 
 use crate::lights::LightSamplerKind;
-use crate::render::{Integrator, OffsetMode, RenderOverrides, RenderSettings, ShadowEnd, TriangleSampling};
+use crate::render::{Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
 use crate::scene::{Camera, Scene};
 use clap::{Args, Parser, Subcommand};
@@ -118,6 +118,11 @@ pub struct RenderArgs {
     /// needs (what specialisation saves: `cargo xtask bench`).
     #[arg(long)]
     pub all_features: bool,
+    /// Trace path: pipeline (traceRayEXT, closest-hit and miss shaders) or query (ray queries
+    /// in a compute shader, the same integrator source); auto picks the faster measured on
+    /// the device's kind: query on lavapipe, pipeline on GPUs [default: auto].
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
     /// Camera position x,y,z (overrides the scene's camera).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_from: Option<glam::Vec3>,
@@ -182,6 +187,7 @@ impl RenderArgs {
         put("camera_up", self.camera_up.map(v3));
         put("vfov", self.vfov.map(|v| v.to_string()));
         put("all_features", self.all_features.then(|| "true".to_string()));
+        put("backend", self.backend.map(value_name));
         out
     }
 

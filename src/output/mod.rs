@@ -193,6 +193,9 @@ pub struct RenderStats {
     pub device: String,
     pub scene: String,
     pub integrator: String,
+    /// The trace path the render took (`--backend`, resolved): pipeline | query.
+    #[serde(default)]
+    pub backend: String,
     pub width: u32,
     pub height: u32,
     pub spp: u32,
@@ -212,12 +215,13 @@ pub struct RenderStats {
 impl RenderStats {
     pub fn summary_line(&self) -> String {
         format!(
-            "{} | {}×{} × {} spp | {} | setup {:.2} s, render {:.2} s | {:.3} M samples/s, {:.3} M rays/s | non-finite samples: {}",
+            "{} | {}×{} × {} spp | {} ({}) | setup {:.2} s, render {:.2} s | {:.3} M samples/s, {:.3} M rays/s | non-finite samples: {}",
             self.device,
             self.width,
             self.height,
             self.spp,
             self.integrator,
+            self.backend,
             self.setup_seconds,
             self.render_seconds,
             self.samples_per_second / 1e6,

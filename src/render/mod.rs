@@ -18,8 +18,9 @@ pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
 pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
-pub use renderer::{PassReport, RenderError, RenderTotals, Renderer, TraceBackend, TraceKernel, TraceMeasurement};
+pub use renderer::{PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
 pub use settings::{
-    Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, ShadowEnd, TriangleSampling,
+    Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, ShaderFeatures, ShadowEnd, TraceBackend,
+    TriangleSampling,
 };
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

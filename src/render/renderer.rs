@@ -1,9 +1,10 @@
 use super::aov::AovLayer;
 use super::gpu_scene::GpuScene;
 use super::probe::{Probe, ProbeRequest};
+use super::settings::TraceBackend;
 use super::settings::{OffsetMode, ShadowEnd, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
-use super::variants::{BuiltPipeline, PipelineBuild, VariantKey, RAYGEN, TWIN_RAYGEN};
+use super::variants::{BuiltPipeline, Kernel, PipelineBuild, VariantKey, QUERY_ENTRY, RAYGEN, TWIN_RAYGEN};
 use crate::gpu_types::{
     binding, GpuCounters, GpuFrameParams, GpuLightStats, GpuPassConstants, GpuProbeLightStats, GpuProbeSample,
     GpuProbeVertex, BINDINGS, NO_LIGHT, PROBE_MAX_SAMPLES, PROBE_MAX_VERTICES,
@@ -13,8 +14,7 @@ use crate::output::Image;
 use crate::scene::{Camera, Environment, Scene};
 use crate::shaders::{ShaderError, ShaderSources};
 use crate::vk::{
-    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation, RayTracingPipeline, TimestampQueries,
-    VkError,
+    Buffer, BufferUsage, DescriptorLayout, DescriptorSet, Device, MemoryLocation, TimestampQueries, VkError,
 };
 use std::collections::HashMap;
 use std::sync::Arc;
@@ -120,13 +120,6 @@ impl TraceKernel {
     }
 }
 
-/// How a trace-only kernel traces: the ray-tracing pipeline, or ray queries in a compute shader.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum TraceBackend {
-    Pipeline,
-    Query,
-}
-
 /// What a trace-only launch did.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TraceMeasurement {
@@ -170,7 +163,7 @@ pub struct Renderer {
     sources: ShaderSources,
     sources_generation: u64,
     descriptors: DescriptorSet,
-    pipelines: HashMap<VariantKey, Arc<RayTracingPipeline>>,
+    pipelines: HashMap<VariantKey, Arc<Kernel>>,
     frame_params: Buffer,
     accumulation: Buffer,
     aov_accumulation: Buffer,
@@ -234,7 +227,7 @@ impl Renderer {
         camera: Camera,
         settings: RenderSettings,
         sources: ShaderSources,
-        pipelines: HashMap<VariantKey, Arc<RayTracingPipeline>>,
+        pipelines: HashMap<VariantKey, Arc<Kernel>>,
     ) -> Result<Renderer, RenderError> {
         let host_buffer = |size: usize, name: &str| {
             Buffer::new(device, size as u64, BufferUsage::STORAGE_BUFFER, MemoryLocation::CpuToGpu, name)
@@ -334,6 +327,7 @@ impl Renderer {
         if s.light_stats && !device.info.float_atomic_add {
             return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
         }
+        s.backend.resolve(&device.info).map_err(RenderError::Settings)?;
         Ok(())
     }
 
@@ -408,6 +402,12 @@ impl Renderer {
         self.apply_settings()
     }
 
+    /// The trace path `settings` take on this device (checked by `check_device_support`
+    /// before any settings are taken).
+    pub fn trace_backend(&self, settings: &RenderSettings) -> TraceBackend {
+        settings.backend.resolve(&self.device.info).unwrap_or(TraceBackend::Pipeline)
+    }
+
     /// The shader defines of `settings` on this scene.
     fn variant_key(&self, settings: &RenderSettings) -> VariantKey {
         let features = if settings.all_features { ShaderFeatures::everything() } else { self.shared.features };
@@ -418,7 +418,9 @@ impl Renderer {
         if settings.light_stats {
             defines.push(("LIGHT_STATS".into(), "1".into()));
         }
-        VariantKey { raygen: RAYGEN, defines }
+        let backend = self.trace_backend(settings);
+        let entry = if backend == TraceBackend::Query { QUERY_ENTRY } else { RAYGEN };
+        VariantKey { entry, backend, defines }
     }
 
     /// The probe variant of the current settings: the integrator and scene features, no AOVs
@@ -561,7 +563,7 @@ impl Renderer {
     pub fn run_shader_twin(&mut self, routine: &str, parameter: u32, count: u32) -> Result<Vec<[f32; 8]>, RenderError> {
         let mut defines = self.variant_key(&self.settings).defines;
         defines.push((format!("TWIN_{routine}"), "1".into()));
-        let key = VariantKey { raygen: TWIN_RAYGEN, defines };
+        let key = VariantKey { entry: TWIN_RAYGEN, backend: TraceBackend::Pipeline, defines };
         self.ensure_pipeline(&key)?;
         // Launch i is (i mod width, i / width) of a 2D launch within the resolution limit.
         let mut s = self.settings.clone();
@@ -572,7 +574,7 @@ impl Renderer {
         let push = GpuPassConstants { first_sample: parameter, sample_count: 1, ..Default::default() };
         let pipeline = &self.pipelines[&key];
         let descriptors = &self.descriptors;
-        self.device.submit_and_wait(|rec| rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h))?;
+        self.device.submit_and_wait(|rec| pipeline.record_launch(rec, descriptors, &push, w, h))?;
         let mut out: Vec<[f32; 8]> = self.accumulation.read()?;
         out.truncate(count as usize);
         self.reset()?;
@@ -626,7 +628,7 @@ impl Renderer {
         let pipeline = &self.pipelines[&self.variant_key(&self.settings)];
         let descriptors = &self.descriptors;
         let (wall, gpu) = Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
-            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, rows)
+            pipeline.record_launch(rec, descriptors, &push, w, rows)
         })?;
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
@@ -700,28 +702,17 @@ impl Renderer {
         defines.push((kernel.define().to_string(), "1".to_string()));
         let (w, h) = (self.settings.width, self.settings.height);
         let push = GpuPassConstants { first_sample: 0, sample_count: samples.max(1), ..Default::default() };
+        if backend == TraceBackend::Query && !self.device.info.ray_query {
+            return Err(RenderError::Settings("this device has no VK_KHR_ray_query".into()));
+        }
+        let entry = if backend == TraceBackend::Query { "trace_bench.comp.glsl" } else { "trace_bench.rgen.glsl" };
+        let key = VariantKey { entry, backend, defines };
+        self.ensure_pipeline(&key)?;
         self.counters.write(&[GpuCounters::default()])?;
-        let (wall, gpu) = match backend {
-            TraceBackend::Pipeline => {
-                let key = VariantKey { raygen: "trace_bench.rgen.glsl", defines };
-                self.ensure_pipeline(&key)?;
-                let (pipeline, descriptors) = (&self.pipelines[&key], &self.descriptors);
-                Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
-                    rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), w, h)
-                })?
-            }
-            TraceBackend::Query => {
-                if !self.device.info.ray_query {
-                    return Err(RenderError::Settings("this device has no VK_KHR_ray_query".into()));
-                }
-                let spirv = self.sources.compile("trace_bench.comp.glsl", crate::shaders::Stage::Compute, &defines)?;
-                let pipeline = crate::vk::ComputePipeline::new(&self.shared.layout, &spirv)?;
-                let descriptors = &self.descriptors;
-                Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
-                    rec.dispatch(&pipeline, descriptors, bytemuck::bytes_of(&push), [w.div_ceil(8), h.div_ceil(8), 1])
-                })?
-            }
-        };
+        let (pipeline, descriptors) = (&self.pipelines[&key], &self.descriptors);
+        let (wall, gpu) = Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
+            pipeline.record_launch(rec, descriptors, &push, w, h)
+        })?;
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
         Ok(TraceMeasurement { rays, wall, gpu })
@@ -760,7 +751,7 @@ impl Renderer {
             sample_count: request.stat_samples,
             pixel_offset: [request.x, request.y],
             probe_detail_samples: request.detail_samples.min(PROBE_MAX_SAMPLES),
-            _reserved: 0,
+            launch_size: [1, 1],
         };
         let pipeline = &self.pipelines[&key];
         let (descriptors, samples, vertices, stats) =
@@ -769,7 +760,7 @@ impl Renderer {
             rec.fill_buffer(samples, 0);
             rec.fill_buffer(vertices, 0);
             rec.fill_buffer(stats, 0);
-            rec.trace_rays(pipeline, descriptors, bytemuck::bytes_of(&push), 1, 1);
+            pipeline.record_launch(rec, descriptors, &push, 1, 1);
         })?;
         let samples: Vec<GpuProbeSample> = self.probe_samples.read()?;
         let vertices: Vec<GpuProbeVertex> = self.probe_vertices.read()?;

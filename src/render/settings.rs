@@ -85,6 +85,55 @@ pub enum ShadowEnd {
     Relative,
 }
 
+/// Which trace path the integrator's rays take (`--backend`). Both run the same integrator
+/// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// The faster one measured on this kind of device (`cargo xtask bench`, "The platform's
+    /// ceiling"): `query` on a CPU device such as lavapipe where ray queries are supported,
+    /// `pipeline` on GPUs (not yet measured there: the pipeline is the path GPU drivers
+    /// optimise first). The default.
+    Auto,
+    /// The ray-tracing pipeline: traceRayEXT with closest-hit and miss shaders.
+    Pipeline,
+    /// Ray queries (VK_KHR_ray_query) in a compute shader.
+    Query,
+}
+
+/// The trace path a renderer uses: [`Backend`] resolved on a device.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TraceBackend {
+    Pipeline,
+    Query,
+}
+
+impl TraceBackend {
+    pub fn name(self) -> &'static str {
+        match self {
+            TraceBackend::Pipeline => "pipeline",
+            TraceBackend::Query => "query",
+        }
+    }
+}
+
+impl Backend {
+    /// The trace path on `device`, or why it cannot run there.
+    pub fn resolve(self, device: &crate::vk::DeviceInfo) -> Result<TraceBackend, String> {
+        match self {
+            Backend::Pipeline => Ok(TraceBackend::Pipeline),
+            Backend::Query if device.ray_query => Ok(TraceBackend::Query),
+            Backend::Query => Err(format!(
+                "--backend query needs VK_KHR_ray_query, which {} does not support (use --backend pipeline)",
+                device.name
+            )),
+            Backend::Auto if device.ray_query && device.is_cpu => Ok(TraceBackend::Query),
+            Backend::Auto => Ok(TraceBackend::Pipeline),
+        }
+    }
+}
+
 /// The shader features a scene needs; what is false is compiled out (`#define FEATURE_*`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct ShaderFeatures {
@@ -211,6 +260,8 @@ pub struct RenderSettings {
     /// Debugging switch (`--all-features`): compile every scene feature in, not only those the
     /// scene needs — the bench measures what specialisation saves with it.
     pub all_features: bool,
+    /// The trace path (`Backend`).
+    pub backend: Backend,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -294,6 +345,7 @@ impl Default for RenderSettings {
             debug_light_pdf_scale: 1.0,
             light_stats: false,
             all_features: false,
+            backend: Backend::Auto,
         }
     }
 }
@@ -301,6 +353,33 @@ impl Default for RenderSettings {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn auto_backend_takes_ray_queries_only_on_a_cpu_device_that_has_them() {
+        let info = |is_cpu: bool, ray_query: bool| crate::vk::DeviceInfo {
+            name: "test device".into(),
+            kind: String::new(),
+            is_cpu,
+            driver: String::new(),
+            api_version: String::new(),
+            shader_group_handle_size: 32,
+            shader_group_handle_alignment: 32,
+            shader_group_base_alignment: 64,
+            max_ray_recursion_depth: 1,
+            min_scratch_offset_alignment: 128,
+            float_atomic_add: false,
+            ray_query,
+            timestamp_period_ns: 1.0,
+            timestamp_valid_bits: 64,
+        };
+        assert_eq!(Backend::Auto.resolve(&info(true, true)), Ok(TraceBackend::Query));
+        assert_eq!(Backend::Auto.resolve(&info(true, false)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Auto.resolve(&info(false, true)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Pipeline.resolve(&info(true, true)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Query.resolve(&info(false, true)), Ok(TraceBackend::Query));
+        let error = Backend::Query.resolve(&info(true, false)).unwrap_err();
+        assert!(error.contains("VK_KHR_ray_query") && error.contains("test device"), "{error}");
+    }
 
     #[test]
     fn cli_overrides_file_overrides_defaults() {

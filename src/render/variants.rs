@@ -1,17 +1,51 @@
-//! Pipeline variants: what a ray-tracing pipeline is compiled from, and building one away
-//! from the renderer (on another thread), so the inspector keeps rendering with the old
-//! pipeline while a new variant compiles.
+//! Pipeline variants: what a ray-tracing pipeline (or, for `--backend query`, a ray-query
+//! compute pipeline) is compiled from, and building one away from the renderer (on another
+//! thread), so the inspector keeps rendering with the old pipeline while a new variant
+//! compiles.
 use super::renderer::RenderError;
+use super::settings::TraceBackend;
 use crate::shaders::{ShaderSources, Stage};
-use crate::vk::{DescriptorLayout, RayTracingPipeline, RayTracingShaders};
+use crate::vk::{ComputePipeline, DescriptorLayout, DescriptorSet, RayTracingPipeline, RayTracingShaders, Recorder};
 use std::sync::Arc;
 
-/// What a pipeline variant is compiled from: the raygen shader and the defines.
+/// What a pipeline variant is compiled from: the entry shader (a raygen shader for the
+/// pipeline backend, a compute shader for ray queries) and the defines.
 #[derive(Debug, Clone, PartialEq, Eq, Hash)]
 pub struct VariantKey {
-    pub(crate) raygen: &'static str,
+    pub(crate) entry: &'static str,
+    pub(crate) backend: TraceBackend,
     pub(crate) defines: Vec<(String, String)>,
 }
+
+/// A compiled variant: a ray-tracing pipeline or a ray-query compute pipeline, launched the
+/// same way over a block of pixels.
+pub enum Kernel {
+    Pipeline(RayTracingPipeline),
+    Query(ComputePipeline),
+}
+
+impl Kernel {
+    /// Records one launch over `width` × `rows` pixels (a compute dispatch rounds up to 8×8
+    /// groups; the shader skips the rest by `push.launch_size`).
+    pub(crate) fn record_launch(
+        &self,
+        rec: &mut Recorder,
+        set: &DescriptorSet,
+        push: &crate::gpu_types::GpuPassConstants,
+        width: u32,
+        rows: u32,
+    ) {
+        let push = crate::gpu_types::GpuPassConstants { launch_size: [width, rows], ..*push };
+        let bytes = bytemuck::bytes_of(&push);
+        match self {
+            Kernel::Pipeline(p) => rec.trace_rays(p, set, bytes, width, rows),
+            Kernel::Query(p) => rec.dispatch(p, set, bytes, [width.div_ceil(8), rows.div_ceil(8), 1]),
+        }
+    }
+}
+
+/// The compute shader of renders through ray queries.
+pub(crate) const QUERY_ENTRY: &str = "integrator.comp.glsl";
 
 impl VariantKey {
     /// The defines, as `NAME=VALUE` (for messages).
@@ -44,7 +78,7 @@ pub struct BuiltPipeline {
     pub(crate) sources: ShaderSources,
     pub(crate) generation: u64,
     pub(crate) reload: bool,
-    pub(crate) pipeline: Arc<RayTracingPipeline>,
+    pub(crate) pipeline: Arc<Kernel>,
 }
 
 impl PipelineBuild {
@@ -76,17 +110,21 @@ pub(crate) fn compile_variant(
     sources: &ShaderSources,
     layout: &Arc<DescriptorLayout>,
     key: &VariantKey,
-) -> Result<RayTracingPipeline, RenderError> {
+) -> Result<Kernel, RenderError> {
     let defines = &key.defines;
-    let raygen = sources.compile(key.raygen, Stage::RayGen, defines)?;
+    if key.backend == TraceBackend::Query {
+        let compute = sources.compile(key.entry, Stage::Compute, defines)?;
+        return Ok(Kernel::Query(ComputePipeline::new(layout, &compute)?));
+    }
+    let raygen = sources.compile(key.entry, Stage::RayGen, defines)?;
     let miss_path = sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
     let miss_shadow = sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
     let closest_hit = sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
     let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
-    Ok(RayTracingPipeline::new(
+    Ok(Kernel::Pipeline(RayTracingPipeline::new(
         layout,
         &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit },
-    )?)
+    )?))
 }
 
 #[cfg(test)]

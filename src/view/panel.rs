@@ -7,7 +7,7 @@ use crate::gpu_types::{DISPLAY_COMPARE_DIFFERENCE, DISPLAY_MAP_FALSE_COLOUR};
 use crate::lights::LightSamplerKind;
 use crate::output::viridis;
 use crate::render::probe::{Probe, ProbeVertex};
-use crate::render::{Aov, Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
+use crate::render::{Aov, Backend, Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
 use clap::ValueEnum;
 use egui::{Color32, RichText};
@@ -34,8 +34,9 @@ fn radio_enum<T: ValueEnum + PartialEq + Copy>(ui: &mut egui::Ui, value: &mut T)
     });
 }
 
-/// The controls of one configuration (A or B).
-fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str) {
+/// The controls of one configuration (A or B); the trace backend is offered only where the
+/// device has ray queries.
+fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query: bool) {
     egui::Grid::new(format!("settings-{salt}")).num_columns(2).striped(true).show(ui, |ui| {
         ui.label("integrator");
         egui::ComboBox::from_id_salt(format!("integrator-{salt}")).selected_text(s.integrator.name()).show_ui(
@@ -62,6 +63,11 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str) {
         ui.label("shadow ray end");
         radio_enum::<ShadowEnd>(ui, &mut s.shadow_end);
         ui.end_row();
+        if ray_query {
+            ui.label("trace backend");
+            radio_enum::<Backend>(ui, &mut s.backend);
+            ui.end_row();
+        }
         ui.label("shadow offset");
         ui.add(
             egui::Slider::new(&mut s.ray_offset, 1e-8..=1e-1)
@@ -173,7 +179,8 @@ fn compare_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
         }
     });
     ui.label(RichText::new("Settings B (its own seed, so A and B are independent):").strong());
-    settings_ui(ui, &mut insp.wanted_b, "b");
+    let ray_query = insp.a.device().info.ray_query;
+    settings_ui(ui, &mut insp.wanted_b, "b", ray_query);
 }
 
 fn rate(count: u64, time: Duration) -> String {
@@ -468,7 +475,8 @@ fn controls(ui: &mut egui::Ui, insp: &mut Inspector, actions: &mut Actions) {
     egui::CollapsingHeader::new(if insp.comparing() { "Settings A" } else { "Settings" }).default_open(true).show(
         ui,
         |ui| {
-            settings_ui(ui, &mut insp.wanted_a, "a");
+            let ray_query = insp.a.device().info.ray_query;
+            settings_ui(ui, &mut insp.wanted_a, "a", ray_query);
         },
     );
     egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view_ui(ui, insp));

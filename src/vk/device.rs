@@ -70,6 +70,8 @@ impl DeviceOptions {
 pub struct DeviceInfo {
     pub name: String,
     pub kind: String,
+    /// A CPU implementation (lavapipe): what `--backend auto` decides by.
+    pub is_cpu: bool,
     pub driver: String,
     pub api_version: String,
     pub shader_group_handle_size: u32,
@@ -80,8 +82,8 @@ pub struct DeviceInfo {
     /// VK_EXT_shader_atomic_float's shaderBufferFloat32AtomicAdd is enabled (optional; the
     /// per-light statistics need it).
     pub float_atomic_add: bool,
-    /// VK_KHR_ray_query is enabled (optional; the bench's trace-only ceiling through compute
-    /// shaders needs it).
+    /// VK_KHR_ray_query is enabled (optional; `--backend query` and the bench's ray-query
+    /// ceiling need it).
     pub ray_query: bool,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
@@ -574,6 +576,7 @@ impl Device {
         let info = DeviceInfo {
             name,
             kind: device_kind(props.device_type).0.into(),
+            is_cpu: props.device_type == vk::PhysicalDeviceType::CPU,
             driver: driver.trim().to_string(),
             api_version: format!(
                 "{}.{}.{}",

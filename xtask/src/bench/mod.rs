@@ -19,7 +19,7 @@ use analysis::{fit_slope, interpolate_log, tail_slope, time_to, verdict, Point, 
 use anyhow::{bail, Context, Result};
 use neelab::lights::LightSamplerKind;
 use neelab::output::{read_exr_channels, write_exr_layers, Image};
-use neelab::render::{Aov, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel, TriangleSampling};
+use neelab::render::{Aov, Backend, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel, TriangleSampling};
 use neelab::sampling::mis::MisHeuristic;
 use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
@@ -509,40 +509,48 @@ fn sustained_rays_per_second(
 }
 
 /// The platform's ceiling on this scene: each trace-only kernel through the pipeline and
-/// through ray queries, and the full `mis` integrator measured the same way (same launch
-/// sizing, best of three), so their ratio compares like with like.
+/// through ray queries, and the full `mis` integrator through each backend measured the same
+/// way (same launch sizing, best of three), so their ratios compare like with like.
 fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_seconds: f64) -> Result<Value> {
-    let mis_settings = RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, ..base.clone() };
-    let mut r = Renderer::new(device, scene, mis_settings, ShaderSources::default())?;
-    let height = r.settings().height;
-    let (mis_rays_per_second, mis_samples, mis_rays) = sustained_rays_per_second(min_seconds, |samples| {
-        let report = r.render_rows(height, samples)?.context("the bench render has no samples left")?;
-        Ok((report.rays, report.gpu.unwrap_or(report.wall).as_secs_f64()))
-    })?;
+    let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query]
+        .into_iter()
+        .filter(|b| *b == TraceBackend::Pipeline || device.info.ray_query)
+        .collect();
     let mut kernels = serde_json::Map::new();
-    for kernel in TraceKernel::ALL {
-        let mut backends = serde_json::Map::new();
-        for backend in [TraceBackend::Pipeline, TraceBackend::Query] {
-            if backend == TraceBackend::Query && !device.info.ray_query {
-                continue;
-            }
-            let (rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
+    let mut integrator = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for &backend in &backends {
+        let choice = if backend == TraceBackend::Query { Backend::Query } else { Backend::Pipeline };
+        let settings = RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, backend: choice, ..base.clone() };
+        let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
+        let height = r.settings().height;
+        let (rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
+            let report = r.render_rows(height, samples)?.context("the bench render has no samples left")?;
+            Ok((report.rays, report.gpu.unwrap_or(report.wall).as_secs_f64()))
+        })?;
+        integrator.insert(
+            backend.name().into(),
+            json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": rate }),
+        );
+        for kernel in TraceKernel::ALL {
+            let (kernel_rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
                 let m = r.trace_benchmark(kernel, backend, samples)?;
                 Ok((m.rays, m.gpu.unwrap_or(m.wall).as_secs_f64()))
             })?;
-            backends.insert(
-                if backend == TraceBackend::Pipeline { "pipeline" } else { "query" }.into(),
-                json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": rate }),
-            );
+            let entry = kernels.entry(kernel.name()).or_insert_with(|| json!({}));
+            entry[backend.name()] =
+                json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": kernel_rate });
+            if kernel == TraceKernel::MisMix && kernel_rate > 0.0 {
+                ratios.insert(backend.name().into(), json!(rate / kernel_rate));
+            }
         }
-        kernels.insert(kernel.name().into(), Value::Object(backends));
     }
-    let mix = kernels["mis-mix"]["pipeline"]["rays_per_second"].as_f64().unwrap_or(0.0);
+    let default = base.backend.resolve(&device.info).map_err(anyhow::Error::msg)?;
     Ok(json!({
         "kernels": kernels,
-        "mis": { "rays": mis_rays, "samples_per_pixel": mis_samples, "rays_per_second": mis_rays_per_second },
-        "mis_rays_per_second": mis_rays_per_second,
-        "mis_over_bare_trace": if mix > 0.0 { mis_rays_per_second / mix } else { 0.0 },
+        "mis": integrator,
+        "mis_over_bare_trace": ratios,
+        "default_backend": default.name(),
     }))
 }
 
@@ -727,14 +735,21 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
                     .as_f64()
                     .map_or("—".to_string(), |r| format!("{:.2}", r / 1e6))
             };
+            let m = |backend: &str| {
+                c["mis"][backend]["rays_per_second"].as_f64().map_or("—".to_string(), |r| format!("{:.2}", r / 1e6))
+            };
+            let q = |backend: &str| {
+                c["mis_over_bare_trace"][backend].as_f64().map_or("—".to_string(), |r| format!("{r:.2}"))
+            };
             let _ = writeln!(
                 md,
                 "\nCeiling (M rays/s, pipeline / ray query): primary {} / {}, incoherent {} / {}, shadow {} / {}, mis ray mix {} / {}. \
-                 The full `mis` integrator: {:.2} M rays/s = **{:.2}** of the bare trace with its ray mix.\n",
+                 The full `mis` integrator: {} / {} M rays/s = **{} / {}** of the bare trace with its ray mix \
+                 (device default backend: {}).\n",
                 k("primary", "pipeline"), k("primary", "query"), k("incoherent", "pipeline"), k("incoherent", "query"),
                 k("shadow", "pipeline"), k("shadow", "query"), k("mis-mix", "pipeline"), k("mis-mix", "query"),
-                c["mis_rays_per_second"].as_f64().unwrap_or(0.0) / 1e6,
-                c["mis_over_bare_trace"].as_f64().unwrap_or(0.0),
+                m("pipeline"), m("query"), q("pipeline"), q("query"),
+                c["default_backend"].as_str().unwrap_or("?"),
             );
         }
         headline.push(format!("| {name} | {} |", result.json["winner"].as_str().unwrap_or("").replace('|', "/")));
@@ -861,7 +876,13 @@ mod tests {
         for field in ["specialised_ms_per_spp", "all_features_ms_per_spp", "all_aovs_ms_per_spp"] {
             assert!(scene["feature_cost"][field].as_f64().unwrap() > 0.0, "{field}");
         }
-        assert!(scene["ceiling"]["kernels"]["mis-mix"]["pipeline"]["rays_per_second"].as_f64().unwrap() > 0.0);
+        let ceiling = &scene["ceiling"];
+        for kernel in ["primary", "incoherent", "shadow", "mis-mix"] {
+            assert!(ceiling["kernels"][kernel]["pipeline"]["rays_per_second"].as_f64().unwrap() > 0.0, "{kernel}");
+        }
+        assert!(ceiling["mis"]["pipeline"]["rays_per_second"].as_f64().unwrap() > 0.0);
+        assert!(ceiling["mis_over_bare_trace"]["pipeline"].as_f64().unwrap() > 0.0);
+        assert!(ceiling["default_backend"].is_string());
         // The reference is cached: a second run reads it.
         assert!(std::fs::read_dir(out.path().join("cache")).unwrap().count() == 1);
     }

@@ -1,0 +1,26 @@
+#version 460
+// The integrator (lib/integrator.glsl) through ray queries in a compute shader
+// (`--backend query`): the same source as raygen.rgen.glsl, the closest hit rebuilt by
+// lib/hit.glsl exactly as the closest-hit shader builds it.
+#define RAY_QUERY_KERNEL 1
+#include "common.glsl"
+#include "lib/rng.glsl"
+#include "lib/sampling.glsl"
+#include "lib/bsdf.glsl"
+#include "lib/environment.glsl"
+#include "lib/lights.glsl"
+#include "lib/mis.glsl"
+#include "lib/aov.glsl"
+#include "lib/probe.glsl"
+
+#include "lib/hit.glsl"
+#include "lib/trace_query.glsl"
+#include "lib/integrator.glsl"
+
+layout(local_size_x = 8, local_size_y = 8) in;
+
+void main() {
+    // The dispatch rounds up to whole 8×8 groups: skip the pixels past the launch.
+    if (any(greaterThanEqual(gl_GlobalInvocationID.xy, uvec2(pass.launch_size)))) return;
+    integrate_pixel(gl_GlobalInvocationID.xy + pass.pixel_offset);
+}

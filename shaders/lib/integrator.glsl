@@ -1,0 +1,347 @@
+// The integrator, written once for both trace backends (`--backend`): the entry point
+// includes a backend first (lib/trace_pipeline.glsl or lib/trace_query.glsl), which supplies
+//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
+//   bool trace_unoccluded(vec3 origin, vec3 direction, float tmax)
+// and the push constant `pass`; its main() calls integrate_pixel.
+//
+// Camera rays and the integrator. One launch = `pass.sample_count` samples per pixel,
+// accumulated into `accumulation` with Welford's method: per pixel [running mean of the
+// radiance, finite-sample count] and [M2 (sum of squared deviations), non-finite count].
+// Every contribution is also reported to the AOVs (lib/aov.glsl; compiled out when unused).
+//
+// Integrators (compile-time, one pipeline variant each):
+//   INTEGRATOR_BSDF      pure path tracing: emission counts only when a path hits an emitter
+//                        or escapes to the environment.
+//   INTEGRATOR_NEE       NEE at every non-delta vertex; emission found by BSDF rays is never
+//                        counted after the camera vertex (biased: misses mirrored lights).
+//   INTEGRATOR_NEE_BSDF  NEE plus all BSDF-found emission, unweighted: double counting, on
+//                        purpose, for debugging.
+//   INTEGRATOR_MIS       NEE and BSDF sampling combined by MIS (frame.mis_heuristic).
+#if defined(INTEGRATOR_NEE) || defined(INTEGRATOR_NEE_BSDF) || defined(INTEGRATOR_MIS)
+#define USE_NEE
+#endif
+
+float max3(vec3 v) { return max(v.x, max(v.y, v.z)); }
+
+vec3 camera_ray_direction(vec2 pixel_position) {
+    // Row 0 is the top of the image: +y in NDC goes down the image, so it is −up.
+    vec2 ndc = pixel_position / vec2(frame.width, frame.height) * 2.0 - 1.0;
+    vec3 d = frame.camera_forward
+           + ndc.x * frame.aspect * frame.tan_half_vfov * frame.camera_right
+           - ndc.y * frame.tan_half_vfov * frame.camera_up;
+    return normalize(d);
+}
+
+// Weight of emission found by a BSDF-sampled ray after the camera vertex. `light_pdf` is the
+// full density NEE would have picked that point or direction with (selection × solid angle).
+float bsdf_hit_weight(bool prev_delta, float prev_bsdf_pdf, float light_pdf) {
+#if defined(INTEGRATOR_BSDF) || defined(INTEGRATOR_NEE_BSDF)
+    return 1.0;
+#elif defined(INTEGRATOR_NEE)
+    return 0.0;
+#else
+    // A delta BSDF sample could not have been made by NEE: weight 1.
+    return prev_delta ? 1.0 : mis_weight(prev_bsdf_pdf, light_pdf);
+#endif
+}
+
+#ifdef USE_NEE
+#if defined(AOV_SHADOW_CLASS) || defined(PROBE)
+// What blocked an occluded shadow ray: a second, closest-hit ray along it finds the nearest
+// occluder.
+uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_instance, uint own_primitive,
+                              GpuLight l, vec3 light_point, float light_distance) {
+    PathPayload occluder;
+    if (!trace_closest(origin, direction, tmax, occluder)) return SHADOW_HIT_OCCLUDER; // cannot happen: the shadow ray hit something
+    if (occluder.instance == own_instance && occluder.primitive == own_primitive) return SHADOW_HIT_OWN_TRIANGLE;
+    if (l.kind == LIGHT_TRIANGLE && occluder.instance == l.instance && occluder.primitive == l.primitive) return SHADOW_HIT_LIGHT_TRIANGLE;
+    if (light_distance < RAY_TMAX && distance(occluder.position, light_point) <= 2.0 * frame.tmax_epsilon * light_distance)
+        return SHADOW_HIT_NEAR_LIGHT;
+    return SHADOW_HIT_OCCLUDER;
+}
+#endif
+
+// One NEE sample at a non-delta vertex after `scatterings` scattering events:
+// f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS. Returns the weighted contribution
+// (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
+vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPayload hit, vec3 ng,
+                     vec3 throughput, uint scatterings, inout Rng rng, inout uint rays) {
+    uint u_select = rng_next_bits(rng);
+    vec2 u_light = rng_next_2d(rng);
+    if (frame.light_count == 0u) return vec3(0.0);
+    float pmf;
+    uint index = light_select(u_select, pmf);
+    if (scatterings == 0u) aov_light_id(index);
+#ifdef LIGHT_STATS
+    atomicAdd(light_stats[index].selections, 1u);
+#endif
+    probe_nee_selected(index);
+    LightSample ls;
+    if (!(pmf > 0.0)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_NO_LIGHT);
+        return vec3(0.0);
+    }
+    if (!sample_light(index, hit.position, u_light, ls)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+        return vec3(0.0);
+    }
+    // The light must lie on the side of the surface the path arrived on.
+    if (dot(ls.wi, ng) <= 0.0) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BELOW_SURFACE);
+        return vec3(0.0);
+    }
+    vec3 wi_local = frame_to_local(shading, ls.wi);
+    vec3 f = bsdf_eval(material, wo_local, wi_local);
+    if (!(max3(f) > 0.0)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BSDF_ZERO);
+        return vec3(0.0);
+    }
+    float light_pdf = pmf * ls.pdf;
+    float bsdf_pdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
+
+    // --- MIS weight (delta lights cannot be hit by BSDF sampling: weight 1) ---
+#ifdef INTEGRATOR_MIS
+    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf);
+#else
+    float w = 1.0;
+#endif
+    // --- MIS audit: recompute both weights the way the BSDF-hit side would ---
+    float audit = -1.0;
+#ifdef AOV_MIS_AUDIT
+    if (!ls.is_delta) {
+        GpuLight l = lights[index];
+        float light_pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (l.kind == LIGHT_TRIANGLE
+            ? triangle_light_pdf_solid_angle(l, hit.position, hit.position + ls.wi * ls.distance)
+            : environment_pdf_solid_angle(ls.wi));
+        audit = abs(mis_weight(light_pdf, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
+    }
+#endif
+
+    // --- shadow ray: from the offset origin towards the light point (aimed from the origin,
+    // so the offset cannot carry it past the light). Exact end (default): a point or spot
+    // light at its distance, a triangle light's point pushed off the light towards the
+    // shading point by its error bound; relative: distance × (1 − tmax_epsilon). ---
+    vec3 origin = offset_ray_origin(hit.position, hit.position_error, ng);
+    vec3 shadow_dir = ls.wi;
+    float tmax = RAY_TMAX;
+    if (ls.distance < RAY_TMAX) {
+        vec3 target = ls.point;
+        if (frame.shadow_end == SHADOW_END_EXACT && lights[index].kind == LIGHT_TRIANGLE)
+            target = offset_ray_origin_error_bound(ls.point, ls.point_error, lights[index].normal);
+        vec3 to_light = target - origin;
+        float len = length(to_light);
+        shadow_dir = to_light / len;
+        tmax = frame.shadow_end == SHADOW_END_RELATIVE ? len * (1.0 - frame.tmax_epsilon) : len;
+    }
+    rays += 1u;
+    bool visible = trace_unoccluded(origin, shadow_dir, tmax);
+    aov_nee_event(w, audit, pmf, ls.pdf, visible);
+#ifdef PROBE
+    // The weight the BSDF-hit side gives this direction, from the pdfs it would use.
+    float probe_w_bsdf_side = 0.0;
+    if (!ls.is_delta) {
+        GpuLight pl = lights[index];
+        float pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (pl.kind == LIGHT_TRIANGLE
+            ? triangle_light_pdf_solid_angle(pl, hit.position, hit.position + ls.wi * ls.distance)
+            : environment_pdf_solid_angle(ls.wi));
+        probe_w_bsdf_side = bsdf_hit_weight(false, bsdf_pdf, pdf_other);
+    }
+#endif
+    if (!visible) {
+#if defined(AOV_SHADOW_CLASS) || defined(PROBE)
+        rays += 1u;
+        uint blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[index],
+                                                hit.position + ls.wi * ls.distance, ls.distance);
+        aov_shadow_class(blocker);
+#endif
+#ifdef PROBE
+        probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, false, blocker,
+                         vec3(0.0), vec3(0.0));
+#endif
+        return vec3(0.0);
+    }
+    vec3 unweighted = f * ls.radiance / light_pdf;
+    aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
+#ifdef PROBE
+    probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, true,
+                     SHADOW_HIT_OCCLUDER, throughput * w * unweighted, throughput * unweighted);
+#endif
+#ifdef LIGHT_STATS
+    const vec3 lum = vec3(0.2126, 0.7152, 0.0722);
+    atomicAdd(light_stats[index].unoccluded, 1u);
+    atomicAdd(light_stats[index].contribution, dot(lum, throughput * w * unweighted));
+    atomicAdd(light_stats[index].contribution_unweighted, dot(lum, throughput * unweighted));
+#endif
+    return w * unweighted;
+}
+#endif
+
+vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout Rng rng, inout uint rays) {
+    vec3 radiance = vec3(0.0);
+    vec3 throughput = vec3(1.0);
+    // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
+    vec3 prev_position = origin;
+    float prev_bsdf_pdf = 0.0;
+    bool prev_delta = true;
+    for (uint bounce = 0u;; ++bounce) {
+        PathPayload hit;
+        trace_closest(origin, direction, RAY_TMAX, hit);
+        rays += 1u;
+
+        // --- escaped: environment found by this ray ---
+        if (hit.hit == 0u) {
+            if (bounce == 0u && first_sample) aov_first_hit(pixel_index, false, vec3(0.0), vec3(0.0), 0.0, vec3(0.0), 0u, 0u);
+            float w = 1.0;
+            if (bounce > 0u) {
+                float light_pdf = 0.0;
+#if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
+                if (!prev_delta && frame.environment_light != NO_LIGHT)
+                    light_pdf = light_pmf(frame.environment_light) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+#endif
+                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+            }
+            vec3 contribution = throughput * hit.env_radiance;
+            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+#ifdef PROBE
+            probe_vertex(bounce, false, direction, NO_MATERIAL, throughput);
+            if (max3(hit.env_radiance) > 0.0) {
+                float pmf = 0.0, pdf = 0.0;
+                if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
+                    pmf = light_pmf(frame.environment_light);
+                    pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+                }
+                probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
+                                  w * contribution, contribution);
+            }
+#endif
+            radiance += w * contribution;
+            break;
+        }
+
+        GpuMaterial material = materials[hit.material];
+        vec3 wo = -direction;
+        bool front = dot(hit.geo_normal, wo) > 0.0;
+        vec3 ng = front ? hit.geo_normal : -hit.geo_normal;
+        vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
+        // A shading normal facing away from wo cannot shade this side: use the geometry.
+        if (dot(ns, wo) <= 0.0) ns = ng;
+        probe_vertex(bounce, true, hit.position, hit.material, throughput);
+        if (bounce == 0u && first_sample) {
+            vec3 albedo = material.kind == MATERIAL_MIRROR ? material.specular : material.base_color;
+            aov_first_hit(pixel_index, true, albedo, ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
+        }
+
+        // --- emitter hit: emission found by this ray (front side only) ---
+        if (front && max3(material.emission) > 0.0) {
+            float w = 1.0;
+            if (bounce > 0u) {
+                float light_pdf = 0.0;
+#if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
+                if (!prev_delta && hit.light != NO_LIGHT)
+                    light_pdf = light_pmf(hit.light) * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
+                              * frame.debug_light_pdf_scale;
+#endif
+                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+            }
+            vec3 contribution = throughput * material.emission;
+            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
+#ifdef PROBE
+            {
+                float pmf = 0.0, pdf = 0.0;
+                if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
+                    pmf = light_pmf(hit.light);
+                    pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
+                }
+                probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,
+                                  contribution);
+            }
+#endif
+            radiance += w * contribution;
+        }
+
+        // `bounce` scattering events happened so far.
+        if (bounce >= frame.max_bounces) break;
+
+        Frame shading = frame_from_normal(ns);
+        vec3 wo_local = frame_to_local(shading, wo);
+
+        // --- emitter sampling (NEE) ---
+#ifdef USE_NEE
+        if (material.kind != MATERIAL_MIRROR) {
+            radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, rng, rays);
+        }
+#endif
+
+        // --- BSDF sampling ---
+        float u_lobe = rng_next(rng);
+        vec2 u_dir = rng_next_2d(rng);
+        BsdfSample bs;
+        if (!bsdf_sample(material, wo_local, vec3(u_lobe, u_dir), bs)) break;
+        vec3 wi = frame_to_world(shading, bs.wi);
+        // Shading normals can send rays below the geometric surface: absorb them.
+        if (dot(wi, ng) <= 0.0) break;
+        throughput *= bs.weight;
+        prev_position = hit.position;
+        prev_bsdf_pdf = bs.pdf_solid_angle;
+        prev_delta = bs.is_delta;
+
+        // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
+        // component is below 1 can be cut, and it survives with exactly that probability, so
+        // survivors are never amplified above 1 and full-energy paths (albedo 1) go on. The
+        // random number is drawn either way: every path uses the same dimensions. ---
+        if (bounce + 1u >= frame.rr_start_bounce) {
+            float u_rr = rng_next(rng);
+            float q = max3(throughput);
+            if (q < 1.0) {
+                if (u_rr >= q) break;
+                throughput /= q;
+            }
+        }
+
+        origin = offset_ray_origin(hit.position, hit.position_error, ng);
+        direction = wi;
+    }
+    return radiance;
+}
+
+// Takes `pass.sample_count` samples of one pixel and accumulates them.
+void integrate_pixel(uvec2 pixel) {
+    uint pixel_index = pixel.y * frame.width + pixel.x;
+    vec4 mean_n = accumulation[2u * pixel_index];
+    vec4 m2_nonfinite = accumulation[2u * pixel_index + 1u];
+    vec3 mean = mean_n.rgb;
+    float n = mean_n.w;
+    vec3 m2 = m2_nonfinite.rgb;
+    uint nonfinite = 0u;
+    uint rays = 0u;
+    for (uint s = 0u; s < pass.sample_count; ++s) {
+        uint sample_index = pass.first_sample + s;
+        Rng rng = rng_new(pixel_index, sample_index, frame.seed);
+        aov_begin_sample();
+        probe_begin_sample(s, pass.probe_detail_samples);
+        vec2 jitter = rng_next_2d(rng);
+        vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
+        vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, rng, rays);
+        probe_end_sample(l);
+        // Non-finite samples are dropped and counted, never averaged in silently.
+        if (any(isnan(l)) || any(isinf(l))) {
+            nonfinite += 1u;
+        } else {
+            // Welford: stable mean and M2 however many samples accumulate.
+            n += 1.0;
+            vec3 delta = l - mean;
+            mean += delta / n;
+            m2 += delta * (l - mean);
+            aov_commit_sample(pixel_index);
+        }
+    }
+#ifndef PROBE
+    // (A probe only looks: it leaves accumulation and counters alone.)
+    accumulation[2u * pixel_index] = vec4(mean, n);
+    accumulation[2u * pixel_index + 1u] = vec4(m2, m2_nonfinite.w + float(nonfinite));
+    if (nonfinite > 0u) atomicAdd(counters.nonfinite_samples, nonfinite);
+    // 64-bit count: carry into the high word when the low word wraps.
+    uint before = atomicAdd(counters.rays_traced_low, rays);
+    if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
+#endif
+}

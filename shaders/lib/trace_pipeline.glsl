@@ -1,0 +1,21 @@
+// The pipeline trace backend: traceRayEXT with the closest-hit shader (closest_hit.rchit.glsl)
+// and the two miss shaders. Supplies trace_closest / trace_unoccluded and `pass` to the
+// integrator and the trace-only kernels.
+layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
+layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
+layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
+
+// The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
+bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {
+    traceRayEXT(tlas, gl_RayFlagsOpaqueEXT, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, tmax, PAYLOAD_PATH);
+    hit = payload;
+    return hit.hit != 0u;
+}
+
+// Whether nothing lies along the ray before tmax (terminates on the first hit).
+bool trace_unoccluded(vec3 origin, vec3 direction, float tmax) {
+    shadow_visible = 0u;
+    traceRayEXT(tlas, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsSkipClosestHitShaderEXT | gl_RayFlagsOpaqueEXT,
+                0xFF, 0, 0, MISS_SHADOW, origin, 0.0, direction, tmax, PAYLOAD_SHADOW);
+    return shadow_visible != 0u;
+}
