@@ -5,6 +5,7 @@
 #define RAY_QUERY_KERNEL 1
 #include "common.glsl"
 #include "lib/rng.glsl"
+#include "lib/sampler.glsl"
 #include "lib/sampling.glsl"
 #include "lib/bsdf.glsl"
 #include "lib/environment.glsl"

@@ -3,6 +3,7 @@
 // closest-hit and miss shaders. `--backend query` runs the same source as integrator.comp.glsl.
 #include "common.glsl"
 #include "lib/rng.glsl"
+#include "lib/sampler.glsl"
 #include "lib/sampling.glsl"
 #include "lib/bsdf.glsl"
 #include "lib/environment.glsl"

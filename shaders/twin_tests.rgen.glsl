@@ -6,6 +6,7 @@
 // tests/shader_twins.rs compares the results with src/sampling, src/materials, src/lights.
 #include "common.glsl"
 #include "lib/rng.glsl"
+#include "lib/sampler.glsl"
 #include "lib/sampling.glsl"
 #include "lib/bsdf.glsl"
 #include "lib/environment.glsl"
@@ -60,6 +61,23 @@ void main() {
     float pmf;
     uint k = light_select(rng_next_bits(rng), pmf);
     a = vec4(float(k), pmf, light_pmf(k), 0.0);
+#elif defined(TWIN_SAMPLER) || defined(TWIN_SAMPLER_DIRECTION)
+    // Sample i of pixel `pass.first_sample` under frame.sampler_kind: the camera jitter, then
+    // bounce 3's draws in the integrator's order (32 light-selection bits in two exact halves).
+    PathSampler ps = path_sampler_new(pass.first_sample, i, frame.seed);
+    vec2 jitter = sampler_camera(ps);
+    sampler_start_bounce(ps, 3u);
+    uint bits = sampler_bits(ps, SAMPLER_SLOT_LIGHT_SELECT);
+    vec2 light = sampler_2d(ps, SAMPLER_SLOT_LIGHT_POINT);
+    float lobe = sampler_1d(ps, SAMPLER_SLOT_LOBE);
+    vec2 dir = sampler_2d(ps, SAMPLER_SLOT_DIRECTION);
+    float rr = sampler_1d(ps, SAMPLER_SLOT_ROULETTE);
+#if defined(TWIN_SAMPLER)
+    a = vec4(jitter, float(bits >> 16u), float(bits & 0xffffu));
+    b = vec4(light, lobe, rr);
+#else
+    a = vec4(dir, 0.0, 0.0);
+#endif
 #elif defined(TWIN_MIS)
     // Weights of the two strategies for a light-sampled direction: must sum to 1.
     float p_light = 0.1 + 10.0 * u.x, p_bsdf = 0.1 + 10.0 * u.y;

@@ -125,6 +125,10 @@ gpu_struct! {
         pub debug_light_pdf_scale: f32,
         /// `SHADOW_END_*`: where shadow rays towards a light point end.
         pub shadow_end: u32,
+        /// `SAMPLER_*`: the path's random numbers (`--sampler`).
+        pub sampler_kind: u32,
+        /// Keeps the size a multiple of the 8-byte alignment (no implicit padding).
+        pub _padding: u32,
     }
 }
 
@@ -446,6 +450,15 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("OFFSET_MODE_ERROR_BOUND", 2),
     ("SHADOW_END_EXACT", 0),
     ("SHADOW_END_RELATIVE", 1),
+    ("SAMPLER_INDEPENDENT", 0),
+    ("SAMPLER_SOBOL", 1),
+    ("SAMPLER_DIMENSIONS_PER_BOUNCE", crate::sampling::sobol::DIMENSIONS_PER_BOUNCE),
+    ("SAMPLER_CAMERA_DIMENSION", crate::sampling::sobol::CAMERA_DIMENSION),
+    ("SAMPLER_SLOT_LIGHT_SELECT", crate::sampling::sobol::Slot::LightSelect as u32),
+    ("SAMPLER_SLOT_LIGHT_POINT", crate::sampling::sobol::Slot::LightPoint as u32),
+    ("SAMPLER_SLOT_LOBE", crate::sampling::sobol::Slot::Lobe as u32),
+    ("SAMPLER_SLOT_DIRECTION", crate::sampling::sobol::Slot::Direction as u32),
+    ("SAMPLER_SLOT_ROULETTE", crate::sampling::sobol::Slot::Roulette as u32),
     ("PROBE_MAX_SAMPLES", PROBE_MAX_SAMPLES),
     ("PROBE_MAX_VERTICES", PROBE_MAX_VERTICES),
     ("PROBE_SURFACE", PROBE_SURFACE),

@@ -18,6 +18,7 @@ use std::path::PathBuf;
 const EMBEDDED: &[(&str, &str)] = &[
     ("common.glsl", include_str!("../shaders/common.glsl")),
     ("lib/rng.glsl", include_str!("../shaders/lib/rng.glsl")),
+    ("lib/sampler.glsl", include_str!("../shaders/lib/sampler.glsl")),
     ("lib/sampling.glsl", include_str!("../shaders/lib/sampling.glsl")),
     ("lib/bsdf.glsl", include_str!("../shaders/lib/bsdf.glsl")),
     ("lib/environment.glsl", include_str!("../shaders/lib/environment.glsl")),
@@ -225,36 +226,34 @@ mod tests {
         }
     }
 
-    /// Scene specialisation is real: the raygen of a diffuse-only scene with one kind of light
-    /// is smaller SPIR-V than one with every feature, and AOVs add code only when asked for.
+    /// Scene specialisation is real: every feature define, added alone to the integrator of a
+    /// diffuse-only scene with triangle lights (the ray-query entry, which holds the closest-hit
+    /// code too), adds SPIR-V (so a scene without it does not pay
+    /// for it), and AOVs add code only when asked for.
     #[test]
     fn feature_defines_change_the_spirv() {
         let sources = ShaderSources::default();
         let d = |names: &[&str]| names.iter().map(|n| (n.to_string(), "1".to_string())).collect::<Vec<_>>();
         let minimal = d(&["FEATURE_EMISSIVE_TRIANGLES", "INTEGRATOR_MIS"]);
-        let all = d(&[
+        let small = sources.compile("integrator.comp.glsl", Stage::Compute, &minimal).unwrap();
+        for feature in [
             "FEATURE_MIRROR",
             "FEATURE_METAL_ROUGH",
             "FEATURE_VERTEX_NORMALS",
             "FEATURE_ENV_MAP",
             "FEATURE_ENVIRONMENT",
-            "FEATURE_EMISSIVE_TRIANGLES",
             "FEATURE_POINT_LIGHTS",
             "FEATURE_SPOT_LIGHTS",
             "FEATURE_DIRECTIONAL_LIGHTS",
-            "INTEGRATOR_MIS",
-        ]);
-        let small = sources.compile("raygen.rgen.glsl", Stage::RayGen, &minimal).unwrap();
-        let big = sources.compile("raygen.rgen.glsl", Stage::RayGen, &all).unwrap();
-        assert!(
-            small.len() * 5 < big.len() * 4,
-            "specialised {} words vs {} with every feature",
-            small.len(),
-            big.len()
-        );
+        ] {
+            let mut with = minimal.clone();
+            with.push((feature.to_string(), "1".to_string()));
+            let size = sources.compile("integrator.comp.glsl", Stage::Compute, &with).unwrap().len();
+            assert!(size > small.len(), "{feature}: {size} words, {} without it", small.len());
+        }
         let mut with_aov = minimal.clone();
         with_aov.extend([("AOV_NEE".to_string(), "0".to_string()), ("AOV_COUNT".to_string(), "1".to_string())]);
-        assert!(sources.compile("raygen.rgen.glsl", Stage::RayGen, &with_aov).unwrap().len() > small.len());
+        assert!(sources.compile("integrator.comp.glsl", Stage::Compute, &with_aov).unwrap().len() > small.len());
     }
 
     #[test]

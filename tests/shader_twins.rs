@@ -270,3 +270,34 @@ fn light_selection_and_mis_match_their_cpu_twins() {
     let s = RenderSettings { triangle_sampling: TriangleSampling::SolidAngle, ..f.renderer.settings().clone() };
     f.renderer.set_settings(s).unwrap();
 }
+
+/// The path sampler on the device draws exactly what its CPU twin draws, for both samplers,
+/// several pixels and the first 512 samples.
+#[test]
+fn the_path_sampler_matches_its_cpu_twin() {
+    use neelab::sampling::sobol::{PathSampler, SamplerKind, Slot};
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    for kind in [SamplerKind::Independent, SamplerKind::Sobol] {
+        let s = RenderSettings { sampler: kind, ..f.renderer.settings().clone() };
+        f.renderer.set_settings(s).unwrap();
+        for pixel in [0u32, 5, 4097] {
+            let draws = f.renderer.run_shader_twin("SAMPLER", pixel, 512).unwrap();
+            let directions = f.renderer.run_shader_twin("SAMPLER_DIRECTION", pixel, 512).unwrap();
+            for (i, (o, d)) in draws.iter().zip(&directions).enumerate() {
+                let mut p = PathSampler::new(kind, pixel, i as u32, SEED);
+                let jitter = p.camera();
+                p.start_bounce(3);
+                let bits = p.bits(Slot::LightSelect);
+                let light = p.uniform_2d(Slot::LightPoint);
+                let lobe = p.uniform_1d(Slot::Lobe);
+                let direction = p.uniform_2d(Slot::Direction);
+                let rr = p.uniform_1d(Slot::Roulette);
+                let expected =
+                    [jitter[0], jitter[1], (bits >> 16) as f32, (bits & 0xffff) as f32, light[0], light[1], lobe, rr];
+                assert_eq!(*o, expected, "{kind:?} pixel {pixel} sample {i}");
+                assert_eq!([d[0], d[1]], direction, "{kind:?} pixel {pixel} sample {i}: direction");
+            }
+        }
+    }
+}

@@ -65,9 +65,9 @@ uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_
 // f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS. Returns the weighted contribution
 // (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
 vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPayload hit, vec3 ng,
-                     vec3 throughput, uint scatterings, inout Rng rng, inout uint rays) {
-    uint u_select = rng_next_bits(rng);
-    vec2 u_light = rng_next_2d(rng);
+                     vec3 throughput, uint scatterings, inout PathSampler path_sampler, inout uint rays) {
+    uint u_select = sampler_bits(path_sampler, SAMPLER_SLOT_LIGHT_SELECT);
+    vec2 u_light = sampler_2d(path_sampler, SAMPLER_SLOT_LIGHT_POINT);
     if (frame.light_count == 0u) return vec3(0.0);
     float pmf;
     uint index = light_select(u_select, pmf);
@@ -176,7 +176,8 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
 }
 #endif
 
-vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout Rng rng, inout uint rays) {
+vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
+                inout uint rays) {
     vec3 radiance = vec3(0.0);
     vec3 throughput = vec3(1.0);
     // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
@@ -187,6 +188,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         PathPayload hit;
         trace_closest(origin, direction, RAY_TMAX, hit);
         rays += 1u;
+        sampler_start_bounce(path_sampler, bounce);
 
         // --- escaped: environment found by this ray ---
         if (hit.hit == 0u) {
@@ -268,13 +270,13 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         // --- emitter sampling (NEE) ---
 #ifdef USE_NEE
         if (material.kind != MATERIAL_MIRROR) {
-            radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, rng, rays);
+            radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, path_sampler, rays);
         }
 #endif
 
         // --- BSDF sampling ---
-        float u_lobe = rng_next(rng);
-        vec2 u_dir = rng_next_2d(rng);
+        float u_lobe = sampler_1d(path_sampler, SAMPLER_SLOT_LOBE);
+        vec2 u_dir = sampler_2d(path_sampler, SAMPLER_SLOT_DIRECTION);
         BsdfSample bs;
         if (!bsdf_sample(material, wo_local, vec3(u_lobe, u_dir), bs)) break;
         vec3 wi = frame_to_world(shading, bs.wi);
@@ -290,7 +292,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         // survivors are never amplified above 1 and full-energy paths (albedo 1) go on. The
         // random number is drawn either way: every path uses the same dimensions. ---
         if (bounce + 1u >= frame.rr_start_bounce) {
-            float u_rr = rng_next(rng);
+            float u_rr = sampler_1d(path_sampler, SAMPLER_SLOT_ROULETTE);
             float q = max3(throughput);
             if (q < 1.0) {
                 if (u_rr >= q) break;
@@ -316,12 +318,12 @@ void integrate_pixel(uvec2 pixel) {
     uint rays = 0u;
     for (uint s = 0u; s < pass.sample_count; ++s) {
         uint sample_index = pass.first_sample + s;
-        Rng rng = rng_new(pixel_index, sample_index, frame.seed);
+        PathSampler path_sampler = path_sampler_new(pixel_index, sample_index, frame.seed);
         aov_begin_sample();
         probe_begin_sample(s, pass.probe_detail_samples);
-        vec2 jitter = rng_next_2d(rng);
+        vec2 jitter = sampler_camera(path_sampler);
         vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
-        vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, rng, rays);
+        vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, path_sampler, rays);
         probe_end_sample(l);
         // Non-finite samples are dropped and counted, never averaged in silently.
         if (any(isnan(l)) || any(isinf(l))) {

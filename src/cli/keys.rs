@@ -8,11 +8,13 @@
 //! `light_sampler` (uniform | power), `triangle_sampling` (area | solid-angle),
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
-//! `rr_start`, `debug_light_pdf_scale`, `backend` (auto | pipeline | query), `all_features`,
+//! `rr_start`, `debug_light_pdf_scale`, `backend` (auto | pipeline | query),
+//! `sampler` (independent | sobol), `all_features`,
 //! `camera_from`, `camera_to`, `camera_up` (x,y,z), `vfov` (degrees).
 use crate::lights::LightSamplerKind;
 use crate::render::{Backend, Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
 use crate::sampling::mis::MisHeuristic;
+use crate::sampling::sobol::SamplerKind;
 use crate::scene::Camera;
 use clap::ValueEnum;
 use glam::Vec3;
@@ -38,6 +40,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("debug_light_pdf_scale", "planted MIS bug: the BSDF-hit side uses S × the light pdf (1 = correct)"),
     ("all_features", "debugging: compile every scene feature in (true | false)"),
     ("backend", "auto | pipeline | query (ray queries in a compute shader)"),
+    ("sampler", "independent | sobol (Owen-scrambled Sobol)"),
     ("camera_from", "x,y,z"),
     ("camera_to", "x,y,z"),
     ("camera_up", "x,y,z"),
@@ -133,6 +136,7 @@ pub fn apply_render_key(
         "offset_mode" => s.offset_mode = choice::<OffsetMode>(k, value)?,
         "shadow_end" => s.shadow_end = choice::<ShadowEnd>(k, value)?,
         "backend" => s.backend = choice::<Backend>(k, value)?,
+        "sampler" => s.sampler = choice::<SamplerKind>(k, value)?,
         "shadow_offset" => s.ray_offset = finite(k, value)?,
         "tmax_epsilon" => s.tmax_epsilon = finite(k, value)?,
         "debug_light_pdf_scale" => s.debug_light_pdf_scale = finite(k, value)?,
@@ -182,6 +186,7 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("rr_start", s.rr_start_bounce.to_string()),
         ("debug_light_pdf_scale", format!("{:?}", s.debug_light_pdf_scale)),
         ("backend", value_name(s.backend)),
+        ("sampler", value_name(s.sampler)),
         ("camera_from", v(camera.from)),
         ("camera_to", v(camera.to)),
         ("camera_up", v(camera.up)),
@@ -216,7 +221,7 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
             "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end"
-            | "backend" => {
+            | "backend" | "sampler" => {
                 format!("\"{value}\"")
             }
             "camera_from" | "camera_to" | "camera_up" => format!("[{}]", value.replace(',', ", ")),

@@ -123,6 +123,10 @@ pub struct RenderArgs {
     /// the device's kind: query on lavapipe, pipeline on GPUs [default: auto].
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
+    /// The path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled
+    /// Sobol, padded per dimension; README "Samplers") [default: sobol].
+    #[arg(long, value_enum)]
+    pub sampler: Option<crate::sampling::sobol::SamplerKind>,
     /// Camera position x,y,z (overrides the scene's camera).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_from: Option<glam::Vec3>,
@@ -188,6 +192,7 @@ impl RenderArgs {
         put("vfov", self.vfov.map(|v| v.to_string()));
         put("all_features", self.all_features.then(|| "true".to_string()));
         put("backend", self.backend.map(value_name));
+        put("sampler", self.sampler.map(value_name));
         out
     }
 

@@ -554,6 +554,8 @@ impl Renderer {
                 ShadowEnd::Exact => 0,
                 ShadowEnd::Relative => 1,
             },
+            sampler_kind: s.sampler.gpu_value(),
+            _padding: 0,
         }
     }
 

@@ -262,6 +262,8 @@ pub struct RenderSettings {
     pub all_features: bool,
     /// The trace path (`Backend`).
     pub backend: Backend,
+    /// The path's random numbers (`--sampler`; README "Samplers").
+    pub sampler: crate::sampling::sobol::SamplerKind,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -346,6 +348,7 @@ impl Default for RenderSettings {
             light_stats: false,
             all_features: false,
             backend: Backend::Auto,
+            sampler: crate::sampling::sobol::SamplerKind::Sobol,
         }
     }
 }

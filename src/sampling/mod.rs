@@ -1,4 +1,5 @@
-//! Sampling routines: the CPU twins of `shaders/lib/rng.glsl` and `shaders/lib/sampling.glsl`.
+//! Sampling routines: the CPU twins of `shaders/lib/rng.glsl`, `shaders/lib/sampler.glsl` and
+//! `shaders/lib/sampling.glsl`.
 //!
 //! Every technique is a pair (or triple): `sample_*` returns the value *and* its pdf, next to
 //! `pdf_*` that evaluates the same pdf for a given value (and `invert_*` where it exists).
@@ -11,5 +12,6 @@ pub mod chi2;
 pub mod frame;
 pub mod mis;
 pub mod rng;
+pub mod sobol;
 pub mod spherical_triangle;
 pub mod warp;

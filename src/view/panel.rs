@@ -63,6 +63,9 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
         ui.label("shadow ray end");
         radio_enum::<ShadowEnd>(ui, &mut s.shadow_end);
         ui.end_row();
+        ui.label("sampler");
+        radio_enum::<crate::sampling::sobol::SamplerKind>(ui, &mut s.sampler);
+        ui.end_row();
         if ray_query {
             ui.label("trace backend");
             radio_enum::<Backend>(ui, &mut s.backend);

@@ -18,12 +18,19 @@
 //! The report (`target/golden/report.md`) also gives relMSE and NVIDIA FLIP (LDR, sRGB of the
 //! clamped values) against the reference. A failing case also writes its candidate, the
 //! reference, a difference image and a −log10(p) image of the blocks to `target/golden/<case>/`.
+//! 3. The other sampler (`--sampler`: Sobol when the default is independent and vice versa):
+//!    the same case rendered with it must pass the same statistical test against the same
+//!    reference (both samplers are unbiased; the Šidák family counts both checks of every
+//!    case). Its pixels are independent across the image, and the per-pixel sample variance
+//!    of QMC samples is the spread of the samples, not the (smaller) variance of their mean,
+//!    so the test is conservative for it.
 //! Exit code 1 when any case fails. `--bless` renders new goldens and says what changed.
 use anyhow::{bail, Context, Result};
 use neelab::lights::LightSamplerKind;
 use neelab::output::{read_exr_channels, write_exr, write_exr_layers, write_false_colour_png, Image};
 use neelab::render::{Aov, AovLayer, Integrator, RenderSettings, Renderer, TriangleSampling};
 use neelab::sampling::mis::MisHeuristic;
+use neelab::sampling::sobol::SamplerKind;
 use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
 use neelab::stats::{block_z_test, sidak_z_threshold, two_sided_p, Estimate};
@@ -359,15 +366,27 @@ pub fn golden(root: &Path, o: &GoldenOptions) -> Result<bool> {
         "{SIZE}×{SIZE} pixels; candidate {CANDIDATE_SPP} spp (seed {CANDIDATE_SEED}) against a {REFERENCE_SPP}-spp reference; Z-tests per {BLOCK}×{BLOCK} block and channel and per image, Šidák-corrected to {:.0} % over the whole suite.\n",
         SUITE_ALPHA * 100.0
     );
-    let _ = writeln!(md, "| case | regression | max \\|z\\| | threshold | relMSE | FLIP | result |");
-    let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---|");
+    let default_sampler = RenderSettings::default().sampler;
+    let other_sampler =
+        if default_sampler == SamplerKind::Sobol { SamplerKind::Independent } else { SamplerKind::Sobol };
+    let _ = writeln!(
+        md,
+        "| case | regression | max \\|z\\| | threshold | relMSE | FLIP | max \\|z\\| with the {} sampler | result |",
+        neelab::cli::keys::value_name(other_sampler)
+    );
+    let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---|");
     let mut all_passed = true;
     let start = std::time::Instant::now();
     for case in &selected {
         let scene = Scene::load(&root.join("assets/scenes").join(case.scene))?;
         let candidate = render(&device, &scene, settings(case, &scene, CANDIDATE_SPP, CANDIDATE_SEED))?;
         if o.bless {
-            let reference = render(&device, &scene, settings(case, &scene, REFERENCE_SPP, REFERENCE_SEED))?;
+            // Independent samples, so the reference's variance is its error (see check 3).
+            let reference_settings = RenderSettings {
+                sampler: SamplerKind::Independent,
+                ..settings(case, &scene, REFERENCE_SPP, REFERENCE_SEED)
+            };
+            let reference = render(&device, &scene, reference_settings)?;
             let summary = match read_golden(root, case.name) {
                 Ok(old) => {
                     let bits_changed = old.candidate.pixels != candidate.mean.pixels;
@@ -418,22 +437,32 @@ pub fn golden(root: &Path, o: &GoldenOptions) -> Result<bool> {
         } else {
             Ok(format!("skipped (blessed on {blessed_on})"))
         };
-        let check = statistical_check(&candidate, &golden.reference, all.len());
-        let passed = regression.is_ok() && check.passed();
+        // Two statistical checks per case (both samplers) in the Šidák family.
+        let tests_in_suite = 2 * all.len();
+        let check = statistical_check(&candidate, &golden.reference, tests_in_suite);
+        let other = render(
+            &device,
+            &scene,
+            RenderSettings { sampler: other_sampler, ..settings(case, &scene, CANDIDATE_SPP, CANDIDATE_SEED) },
+        )?;
+        let other_check = statistical_check(&other, &golden.reference, tests_in_suite);
+        let passed = regression.is_ok() && check.passed() && other_check.passed();
         all_passed &= passed;
         let (e, f) = (rel_mse(&candidate.mean, &golden.reference.mean), flip(&candidate.mean, &golden.reference.mean));
         let _ = writeln!(
             md,
-            "| {} | {} | {:.2} | {:.2} | {e:.2e} | {f:.4} | {} |",
+            "| {} | {} | {:.2} | {:.2} | {e:.2e} | {f:.4} | {:.2} | {} |",
             case.name,
             regression.as_ref().unwrap_or_else(|e| e),
             check.max_abs_z(),
             check.threshold,
+            other_check.max_abs_z(),
             if passed { "pass".to_string() } else { format!("**FAIL** ([files]({}/))", case.name) }
         );
         println!("{:<26} {}", case.name, if passed { "pass" } else { "FAIL" });
         if !passed {
-            write_failure(&out_dir.join(case.name), &candidate, &golden.reference, &check)?;
+            let (failed, failed_check) = if check.passed() { (&other, &other_check) } else { (&candidate, &check) };
+            write_failure(&out_dir.join(case.name), failed, &golden.reference, failed_check)?;
         }
     }
     if o.bless {

@@ -21,6 +21,7 @@ use neelab::lights::LightSamplerKind;
 use neelab::output::{read_exr_channels, write_exr_layers, Image};
 use neelab::render::{Aov, Backend, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel, TriangleSampling};
 use neelab::sampling::mis::MisHeuristic;
+use neelab::sampling::sobol::SamplerKind;
 use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
 use neelab::stats::{ratio_with_error, rel_mse};
@@ -103,12 +104,14 @@ pub struct Config {
     pub light_sampler: LightSamplerKind,
     pub triangle_sampling: TriangleSampling,
     pub mis_heuristic: MisHeuristic,
+    pub sampler: SamplerKind,
 }
 
 impl Config {
+    /// The configuration's name in the report (`· sobol` marks the Sobol sampler).
     pub fn label(&self) -> String {
         use neelab::cli::keys::value_name;
-        match self.integrator {
+        let estimator: String = match self.integrator {
             Integrator::Bsdf => "bsdf".into(),
             Integrator::Mis => format!(
                 "mis · {} · {} · {}",
@@ -117,6 +120,10 @@ impl Config {
                 value_name(self.mis_heuristic)
             ),
             i => format!("{} · {} · {}", i.name(), value_name(self.light_sampler), value_name(self.triangle_sampling)),
+        };
+        match self.sampler {
+            SamplerKind::Independent => estimator,
+            SamplerKind::Sobol => format!("{estimator} · sobol"),
         }
     }
 
@@ -126,48 +133,57 @@ impl Config {
             light_sampler: self.light_sampler,
             triangle_sampling: self.triangle_sampling,
             mis_heuristic: self.mis_heuristic,
+            sampler: self.sampler,
             ..base.clone()
         }
     }
 }
 
 /// Every configuration where the choice matters (bsdf ignores the light sampler; only mis
-/// has a heuristic), or the quick subset.
+/// has a heuristic), each with both samplers; or the quick subset (Sobol for bsdf and the
+/// default mis only).
 pub fn configs(quick: bool) -> Vec<Config> {
     use LightSamplerKind::{Power, Uniform};
+    use SamplerKind::{Independent, Sobol};
     use TriangleSampling::{Area, SolidAngle};
-    let c = |integrator, light_sampler, triangle_sampling, mis_heuristic| Config {
+    let c = |integrator, light_sampler, triangle_sampling, mis_heuristic, sampler| Config {
         integrator,
         light_sampler,
         triangle_sampling,
         mis_heuristic,
+        sampler,
     };
     if quick {
         return vec![
-            c(Integrator::Bsdf, Power, Area, MisHeuristic::Power),
-            c(Integrator::Nee, Power, Area, MisHeuristic::Power),
-            c(Integrator::NeeBsdf, Power, Area, MisHeuristic::Power),
-            c(Integrator::Mis, Power, Area, MisHeuristic::Power),
-            c(Integrator::Mis, Uniform, Area, MisHeuristic::Power),
-            c(Integrator::Mis, Power, SolidAngle, MisHeuristic::Power),
+            c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Nee, Power, Area, MisHeuristic::Power, Independent),
+            c(Integrator::NeeBsdf, Power, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Mis, Power, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Mis, Uniform, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Mis, Power, SolidAngle, MisHeuristic::Power, Independent),
+            c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Sobol),
+            c(Integrator::Mis, Power, Area, MisHeuristic::Power, Sobol),
         ];
     }
-    let mut out = vec![c(Integrator::Bsdf, Power, Area, MisHeuristic::Power)];
+    let mut estimators = vec![(Integrator::Bsdf, Power, Area, MisHeuristic::Power)];
     for integrator in [Integrator::Nee, Integrator::NeeBsdf] {
         for ls in [Uniform, Power] {
             for ts in [Area, SolidAngle] {
-                out.push(c(integrator, ls, ts, MisHeuristic::Power));
+                estimators.push((integrator, ls, ts, MisHeuristic::Power));
             }
         }
     }
     for ls in [Uniform, Power] {
         for ts in [Area, SolidAngle] {
             for h in [MisHeuristic::Power, MisHeuristic::Balance] {
-                out.push(c(Integrator::Mis, ls, ts, h));
+                estimators.push((Integrator::Mis, ls, ts, h));
             }
         }
     }
-    out
+    [Independent, Sobol]
+        .into_iter()
+        .flat_map(|sampler| estimators.iter().map(move |&(i, ls, ts, h)| c(i, ls, ts, h, sampler)))
+        .collect()
 }
 
 /// 64-bit FNV-1a: the reference cache key.
@@ -224,7 +240,17 @@ fn reference(
     spp: u32,
 ) -> Result<Reference> {
     let settings =
-        RenderSettings { spp, seed: 4242, samples_per_pass: 16, integrator: Integrator::Mis, ..base.clone() };
+        // Independent samples: the reference's own error is then its per-pixel variance / spp
+        // (with Sobol that estimate would be too large, and subtracting it would flatter every
+        // configuration).
+        RenderSettings {
+            spp,
+            seed: 4242,
+            samples_per_pass: 16,
+            integrator: Integrator::Mis,
+            sampler: SamplerKind::Independent,
+            ..base.clone()
+        };
     let mut key = folder_hash(&root.join("assets/scenes").join(name), 0xcbf2_9ce4_8422_2325)?;
     key = folder_hash(&root.join("shaders"), key)?;
     key = fnv(format!("{settings:?}").into_bytes(), key);
@@ -315,10 +341,11 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
     let bsdf_at = runs
         .iter()
         .zip(&curves)
-        .find(|(r, _)| r.0.integrator == Integrator::Bsdf)
+        .find(|(r, _)| r.0.integrator == Integrator::Bsdf && r.0.sampler == SamplerKind::Independent)
         .and_then(|(_, c)| interpolate_log(c, equal_time));
     let mut rows = Vec::new();
     let mut json_runs = Vec::new();
+    let mut outcomes: Vec<(Config, Option<f64>, Verdict)> = Vec::new();
     for ((config, points, rays), curve) in runs.iter().zip(&curves) {
         // The slope over snapshots from 4 spp on (the first ones are dominated by setup noise).
         let fit: Vec<(f64, f64)> = points.iter().filter(|p| p.spp >= 4).map(|p| (p.seconds, p.rel_mse)).collect();
@@ -331,6 +358,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
             (Some(e), Some(b)) if e > 0.0 => Some(b / e),
             _ => None,
         };
+        outcomes.push((*config, at_equal, verdict));
         let t2 = time_to(curve, 1e-2, slope, biased);
         let t3 = time_to(curve, 1e-3, slope, biased);
         rows.push((
@@ -352,6 +380,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
                 "light_sampler": neelab::cli::keys::value_name(config.light_sampler),
                 "triangle_sampling": neelab::cli::keys::value_name(config.triangle_sampling),
                 "mis_heuristic": neelab::cli::keys::value_name(config.mis_heuristic),
+                "sampler": neelab::cli::keys::value_name(config.sampler),
                 "label": config.label(),
             },
             "series": points,
@@ -421,9 +450,36 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
         let _ =
             writeln!(md, " Not converged (relMSE still rising as rare large samples arrive): {}.", heavy.join(", "));
     }
+    // Sobol against independent sampling, configuration by configuration, at equal time
+    // (only where both converge: a biased or heavy-tailed curve says nothing about QMC).
+    let mut gains = Vec::new();
+    for (sobol, at_sobol, verdict) in outcomes.iter().filter(|o| o.0.sampler == SamplerKind::Sobol) {
+        let independent = Config { sampler: SamplerKind::Independent, ..*sobol };
+        let Some((_, at_independent, verdict_independent)) = outcomes.iter().find(|o| o.0 == independent) else {
+            continue;
+        };
+        if let (Some(a), Some(b), Verdict::Converging, Verdict::Converging) =
+            (at_independent, at_sobol, verdict, verdict_independent)
+        {
+            if *b > 0.0 {
+                gains.push(json!({ "config": independent.label(), "gain": a / b }));
+            }
+        }
+    }
+    if !gains.is_empty() {
+        let list: Vec<String> = gains
+            .iter()
+            .map(|g| format!("{} {:.2}×", g["config"].as_str().unwrap_or(""), g["gain"].as_f64().unwrap_or(0.0)))
+            .collect();
+        let _ = writeln!(
+            md,
+            " Sobol against independent sampling, relMSE ratio at equal time (> 1: Sobol better): {}.",
+            list.join(", ")
+        );
+    }
     SceneResult {
         name: name.to_string(),
-        json: json!({ "equal_time_seconds": equal_time, "winner": sentence, "runs": json_runs }),
+        json: json!({ "equal_time_seconds": equal_time, "winner": sentence, "runs": json_runs, "sobol_gains": gains }),
         markdown: md,
     }
 }
@@ -552,6 +608,44 @@ fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_secon
         "mis_over_bare_trace": ratios,
         "default_backend": default.name(),
     }))
+}
+
+/// Which sampler wins at equal time across the suite: the geometric mean over every scene ×
+/// configuration where both samplers converge of relMSE(independent) / relMSE(Sobol), with
+/// its range, and whether the default (`RenderSettings::default().sampler`) is the winner.
+fn sampler_verdict(scenes: &serde_json::Map<String, Value>) -> Value {
+    let gains: Vec<f64> = scenes
+        .values()
+        .flat_map(|s| s["sobol_gains"].as_array().cloned().unwrap_or_default())
+        .filter_map(|g| g["gain"].as_f64())
+        .filter(|g| g.is_finite() && *g > 0.0)
+        .collect();
+    if gains.is_empty() {
+        return json!({ "pairs": 0 });
+    }
+    let geometric_mean = (gains.iter().map(|g| g.ln()).sum::<f64>() / gains.len() as f64).exp();
+    let (low, high) = gains.iter().fold((f64::INFINITY, 0.0f64), |(l, h), g| (l.min(*g), h.max(*g)));
+    let winner = if geometric_mean > 1.0 { SamplerKind::Sobol } else { SamplerKind::Independent };
+    let default = RenderSettings::default().sampler;
+    let name = neelab::cli::keys::value_name;
+    let sentence = format!(
+        "Sobol against independent sampling at equal time, over {} scene × configuration pairs: relMSE {:.2}× lower \
+         (geometric mean; from {low:.2}× to {high:.2}×). Winner: **{}**; the default (`--sampler {}`) {}.",
+        gains.len(),
+        geometric_mean,
+        name(winner),
+        name(default),
+        if winner == default { "is the winner" } else { "is NOT the winner" },
+    );
+    json!({
+        "pairs": gains.len(),
+        "geometric_mean_gain": geometric_mean,
+        "min_gain": low,
+        "max_gain": high,
+        "winner": name(winner),
+        "default": name(default),
+        "sentence": sentence,
+    })
 }
 
 /// Peak resident memory of this process (Linux), in bytes.
@@ -801,6 +895,10 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     for h in &headline {
         let _ = writeln!(summary, "{h}");
     }
+    let samplers = sampler_verdict(&scene_json);
+    if let Some(sentence) = samplers["sentence"].as_str() {
+        let _ = writeln!(summary, "\n**Samplers.** {sentence}");
+    }
     let _ = writeln!(md, "{summary}\nTotal bench time: {:.0} s.", started.elapsed().as_secs_f64());
     let report = json!({
         "device": device.info.name,
@@ -813,6 +911,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         "configs": configs.iter().map(|c| c.label()).collect::<Vec<_>>(),
         "scenes": scene_json,
         "scaling": scaling,
+        "samplers": samplers,
         "seconds": started.elapsed().as_secs_f64(),
     });
     neelab::output::write_atomically(&out.join("report.json"), |tmp| {
