@@ -3,8 +3,9 @@
 //! - `test [ARGS…]`: the whole test suite with Vulkan validation on and required
 //!   (`NEELAB_VALIDATION=1 NEELAB_REQUIRE_VALIDATION=1 cargo test --workspace ARGS…`), then,
 //!   without ARGS, the full golden suite.
-//! - `bench [--scene PATH] [--size N] [--reference-spp N] [--spp A,B,C]`: error vs time of
-//!   every integrator (see `bench.rs`); report in `target/bench/nee.md`.
+//! - `bench [--quick] [--out DIR] …`: what accuracy costs in time (see `bench/mod.rs`); report
+//!   in `target/bench/`. Runs itself as a release build (scene loading, BVH input and the
+//!   analysis are host code), validation off unless `NEELAB_VALIDATION=1`.
 //! - `aov SCENE [--integrators …] [--light-samplers …] [--size N] [--spp N] [--out DIR]`:
 //!   AOV EXRs of every combination and a Markdown + PNG report (see `aov_report.rs`).
 //! - `golden [--bless] [--quick] [--case NAME]`: the golden-image and statistical suite
@@ -70,7 +71,16 @@ fn main() -> Result<()> {
                 bail!("golden suite failed: see target/golden/report.md")
             }
         }
-        Some("bench") => bench::bench(&root, &bench::BenchOptions::parse(&args[1..])?),
+        Some("bench") => {
+            let options = bench::BenchOptions::parse(&args[1..])?;
+            if cfg!(debug_assertions) {
+                // Timings of a debug build would measure the debug build: run the release one.
+                let mut cmd = cargo();
+                cmd.current_dir(&root).args(["run", "--release", "--quiet", "-p", "xtask", "--"]).args(&args);
+                return run(cmd);
+            }
+            bench::bench(&root, &options)
+        }
         Some("gen-assets") => {
             let check = args.iter().any(|a| a == "--check");
             let differing = assets::write_all(&root.join("assets"), check)?;

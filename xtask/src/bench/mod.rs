@@ -444,7 +444,12 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
     let heavy: Vec<String> = rows.iter().filter(|r| r.6 == Verdict::HeavyTailed).map(|r| r.0.clone()).collect();
     let _ = writeln!(md, "\n{sentence}");
     if !biased.is_empty() {
-        let _ = writeln!(md, " Biased: {}.", biased.join(", "));
+        let _ = writeln!(
+            md,
+            " Biased — or so heavy-tailed that the samples carrying the mean have not been drawn yet, which looks \
+             the same at a finite sample count: {}.",
+            biased.join(", ")
+        );
     }
     if !heavy.is_empty() {
         let _ =
@@ -767,7 +772,13 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     crate::aov_report::register_system_font()?;
     let out = o.out.clone().unwrap_or_else(|| root.join("target/bench"));
     std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
-    let device = Device::new(&DeviceOptions::from_env(None))?;
+    // Validation only when asked for (`NEELAB_VALIDATION=1`, as `cargo xtask test` sets it):
+    // the layer's per-call checks would be timed with everything else.
+    let options = DeviceOptions {
+        validation: std::env::var("NEELAB_VALIDATION").is_ok_and(|v| v == "1"),
+        ..DeviceOptions::from_env(None)
+    };
+    let device = Device::new(&options)?;
     if device.validation().is_some() {
         eprintln!("warning: Vulkan validation is on: timings include its overhead (run the release build, NEELAB_VALIDATION unset)");
     }

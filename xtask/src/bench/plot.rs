@@ -1,8 +1,10 @@
-//! The bench's figure: relMSE against seconds, log-log, a curve per configuration.
+//! The bench's figure: relMSE against seconds, log-log, a curve per configuration: one colour
+//! per estimator, solid with dots for independent sampling, dashed with triangles for Sobol.
 use super::analysis::Point;
 use super::Config;
 use anyhow::Result;
 use neelab::render::Integrator;
+use neelab::sampling::sobol::SamplerKind;
 use plotters::prelude::*;
 use std::path::Path;
 
@@ -51,22 +53,42 @@ pub fn convergence(path: &Path, scene: &str, runs: &[(Config, Vec<Point>, f64)])
         .map_err(e)?;
     chart
         .configure_mesh()
+        .x_labels(6)
         .x_desc("seconds (GPU)")
         .y_desc("relMSE")
         .x_label_formatter(&|x| format!("{x:.0e}"))
         .y_label_formatter(&|y| format!("{y:.0e}"))
         .draw()
         .map_err(e)?;
-    for (k, (config, points, _)) in runs.iter().enumerate() {
-        let c = colour(k, runs.len(), config.integrator);
+    // The estimators, in order of first appearance: a Sobol run takes its twin's colour.
+    let mut estimators: Vec<Config> = Vec::new();
+    for (config, _, _) in runs {
+        let estimator = Config { sampler: SamplerKind::Independent, ..*config };
+        if !estimators.contains(&estimator) {
+            estimators.push(estimator);
+        }
+    }
+    for (config, points, _) in runs {
+        let estimator = Config { sampler: SamplerKind::Independent, ..*config };
+        let k = estimators.iter().position(|c| *c == estimator).unwrap_or(0);
+        let c = colour(k, estimators.len(), config.integrator);
         let line: Vec<(f64, f64)> =
             points.iter().filter(|p| p.seconds > 0.0 && p.rel_mse > 0.0).map(|p| (p.seconds, p.rel_mse)).collect();
-        chart
-            .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
-            .map_err(e)?
-            .label(config.label())
-            .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
-        chart.draw_series(line.into_iter().map(move |p| Circle::new(p, 3, c.filled()))).map_err(e)?;
+        if config.sampler == SamplerKind::Sobol {
+            chart
+                .draw_series(DashedLineSeries::new(line.clone(), 6, 4, c.stroke_width(2)))
+                .map_err(e)?
+                .label(config.label())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 6, y)], c.stroke_width(2)));
+            chart.draw_series(line.into_iter().map(move |p| TriangleMarker::new(p, 4, c.filled()))).map_err(e)?;
+        } else {
+            chart
+                .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
+                .map_err(e)?
+                .label(config.label())
+                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
+            chart.draw_series(line.into_iter().map(move |p| Circle::new(p, 3, c.filled()))).map_err(e)?;
+        }
     }
     chart
         .configure_series_labels()
