@@ -4,7 +4,9 @@ use clap::Parser;
 use indicatif::{ProgressBar, ProgressStyle};
 use neelab::cli::{Cli, Command, RenderArgs, ViewArgs};
 use neelab::lights::LightList;
-use neelab::output::{write_exr, write_exr_with_aovs, write_false_colour_png, write_png, RenderStats};
+use neelab::output::{
+    check_output_path, exr_with_aovs_writer, exr_writer, false_colour_png_writer, png_writer, OutputBatch, RenderStats,
+};
 use neelab::render::{Aov, RenderSettings, Renderer, ShaderFeatures};
 use neelab::scene::{Environment, Scene};
 use neelab::shaders::ShaderSources;
@@ -55,13 +57,22 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
     // Fail before rendering, not after, when an output cannot be written.
-    for path in [Some(&output), args.png.as_ref(), args.stats_json.as_ref()].into_iter().flatten() {
-        if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty() && !d.is_dir()) {
+    let outputs: Vec<&PathBuf> =
+        [Some(&output), args.png.as_ref(), args.stats_json.as_ref()].into_iter().flatten().collect();
+    for (i, path) in outputs.iter().enumerate() {
+        check_output_path(path)?;
+        if outputs[..i].contains(path) {
             return Err(Failure {
-                message: format!("{}: folder {} does not exist", path.display(), dir.display()),
+                message: format!("{}: named for two outputs of the same run", path.display()),
                 code: 1,
             });
         }
+    }
+    if let Some(dir) = args.aov_png.as_ref().filter(|d| d.exists() && !d.is_dir()) {
+        return Err(Failure {
+            message: format!("{}: --aov-png needs a folder, this is a file", dir.display()),
+            code: 1,
+        });
     }
     let device = Device::new(&DeviceOptions::from_env(args.device.clone())).map_err(device_failure)?;
     let sources = match &args.shader_dir {
@@ -90,21 +101,23 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
             code: 1,
         });
     }
-    if settings.aovs.is_empty() {
-        write_exr(&output, &image)?;
+    // Every output is written to a temporary file first and renamed only when all of them
+    // were written: a failed run leaves nothing of itself behind.
+    let mut batch = OutputBatch::default();
+    let layers = if settings.aovs.is_empty() { Vec::new() } else { renderer.aov_layers()? };
+    if layers.is_empty() {
+        batch.stage(&output, exr_writer(&image))?;
     } else {
-        let layers = renderer.aov_layers()?;
-        write_exr_with_aovs(&output, &image, &layers)?;
+        batch.stage(&output, exr_with_aovs_writer(&image, &layers))?;
         if let Some(dir) = &args.aov_png {
-            std::fs::create_dir_all(dir)
-                .map_err(|e| Failure { message: format!("{}: {e}", dir.display()), code: 1 })?;
+            batch.create_dir(dir)?;
             for layer in &layers {
-                write_false_colour_png(&dir.join(format!("{}.png", layer.aov.name())), layer)?;
+                batch.stage(&dir.join(format!("{}.png", layer.aov.name())), false_colour_png_writer(layer))?;
             }
         }
     }
     if let Some(png) = &args.png {
-        write_png(png, &image)?;
+        batch.stage(png, png_writer(&image))?;
     }
     let render_seconds = totals.render_time.as_secs_f64().max(1e-9);
     let stats = RenderStats {
@@ -124,8 +137,9 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         shader_features: renderer.features().enabled_defines().iter().map(|s| s.to_string()).collect(),
     };
     if let Some(path) = &args.stats_json {
-        stats.write_json(path)?;
+        batch.stage(path, stats.json_writer())?;
     }
+    batch.commit()?;
     println!("wrote {}", output.display());
     println!("{}", stats.summary_line());
     Ok(())
@@ -133,16 +147,25 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
 
 fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
     let scene = load_scene(scene_path.as_deref())?;
-    let (lo, hi) = scene.bounds();
-    println!("scene: {} ({})", scene.name, scene.source.display());
-    println!("meshes: {}, instances: {}", scene.meshes.len(), scene.instances.len());
-    println!("triangles: {}", scene.triangle_count());
-    println!("emissive triangles: {}", scene.emissive_triangle_count());
-    println!("dropped degenerate triangles: {}", scene.stats.dropped_degenerate_triangles);
-    if scene.stats.skipped_primitives > 0 {
-        println!("skipped non-triangle primitives: {}", scene.stats.skipped_primitives);
+    // `neelab info | head` closes the pipe early: that ends the listing, it is not an error.
+    match print_info(&scene, &mut std::io::stdout().lock()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+        _ => Ok(()),
     }
-    println!(
+}
+
+fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<()> {
+    let (lo, hi) = scene.bounds();
+    writeln!(out, "scene: {} ({})", scene.name, scene.source.display())?;
+    writeln!(out, "meshes: {}, instances: {}", scene.meshes.len(), scene.instances.len())?;
+    writeln!(out, "triangles: {}", scene.triangle_count())?;
+    writeln!(out, "emissive triangles: {}", scene.emissive_triangle_count())?;
+    writeln!(out, "dropped degenerate triangles: {}", scene.stats.dropped_degenerate_triangles)?;
+    if scene.stats.skipped_primitives > 0 {
+        writeln!(out, "skipped non-triangle primitives: {}", scene.stats.skipped_primitives)?;
+    }
+    writeln!(
+        out,
         "lights: point {}, spot {}, directional {}, environment {}",
         scene.point_lights.len(),
         scene.spot_lights.len(),
@@ -153,50 +176,58 @@ fn info(scene_path: Option<PathBuf>) -> Result<(), Failure> {
             Environment::Map { map, scale } =>
                 format!("map {}×{} ({}) × {scale}", map.width, map.height, map.path.display()),
         }
-    );
-    let lights = LightList::build(&scene);
+    )?;
+    let lights = LightList::build(scene);
     let kinds: Vec<String> = lights.count_by_kind().iter().map(|(k, n)| format!("{k} {n}")).collect();
-    println!(
+    writeln!(
+        out,
         "NEE light list: {} ({})",
         lights.lights.len(),
         if kinds.is_empty() { "empty".into() } else { kinds.join(", ") }
-    );
+    )?;
     if lights.dropped_zero_area > 0 {
-        println!("emissive triangles left out of the light list (zero world-space area): {}", lights.dropped_zero_area);
+        writeln!(
+            out,
+            "emissive triangles left out of the light list (zero world-space area): {}",
+            lights.dropped_zero_area
+        )?;
     }
-    println!("materials: {}", scene.materials.len());
+    writeln!(out, "materials: {}", scene.materials.len())?;
     const LISTED: usize = 20;
     if scene.materials.len() > LISTED {
-        println!("  (the first {LISTED}; {} more not listed)", scene.materials.len() - LISTED);
+        writeln!(out, "  (the first {LISTED}; {} more not listed)", scene.materials.len() - LISTED)?;
     }
     for m in scene.materials.iter().take(LISTED) {
-        println!(
+        writeln!(
+            out,
             "  {:<24} {:?} base {:?} emission {:?}",
             m.name,
             m.kind,
             m.base_color.to_array(),
             m.emission.to_array()
-        );
+        )?;
     }
-    println!("bounds: min {:?} max {:?}", lo.to_array(), hi.to_array());
+    writeln!(out, "bounds: min {:?} max {:?}", lo.to_array(), hi.to_array())?;
     if scene.origin != glam::DVec3::ZERO {
-        println!(
+        writeln!(
+            out,
             "render origin: {:?} (the scene is far from the world origin: coordinates above are relative to this)",
             scene.origin.to_array()
-        );
+        )?;
     }
     let cam = scene.camera_or_default();
-    println!(
+    writeln!(
+        out,
         "camera: from {:?} to {:?} up {:?} vfov {}{}",
         cam.from.to_array(),
         cam.to.to_array(),
         cam.up.to_array(),
         cam.vfov,
         if scene.camera.is_none() { " (framed automatically)" } else { "" }
-    );
-    println!("shader features: {}", ShaderFeatures::of(&scene).enabled_defines().join(" "));
+    )?;
+    writeln!(out, "shader features: {}", ShaderFeatures::of(scene).enabled_defines().join(" "))?;
     for w in &scene.stats.warnings {
-        println!("warning: {w}");
+        writeln!(out, "warning: {w}")?;
     }
     Ok(())
 }

@@ -235,7 +235,8 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
 /// The `key = value` pairs of a settings file, in file order, as strings for
 /// [`apply_render_key`] (and the inspector's own keys). Errors name the file and key.
 pub fn read_settings_file(path: &Path) -> Result<Vec<(String, String)>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    let text = crate::scene::input::read_text_bounded(path, "settings file", crate::scene::input::MAX_SCENE_FILE_BYTES)
+        .map_err(|e| e.to_string())?;
     let table: toml::Table = text.parse().map_err(|e| format!("{}: {e}", path.display()))?;
     let mut out = Vec::new();
     for (key, value) in table {

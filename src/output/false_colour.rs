@@ -93,6 +93,11 @@ pub fn false_colour_range(values: impl Iterator<Item = f32>) -> (f32, f32) {
 
 /// Writes one AOV as a false-colour PNG (see the module docs).
 pub fn write_false_colour_png(path: &Path, layer: &AovLayer) -> Result<(), OutputError> {
+    write_atomically(path, false_colour_png_writer(layer))
+}
+
+/// [`write_false_colour_png`]'s content, for an [`super::OutputBatch`].
+pub fn false_colour_png_writer(layer: &AovLayer) -> super::Writer<'static> {
     let (w, h) = (layer.width as usize, layer.height as usize);
     let colour = is_colour_layer(layer.aov);
     let bar = if colour { 0 } else { 14 };
@@ -146,7 +151,7 @@ pub fn write_false_colour_png(path: &Path, layer: &AovLayer) -> Result<(), Outpu
         label(&lo_text, 0, &mut rgb);
         label(&hi_text, out_w.saturating_sub(hi_text.len() * 4), &mut rgb);
     }
-    write_atomically(path, |tmp| {
+    Box::new(move |tmp| {
         image::save_buffer_with_format(
             tmp,
             &rgb,

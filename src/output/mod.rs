@@ -4,7 +4,7 @@
 #![forbid(unsafe_code)]
 
 mod false_colour;
-pub use false_colour::{false_colour_range, is_colour_layer, viridis, write_false_colour_png};
+pub use false_colour::{false_colour_png_writer, false_colour_range, is_colour_layer, viridis, write_false_colour_png};
 
 use std::path::{Path, PathBuf};
 
@@ -40,33 +40,109 @@ pub struct OutputError {
     pub message: String,
 }
 
-fn temp_path_for(path: &Path) -> PathBuf {
-    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "output".into());
-    path.with_file_name(format!(".{name}.tmp-{}", std::process::id()))
+/// Writes one output file to a temporary path (the closure's argument).
+pub type Writer<'a> = Box<dyn FnOnce(&Path) -> Result<(), String> + 'a>;
+
+/// Output files written together: each is written to a temporary file beside its target,
+/// and the temporaries are renamed onto the targets only once every one of them was written,
+/// so a run that fails (a bad path for the third output, a full disk) leaves no output of
+/// it behind. Dropped without `commit`, it removes its temporaries (and the folders it made).
+#[derive(Default)]
+pub struct OutputBatch {
+    /// (temporary, target) pairs.
+    staged: Vec<(PathBuf, PathBuf)>,
+    created_dirs: Vec<PathBuf>,
 }
 
-/// Writes through `write(temp_path)`, then renames onto `path`; removes the temp on failure.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), OutputError> {
+/// Whether `path` can be an output: its folder exists and it is not itself a folder.
+pub fn check_output_path(path: &Path) -> Result<(), OutputError> {
     let err = |message: String| OutputError { path: path.to_path_buf(), message };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         if !dir.is_dir() {
             return Err(err(format!("folder {} does not exist", dir.display())));
         }
     }
-    let tmp = temp_path_for(path);
-    if let Err(e) = write(&tmp) {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(err(e));
+    if path.is_dir() {
+        return Err(err("is a folder, not a file".into()));
     }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        err(format!("cannot rename temporary file: {e}"))
-    })
+    Ok(())
+}
+
+impl OutputBatch {
+    /// Writes `path`'s content to its temporary file now; it reaches `path` at `commit`.
+    pub fn stage(&mut self, path: &Path, write: Writer) -> Result<(), OutputError> {
+        let err = |message: String| OutputError { path: path.to_path_buf(), message };
+        check_output_path(path)?;
+        if self.staged.iter().any(|(_, target)| target == path) {
+            return Err(err("named for two outputs of the same run".into()));
+        }
+        let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_else(|| "output".into());
+        let tmp = path.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        if let Err(e) = write(&tmp) {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(err(e));
+        }
+        self.staged.push((tmp, path.to_path_buf()));
+        Ok(())
+    }
+
+    /// Creates `dir` (and its parents) for outputs staged into it; removed again, if still
+    /// empty, when the batch is dropped uncommitted.
+    pub fn create_dir(&mut self, dir: &Path) -> Result<(), OutputError> {
+        let mut missing = Vec::new();
+        let mut at = Some(dir);
+        while let Some(d) = at.filter(|d| !d.as_os_str().is_empty() && !d.exists()) {
+            missing.push(d.to_path_buf());
+            at = d.parent();
+        }
+        std::fs::create_dir_all(dir)
+            .map_err(|e| OutputError { path: dir.to_path_buf(), message: format!("cannot create folder: {e}") })?;
+        self.created_dirs.extend(missing);
+        Ok(())
+    }
+
+    /// Renames every temporary onto its target. A rename can only fail here if a target
+    /// changed since it was checked (it became a folder); the outputs not yet renamed are
+    /// then removed with their temporaries.
+    pub fn commit(mut self) -> Result<(), OutputError> {
+        for (tmp, target) in std::mem::take(&mut self.staged) {
+            if let Err(e) = std::fs::rename(&tmp, &target) {
+                let _ = std::fs::remove_file(&tmp);
+                return Err(OutputError { path: target, message: format!("cannot rename temporary file: {e}") });
+            }
+        }
+        self.created_dirs.clear();
+        Ok(())
+    }
+}
+
+impl Drop for OutputBatch {
+    fn drop(&mut self) {
+        for (tmp, _) in &self.staged {
+            let _ = std::fs::remove_file(tmp);
+        }
+        // Innermost first; `remove_dir` leaves a folder that is not empty.
+        for dir in &self.created_dirs {
+            let _ = std::fs::remove_dir(dir);
+        }
+    }
+}
+
+/// Writes one file through `write(temp_path)`, then renames it onto `path`.
+pub fn write_atomically(path: &Path, write: impl FnOnce(&Path) -> Result<(), String>) -> Result<(), OutputError> {
+    let mut batch = OutputBatch::default();
+    batch.stage(path, Box::new(write))?;
+    batch.commit()
 }
 
 /// Linear float32 EXR with channels R, G, B.
 pub fn write_exr(path: &Path, image: &Image) -> Result<(), OutputError> {
-    write_atomically(path, |tmp| {
+    write_atomically(path, exr_writer(image))
+}
+
+/// [`write_exr`]'s content, for an [`OutputBatch`].
+pub fn exr_writer(image: &Image) -> Writer<'_> {
+    Box::new(move |tmp| {
         exr::prelude::write_rgb_file(tmp, image.width as usize, image.height as usize, |x, y| {
             let p = image.pixels[y * image.width as usize + x];
             (p[0], p[1], p[2])
@@ -79,12 +155,17 @@ pub fn write_exr(path: &Path, image: &Image) -> Result<(), OutputError> {
 /// scene-file contract says an output is), every other AOV as the channel group
 /// `<name>.R`, `<name>.G`, `<name>.B` (and `.A` for four-channel AOVs) — OpenEXR's layer naming.
 pub fn write_exr_with_aovs(path: &Path, beauty: &Image, aovs: &[crate::render::AovLayer]) -> Result<(), OutputError> {
+    write_atomically(path, exr_with_aovs_writer(beauty, aovs))
+}
+
+/// [`write_exr_with_aovs`]'s content, for an [`OutputBatch`].
+pub fn exr_with_aovs_writer<'a>(beauty: &'a Image, aovs: &[crate::render::AovLayer]) -> Writer<'a> {
     let groups: Vec<(String, usize, Vec<[f32; 4]>)> = aovs
         .iter()
         .filter(|l| l.aov != crate::render::Aov::Beauty)
         .map(|l| (l.aov.name().to_string(), l.aov.channels(), l.pixels.clone()))
         .collect();
-    write_exr_layers(path, beauty, &groups)
+    exr_layers_writer(beauty, groups)
 }
 
 /// Beauty as R, G, B plus channel groups (name, channel count 3 or 4, pixels) named
@@ -94,22 +175,25 @@ pub fn write_exr_layers(
     beauty: &Image,
     groups: &[(String, usize, Vec<[f32; 4]>)],
 ) -> Result<(), OutputError> {
+    write_atomically(path, exr_layers_writer(beauty, groups.to_vec()))
+}
+
+/// [`write_exr_layers`]'s content, for an [`OutputBatch`].
+pub fn exr_layers_writer(beauty: &Image, groups: Vec<(String, usize, Vec<[f32; 4]>)>) -> Writer<'_> {
     use exr::prelude::*;
     let (w, h) = (beauty.width as usize, beauty.height as usize);
     let mut channels: exr::prelude::SmallVec<[AnyChannel<FlatSamples>; 4]> = exr::prelude::SmallVec::new();
     for (c, name) in ["R", "G", "B"].iter().enumerate() {
         channels.push(AnyChannel::new(*name, FlatSamples::F32(beauty.pixels.iter().map(|p| p[c]).collect())));
     }
-    for (group, count, pixels) in groups {
+    for (group, count, pixels) in &groups {
         for (c, suffix) in ["R", "G", "B", "A"].iter().enumerate().take(*count) {
             let name = format!("{group}.{suffix}");
             channels.push(AnyChannel::new(name.as_str(), FlatSamples::F32(pixels.iter().map(|p| p[c]).collect())));
         }
     }
     let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
-    write_atomically(path, |tmp| {
-        Image::from_layer(layer).write().to_file(tmp).map_err(|e| format!("cannot write EXR: {e}"))
-    })
+    Box::new(move |tmp| Image::from_layer(layer).write().to_file(tmp).map_err(|e| format!("cannot write EXR: {e}")))
 }
 
 /// An EXR's first layer: width, height and every channel's samples by name.
@@ -138,23 +222,12 @@ pub fn read_exr_channels(path: &Path) -> Result<ExrChannels, OutputError> {
     Ok((size.width() as u32, size.height() as u32, channels))
 }
 
-/// Reads the R, G, B channels of an EXR's first layer (for tests and comparisons).
+/// Reads the R, G, B channels of an EXR's first layer (references, tests, comparisons),
+/// bounded as every input is (`scene::input::read_rgb_exr`).
 pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
-    use exr::prelude::read_first_rgba_layer_from_file;
-    let image = read_first_rgba_layer_from_file(
-        path,
-        |res, _| (res.width(), vec![[0.0f32; 3]; res.width() * res.height()]),
-        |(w, px): &mut (usize, Vec<[f32; 3]>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            px[pos.y() * *w + pos.x()] = [r, g, b]
-        },
-    )
-    .map_err(|e| OutputError { path: path.to_path_buf(), message: format!("cannot read EXR: {e}") })?;
-    let size = image.layer_data.size;
-    Ok(Image {
-        width: size.width() as u32,
-        height: size.height() as u32,
-        pixels: image.layer_data.channel_data.pixels.1,
-    })
+    let (width, height, pixels) = crate::scene::input::read_rgb_exr(path, "EXR image")
+        .map_err(|e| OutputError { path: path.to_path_buf(), message: e.message })?;
+    Ok(Image { width: width as u32, height: height as u32, pixels })
 }
 
 /// The sRGB transfer function of a linear value in [0, 1].
@@ -169,12 +242,17 @@ pub fn linear_to_srgb(x: f32) -> f32 {
 /// 8-bit sRGB PNG: linear values clamped to [0, 1] (no exposure, no tone curve), so the PNG
 /// shows exactly what the EXR holds where it is in range. NaN shows as black.
 pub fn write_png(path: &Path, image: &Image) -> Result<(), OutputError> {
+    write_atomically(path, png_writer(image))
+}
+
+/// [`write_png`]'s content, for an [`OutputBatch`].
+pub fn png_writer(image: &Image) -> Writer<'_> {
     let bytes: Vec<u8> = image
         .pixels
         .iter()
         .flat_map(|p| p.map(|c| (linear_to_srgb(if c.is_nan() { 0.0 } else { c.clamp(0.0, 1.0) }) * 255.0 + 0.5) as u8))
         .collect();
-    write_atomically(path, |tmp| {
+    Box::new(move |tmp| {
         image::save_buffer_with_format(
             tmp,
             &bytes,
@@ -231,9 +309,13 @@ impl RenderStats {
     }
 
     pub fn write_json(&self, path: &Path) -> Result<(), OutputError> {
-        let text = serde_json::to_string_pretty(self)
-            .map_err(|e| OutputError { path: path.to_path_buf(), message: e.to_string() })?;
-        write_atomically(path, |tmp| std::fs::write(tmp, text + "\n").map_err(|e| e.to_string()))
+        write_atomically(path, self.json_writer())
+    }
+
+    /// [`RenderStats::write_json`]'s content, for an [`OutputBatch`].
+    pub fn json_writer(&self) -> Writer<'static> {
+        let text = serde_json::to_string_pretty(self).expect("plain data serialises");
+        Box::new(move |tmp| std::fs::write(tmp, text + "\n").map_err(|e| e.to_string()))
     }
 }
 

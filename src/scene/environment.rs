@@ -34,21 +34,12 @@ impl EnvironmentMap {
 /// Loads the first RGB(A) layer of an EXR. Non-finite texels are an error (naming the texel);
 /// negative ones (filter ringing in some HDRIs) are clamped to 0 with a warning.
 pub fn load_environment_exr(path: &Path, warnings: &mut Vec<String>) -> Result<EnvironmentMap, SceneError> {
-    use exr::prelude::*;
     if !path.exists() {
         return Err(SceneError::new(path, "environment map not found"));
     }
-    let image = read_first_rgba_layer_from_file(
-        path,
-        |resolution, _| (resolution.width(), vec![Vec3::ZERO; resolution.width() * resolution.height()]),
-        |(w, texels): &mut (usize, Vec<Vec3>), pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            texels[pos.y() * *w + pos.x()] = Vec3::new(r, g, b);
-        },
-    )
-    .map_err(|e| SceneError::new(path, format!("cannot read EXR: {e}")))?;
-    let size = image.layer_data.size;
-    let (width, mut texels) = image.layer_data.channel_data.pixels;
-    let (width, height) = (width as u32, size.height() as u32);
+    let (width, height, texels) = super::input::read_rgb_exr(path, "environment map (EXR)")?;
+    let mut texels: Vec<Vec3> = texels.into_iter().map(Vec3::from_array).collect();
+    let (width, height) = (width as u32, height as u32);
     if width == 0 || height == 0 {
         return Err(SceneError::new(path, "environment map is empty"));
     }

@@ -12,4 +12,10 @@ impl SceneError {
     pub fn new(path: &Path, message: impl Into<String>) -> Self {
         SceneError { path: path.to_path_buf(), message: message.into() }
     }
+
+    /// The same error, saying which file (a TOML scene) and key led to the file it names.
+    pub fn referenced_by(mut self, referrer: &Path, key: &str) -> Self {
+        self.message = format!("{} (referenced by {} {key})", self.message, referrer.display());
+        self
+    }
 }

@@ -4,6 +4,8 @@
 //! Light units: KHR_lights_punctual gives candela (point, spot) and lux (directional); neelab
 //! is radiometric, so the numbers are read as W/sr and W/m² (no 683 lm/W factor).
 //! Textures are not supported: factors only (a warning names what was ignored).
+use super::gltf_validate;
+use super::input::{read_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES};
 use super::{Camera, DirectionalLight, Instance, Mesh, PointLight, Scene, SceneError, SpotLight};
 use crate::materials::{Material, MaterialKind};
 use glam::{DMat4, DVec3, Vec3, Vec4Swizzles};
@@ -11,83 +13,113 @@ use std::collections::HashMap;
 use std::path::Path;
 
 pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
-    let gltf::Gltf { document, blob } =
-        gltf::Gltf::open(path).map_err(|e| SceneError::new(path, format!("glTF parse error: {e}")))?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let buffers = gltf::import_buffers(&document, Some(base), blob)
-        .map_err(|e| SceneError::new(path, format!("glTF buffer error: {e}")))?;
-
-    let first_material = scene.materials.len() as u32;
-    for m in document.materials() {
-        scene.materials.push(convert_material(&m, &mut scene.stats.warnings, path));
-    }
-    let mut default_material = None;
+    let err = |m: String| SceneError::new(path, m);
+    let bytes = read_bounded(path, "glTF", MAX_MODEL_BYTES)?;
+    let (json_bytes, blob) =
+        if bytes.starts_with(b"glTF") { gltf_validate::split_glb(&bytes).map_err(err)? } else { (&bytes[..], None) };
+    let root: gltf::json::Root =
+        gltf::json::deserialize::from_slice(json_bytes).map_err(|e| err(format!("glTF JSON: {e}")))?;
+    gltf_validate::check_before_validation(&root).map_err(err)?;
+    let document = gltf::Document::from_json(root).map_err(|e| err(format!("invalid glTF: {e}")))?;
+    gltf_validate::check_accessors(document.as_json()).map_err(err)?;
+    gltf_validate::check_values(document.as_json()).map_err(err)?;
+    let buffers = gltf_validate::load_buffers(document.as_json(), path, blob)?;
+    drop(bytes);
 
     let root_scene = document.default_scene().or_else(|| document.scenes().next());
     let Some(root_scene) = root_scene else {
         scene.stats.warnings.push(format!("{}: no glTF scene: nothing to draw", path.display()));
         return Ok(());
     };
+    gltf_validate::check_node_graph(document.as_json(), root_scene.index()).map_err(err)?;
 
-    // World transforms are composed in f64. A first pass bounds the mesh instances (from the
-    // POSITION accessors' min/max) so the render origin is known before anything is rounded
-    // to f32 (Scene::origin).
+    // Everything above guarantees the gltf crate's readers stay in range; should one still
+    // panic on bytes nobody foresaw, the file is named instead of the process dying.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| convert(scene, path, &document, root_scene, &buffers)))
+        .unwrap_or_else(|_| Err(err("the glTF reader failed on this file (a neelab bug: please report it)".into())))
+}
+
+fn convert(
+    scene: &mut Scene,
+    path: &Path,
+    document: &gltf::Document,
+    root_scene: gltf::Scene,
+    buffers: &[Vec<u8>],
+) -> Result<(), SceneError> {
+    let first_material = scene.materials.len() as u32;
+    for m in document.materials() {
+        scene.materials.push(convert_material(&m, &mut scene.stats.warnings, path));
+    }
+    let mut default_material = None;
+
+    // The node graph is a forest (checked): a depth-first walk in document order (the stack
+    // holds siblings reversed), so "the first camera" is the first one a reader of the file
+    // meets. World transforms are composed in f64.
     let node_matrix =
         |node: &gltf::Node| DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(f64::from)));
-    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    let mut walk: Vec<(gltf::Node, DMat4)> = Vec::new();
     let mut stack: Vec<(gltf::Node, DMat4)> = root_scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    stack.reverse();
     while let Some((node, parent)) = stack.pop() {
         let world = parent * node_matrix(&node);
-        if let Some(mesh) = node.mesh() {
-            for prim in mesh.primitives() {
-                let b = prim.bounding_box();
-                for corner in 0..8 {
-                    let pick = |axis: usize| if corner >> axis & 1 == 0 { b.min[axis] } else { b.max[axis] } as f64;
-                    let p = world.transform_point3(DVec3::new(pick(0), pick(1), pick(2)));
-                    if p.is_finite() {
-                        lo = lo.min(p);
-                        hi = hi.max(p);
-                    }
-                }
+        let children: Vec<_> = node.children().map(|c| (c, world)).collect();
+        stack.extend(children.into_iter().rev());
+        walk.push((node, world));
+    }
+
+    // Meshes first, then the render origin from the bounds of their instances (so nothing
+    // is rounded to f32 before the origin is known: Scene::origin).
+    let mut mesh_map: HashMap<usize, usize> = HashMap::new();
+    let (mut lo, mut hi) = (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    for (node, world) in &walk {
+        if !world.is_finite() {
+            return Err(SceneError::new(path, format!("node {}: world transform is not finite", label(node))));
+        }
+        let Some(mesh) = node.mesh() else { continue };
+        let ours = match mesh_map.get(&mesh.index()) {
+            Some(&i) => i,
+            None => {
+                let m = convert_mesh(&mesh, buffers, first_material, &mut default_material, scene, path)?;
+                scene.meshes.push(m);
+                mesh_map.insert(mesh.index(), scene.meshes.len() - 1);
+                scene.meshes.len() - 1
+            }
+        };
+        let positions = &scene.meshes[ours].positions;
+        let local_lo = positions.iter().fold(Vec3::INFINITY, |a, p| a.min(*p));
+        let local_hi = positions.iter().fold(Vec3::NEG_INFINITY, |a, p| a.max(*p));
+        if local_lo.cmple(local_hi).all() {
+            for corner in 0..8 {
+                let pick = |axis: usize| if corner >> axis & 1 == 0 { local_lo[axis] } else { local_hi[axis] } as f64;
+                let p = world.transform_point3(DVec3::new(pick(0), pick(1), pick(2)));
+                lo = lo.min(p);
+                hi = hi.max(p);
             }
         }
-        stack.extend(node.children().map(|c| (c, world)));
     }
     scene.establish_origin(lo, hi);
     let to_render = DMat4::from_translation(-scene.origin);
 
-    let mut mesh_map: HashMap<usize, usize> = HashMap::new();
-    // Depth-first in document order (the stack holds siblings reversed), so "the first
-    // camera" is the first one a reader of the file meets.
-    let mut stack: Vec<(gltf::Node, DMat4)> = root_scene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
-    stack.reverse();
-    while let Some((node, parent)) = stack.pop() {
-        let world_f64 = parent * node_matrix(&node);
-        let node_name = node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("'{n}'"));
-        if !world_f64.is_finite() {
-            return Err(SceneError::new(path, format!("node {node_name}: transform is not finite")));
-        }
+    for (node, world_f64) in &walk {
+        let node_name = label(node);
         // Render coordinates: rebased in f64, then rounded once.
-        let world = (to_render * world_f64).as_mat4();
+        let world = (to_render * *world_f64).as_mat4();
         if let Some(mesh) = node.mesh() {
-            let ours = match mesh_map.get(&mesh.index()) {
-                Some(&i) => i,
-                None => {
-                    let m = convert_mesh(&mesh, &buffers, first_material, &mut default_material, scene, path)?;
-                    scene.meshes.push(m);
-                    mesh_map.insert(mesh.index(), scene.meshes.len() - 1);
-                    scene.meshes.len() - 1
-                }
-            };
-            scene.instances.push(Instance { mesh: ours, transform: world });
+            scene.instances.push(Instance { mesh: mesh_map[&mesh.index()], transform: world });
         }
         if let Some(cam) = node.camera() {
             match cam.projection() {
                 gltf::camera::Projection::Perspective(p) => {
                     let from = world.w_axis.xyz();
-                    let forward = world.transform_vector3(-Vec3::Z).normalize();
-                    let up = world.transform_vector3(Vec3::Y).normalize();
+                    let forward = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+                    let up = world.transform_vector3(Vec3::Y).normalize_or_zero();
                     let camera = Camera { from, to: from + forward, up, vfov: p.yfov().to_degrees() };
+                    if !(from.is_finite() && camera.basis().is_some_and(|(f, r, u)| (f + r + u).is_finite())) {
+                        return Err(SceneError::new(
+                            path,
+                            format!("camera on node {node_name}: its transform cannot form a view (zero scale, or up parallel to the view)"),
+                        ));
+                    }
                     let name = cam.name().map_or_else(|| format!("{} camera {}", node_name, cam.index()), String::from);
                     if scene.camera.is_none() {
                         scene.camera = Some(camera.clone());
@@ -103,7 +135,20 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
         if let Some(light) = node.light() {
             let color = Vec3::from_array(light.color()) * light.intensity();
             let position = world.w_axis.xyz();
-            let direction = world.transform_vector3(-Vec3::Z).normalize();
+            let direction = world.transform_vector3(-Vec3::Z).normalize_or_zero();
+            if !(color.is_finite() && position.is_finite() && direction.is_finite()) {
+                return Err(SceneError::new(
+                    path,
+                    format!("light on node {node_name}: position, direction or power is not finite"),
+                ));
+            }
+            let needs_direction = !matches!(light.kind(), gltf::khr_lights_punctual::Kind::Point);
+            if needs_direction && direction == Vec3::ZERO {
+                return Err(SceneError::new(
+                    path,
+                    format!("light on node {node_name}: a zero-scale transform gives no direction"),
+                ));
+            }
             match light.kind() {
                 gltf::khr_lights_punctual::Kind::Point => {
                     scene.point_lights.push(PointLight { position, intensity: color })
@@ -122,10 +167,12 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                 ));
             }
         }
-        let children: Vec<_> = node.children().map(|c| (c, world_f64)).collect();
-        stack.extend(children.into_iter().rev());
     }
     Ok(())
+}
+
+fn label(node: &gltf::Node) -> String {
+    node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("#{} '{n}'", node.index()))
 }
 
 fn convert_material(m: &gltf::Material, warnings: &mut Vec<String>, path: &Path) -> Material {
@@ -152,7 +199,7 @@ fn convert_material(m: &gltf::Material, warnings: &mut Vec<String>, path: &Path)
 
 fn convert_mesh(
     mesh: &gltf::Mesh,
-    buffers: &[gltf::buffer::Data],
+    buffers: &[Vec<u8>],
     first_material: u32,
     default_material: &mut Option<u32>,
     scene: &mut Scene,
@@ -173,11 +220,11 @@ fn convert_mesh(
             scene.stats.skipped_primitives += 1;
             continue;
         }
-        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
         let where_ = || format!("mesh '{mesh_name}', primitive {}", prim.index());
         let positions: Vec<Vec3> = reader
             .read_positions()
-            .ok_or_else(|| SceneError::new(path, format!("{}: no POSITION attribute", where_())))?
+            .ok_or_else(|| SceneError::new(path, format!("{}: POSITION cannot be read", where_())))?
             .map(Vec3::from_array)
             .collect();
         if let Some(k) = positions.iter().position(|p| !p.is_finite()) {
@@ -186,10 +233,23 @@ fn convert_mesh(
                 format!("{}: position {k} is not finite ({:?})", where_(), positions[k]),
             ));
         }
+        if (out.positions.len() + positions.len()) as u64 > MAX_MESH_ELEMENTS {
+            return Err(SceneError::new(
+                path,
+                format!("{}: more than {MAX_MESH_ELEMENTS} vertices in one mesh", where_()),
+            ));
+        }
         let base = out.positions.len() as u32;
-        let flat: Vec<u32> = match reader.read_indices() {
-            Some(ix) => ix.into_u32().collect(),
-            None => (0..positions.len() as u32).collect(),
+        // An index accessor that exists but cannot be read is an error, never "no indices".
+        let flat: Vec<u32> = match (prim.indices(), reader.read_indices()) {
+            (_, Some(ix)) => ix.into_u32().collect(),
+            (None, None) => (0..positions.len() as u32).collect(),
+            (Some(a), None) => {
+                return Err(SceneError::new(
+                    path,
+                    format!("{}: indices (accessor {}) cannot be read", where_(), a.index()),
+                ))
+            }
         };
         if let Some(&bad) = flat.iter().find(|&&i| i as usize >= positions.len()) {
             return Err(SceneError::new(
@@ -227,7 +287,11 @@ fn convert_mesh(
                 (scene.materials.len() - 1) as u32
             }),
         };
+        let has_normal_attribute = prim.get(&gltf::Semantic::Normals).is_some();
         match (reader.read_normals(), out.normals.as_mut()) {
+            (None, _) if has_normal_attribute => {
+                return Err(SceneError::new(path, format!("{}: NORMAL cannot be read", where_())));
+            }
             (Some(normals), Some(all)) => {
                 let normals: Vec<Vec3> = normals.map(|n| Vec3::from_array(n).normalize_or_zero()).collect();
                 if normals.len() != positions.len() || normals.iter().any(|n| !n.is_finite()) {

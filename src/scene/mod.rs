@@ -6,6 +6,8 @@ mod camera;
 mod environment;
 mod error;
 mod gltf_loader;
+mod gltf_validate;
+pub mod input;
 mod mesh;
 mod obj;
 mod obj_writer;

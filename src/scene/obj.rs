@@ -1,39 +1,91 @@
-//! OBJ + MTL via tobj: triangulated, one mesh (one BLAS) per file with per-triangle
-//! materials, positions read in f64 and rebased on the scene's render origin.
+//! OBJ + MTL: one mesh (one BLAS) per file with per-triangle materials, positions read in
+//! f64 and rebased on the scene's render origin.
+//!
+//! Nothing of the file reaches a parser that could panic on it: every line is checked here
+//! first (numbers finite, counts right, face indices in range, with the line number in the
+//! message) and rewritten into a canonical OBJ (`v x y z`, `vn x y z`, `f v//n …` with
+//! absolute indices, `usemtl`, `mtllib`), which tobj then triangulates (fans, as before) and
+//! welds into one index list. MTL files are parsed here (the format is small), so their
+//! errors name the line too.
 //!
 //! Material conventions: `Kd` = Lambert albedo (0.8 grey when absent), `Ke` = emitted radiance
 //! (front side), `illum` 3 or 5 = perfect mirror with reflectance `Ks`. `Ks`/`Ns` of other
 //! illumination models are read but not rendered (a warning says so).
+use super::input::{read_text_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES, MAX_MTL_BYTES};
 use super::{Instance, Scene, SceneError};
 use crate::materials::Material;
 use glam::{DVec3, Mat4, Vec3};
-use std::path::Path;
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
 /// Albedo of OBJ faces without a material, or of materials without `Kd`.
 pub const DEFAULT_OBJ_ALBEDO: f32 = 0.8;
 
 pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
-    validate_obj_text(&text).map_err(|m| SceneError::new(path, m))?;
+    let text = read_text_bounded(path, "OBJ mesh", MAX_MODEL_BYTES)?;
+    let canonical = canonical_obj(&text).map_err(|m| SceneError::new(path, m))?;
+    if canonical.skipped_points_and_lines > 0 {
+        scene.stats.skipped_primitives += canonical.skipped_points_and_lines;
+    }
 
-    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-    let (models, materials) =
-        tobj::load_obj(path, &options).map_err(|e| SceneError::new(path, format!("OBJ parse error: {e}")))?;
-    let materials = match materials {
-        Ok(m) => m,
-        Err(e) => {
-            let lib = mtllib_name(&text).unwrap_or_else(|| "material library".into());
-            let lib_path = path.parent().unwrap_or(Path::new(".")).join(&lib);
-            return Err(SceneError::new(
-                &lib_path,
-                format!("cannot load material library (referenced by {}): {e}", path.display()),
-            ));
+    // tobj asks for each `mtllib` through this loader; the materials are parsed here and
+    // tobj only learns their names (for `usemtl`). A failure is kept and reported after.
+    let dir = path.parent().unwrap_or(Path::new(".")).to_path_buf();
+    let parsed: RefCell<Vec<MtlMaterial>> = RefCell::new(Vec::new());
+    let failure: RefCell<Option<SceneError>> = RefCell::new(None);
+    let warnings: RefCell<Vec<String>> = RefCell::new(Vec::new());
+    let loader = |lib: &Path| -> tobj::MTLLoadResult {
+        let lib_path = dir.join(lib);
+        let result = read_text_bounded(&lib_path, "MTL material library", MAX_MTL_BYTES)
+            .and_then(|t| parse_mtl(&t).map_err(|m| SceneError::new(&lib_path, m)));
+        match result {
+            Ok(mats) => {
+                let mut map = HashMap::new();
+                let mut names = Vec::new();
+                for (i, m) in mats.iter().enumerate() {
+                    if map.insert(m.name.clone(), i).is_some() {
+                        warnings.borrow_mut().push(format!(
+                            "{}: material '{}' is defined twice: the last definition is used",
+                            lib_path.display(),
+                            m.name
+                        ));
+                    }
+                    names.push(tobj::Material { name: m.name.clone(), ..Default::default() });
+                }
+                parsed.borrow_mut().extend(mats.into_iter().map(|m| MtlMaterial { source: lib_path.clone(), ..m }));
+                Ok((names, map))
+            }
+            Err(e) => {
+                failure.borrow_mut().get_or_insert(SceneError::new(
+                    &e.path,
+                    format!("{} (material library of {})", e.message, path.display()),
+                ));
+                Err(tobj::LoadError::OpenFileFailed)
+            }
         }
     };
+    let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
+    let (models, _) = tobj::load_obj_buf(&mut canonical.text.as_bytes(), &options, loader)
+        .map_err(|e| SceneError::new(path, format!("OBJ: {e}")))?;
+    if let Some(e) = failure.into_inner() {
+        return Err(e);
+    }
+    scene.stats.warnings.extend(warnings.into_inner());
+    for name in &canonical.unknown_materials {
+        if !parsed.borrow().iter().any(|m| &m.name == name) {
+            scene.stats.warnings.push(format!(
+                "{}: usemtl '{name}' names no material of its libraries: those faces use the default material",
+                path.display()
+            ));
+        }
+    }
 
     let first_material = scene.materials.len() as u32;
-    for m in &materials {
-        scene.materials.push(convert_material(m, &mut scene.stats.warnings, path));
+    let parsed = parsed.into_inner();
+    for m in &parsed {
+        scene.materials.push(m.to_material(&mut scene.stats.warnings));
     }
     let mut default_material = None;
 
@@ -66,7 +118,11 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
         if mesh.indices.is_empty() {
             continue;
         }
-        let base = out.positions.len() as u32;
+        let base = out.positions.len() as u64;
+        if base + (mesh.positions.len() / 3) as u64 > MAX_MESH_ELEMENTS {
+            return Err(SceneError::new(path, format!("more than {MAX_MESH_ELEMENTS} vertices in one mesh")));
+        }
+        let base = base as u32;
         out.positions.extend(mesh.positions.chunks_exact(3).map(|p| scene.to_render(DVec3::new(p[0], p[1], p[2]))));
         if let Some(all) = out.normals.as_mut() {
             if mesh.normals.len() == mesh.positions.len() {
@@ -80,7 +136,7 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
             }
         }
         let material = match mesh.material_id {
-            Some(id) if id < materials.len() => first_material + id as u32,
+            Some(id) if id < parsed.len() => first_material + id as u32,
             _ => *default_material.get_or_insert_with(|| {
                 scene.materials.push(Material::lambert("obj-default", Vec3::splat(DEFAULT_OBJ_ALBEDO)));
                 (scene.materials.len() - 1) as u32
@@ -97,43 +153,22 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     Ok(())
 }
 
-fn convert_material(m: &tobj::Material, warnings: &mut Vec<String>, path: &Path) -> Material {
-    let rgb = |c: Option<[f64; 3]>| c.map(|c| glam::DVec3::from_array(c).as_vec3());
-    let kd = rgb(m.diffuse).unwrap_or(Vec3::splat(DEFAULT_OBJ_ALBEDO));
-    let ks = rgb(m.specular).unwrap_or(Vec3::ZERO);
-    let ke = rgb(m.emissive).unwrap_or(Vec3::ZERO);
-    let illum = m.illumination_model.unwrap_or(2);
-    let mut material = if illum == 3 || illum == 5 {
-        Material::mirror(m.name.clone(), ks)
-    } else {
-        if ks.max_element() > 0.0 {
-            warnings.push(format!(
-                "{}: material '{}': Ks/Ns of illum {illum} are not rendered (Lambert with Kd)",
-                path.display(),
-                m.name
-            ));
-        }
-        Material::lambert(m.name.clone(), kd)
-    };
-    if m.diffuse_texture.is_some() {
-        warnings.push(format!(
-            "{}: material '{}': textures are not supported (map_Kd ignored)",
-            path.display(),
-            m.name
-        ));
-    }
-    material.emission = ke.max(Vec3::ZERO);
-    material
+/// What `canonical_obj` makes of a file.
+struct CanonicalObj {
+    text: String,
+    skipped_points_and_lines: usize,
+    /// `usemtl` names, for a warning when no library defines them.
+    unknown_materials: Vec<String>,
 }
 
-fn mtllib_name(text: &str) -> Option<String> {
-    text.lines().find_map(|l| l.trim().strip_prefix("mtllib").map(|rest| rest.trim().to_string()))
-}
-
-/// Checks what tobj would accept silently or report without a line: non-finite or malformed
-/// numbers in `v`/`vn`, and face indices out of range. Returns "line N: problem".
-fn validate_obj_text(text: &str) -> Result<(), String> {
-    let (mut n_v, mut n_vt, mut n_vn) = (0i64, 0i64, 0i64);
+/// Checks every line of an OBJ and rewrites it canonically (see the module comment). Errors
+/// are "line N: problem". Statements that do not affect the image (`o`, `g`, `s`, `vt`,
+/// `vp`, curves) are checked where they carry numbers and left out; `p` and `l` are counted.
+fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
+    let mut out = String::with_capacity(text.len());
+    let (mut n_v, mut n_vt, mut n_vn) = (0u64, 0u64, 0u64);
+    let mut skipped = 0usize;
+    let mut materials: Vec<String> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
         let line = raw.split('#').next().unwrap_or("").trim();
@@ -141,74 +176,328 @@ fn validate_obj_text(text: &str) -> Result<(), String> {
         let Some(keyword) = words.next() else {
             continue;
         };
-        let numbers = |words: std::str::SplitWhitespace, what: &str, min: usize| -> Result<Vec<f32>, String> {
-            let values: Vec<&str> = words.collect();
-            if values.len() < min {
-                return Err(format!("line {line_no}: {what} needs {min} numbers, found {}", values.len()));
-            }
-            values
-                .iter()
-                .map(|w| match w.parse::<f32>() {
-                    Ok(x) if x.is_finite() => Ok(x),
-                    Ok(_) => Err(format!("line {line_no}: {what} has a non-finite value '{w}'")),
-                    Err(_) => Err(format!("line {line_no}: {what} has a malformed number '{w}'")),
-                })
-                .collect()
-        };
+        let rest = line[keyword.len()..].trim();
         match keyword {
             "v" => {
-                numbers(words, "vertex position", 3)?;
+                // x y z [w] or x y z r g b (vertex colours, ignored).
+                let v = numbers(words, line_no, "vertex position", &[3, 4, 6, 7])?;
+                let _ = writeln!(out, "v {} {} {}", v[0], v[1], v[2]);
                 n_v += 1;
             }
             "vn" => {
-                numbers(words, "vertex normal", 3)?;
+                let v = numbers(words, line_no, "vertex normal", &[3])?;
+                let _ = writeln!(out, "vn {} {} {}", v[0], v[1], v[2]);
                 n_vn += 1;
             }
             "vt" => {
-                numbers(words, "texture coordinate", 1)?;
+                numbers(words, line_no, "texture coordinate", &[1, 2, 3])?;
                 n_vt += 1;
             }
-            "f" => {
+            "vp" => {
+                numbers(words, line_no, "parameter-space vertex", &[1, 2, 3])?;
+            }
+            "f" | "fo" => {
                 let verts: Vec<&str> = words.collect();
                 if verts.len() < 3 {
                     return Err(format!("line {line_no}: face has {} vertices (at least 3 needed)", verts.len()));
                 }
+                out.push('f');
+                let mut has_normals = None;
                 for v in verts {
-                    for (k, part) in v.split('/').enumerate() {
-                        if part.is_empty() && k > 0 {
+                    let parts: Vec<&str> = v.split('/').collect();
+                    if parts.len() > 3 || parts[0].is_empty() {
+                        return Err(format!("line {line_no}: malformed face vertex '{v}'"));
+                    }
+                    let mut resolved = [None; 3];
+                    for (k, part) in parts.iter().enumerate() {
+                        if part.is_empty() {
                             continue;
                         }
-                        let count = [n_v, n_vt, n_vn].get(k).copied().unwrap_or(0);
-                        let idx: i64 =
-                            part.parse().map_err(|_| format!("line {line_no}: malformed face index '{v}'"))?;
-                        let ok = if idx > 0 { idx <= count } else { idx < 0 && -idx <= count };
-                        if !ok {
-                            return Err(format!(
-                                "line {line_no}: face index '{v}' is out of range ({count} defined so far)"
-                            ));
+                        let count = [n_v, n_vt, n_vn][k];
+                        resolved[k] = Some(resolve_index(part, count).map_err(|why| {
+                            format!("line {line_no}: face vertex '{v}': {why} ({count} defined so far)")
+                        })?);
+                    }
+                    // tobj needs every vertex of a face to have a normal or none to.
+                    let n = resolved[2];
+                    if *has_normals.get_or_insert(n.is_some()) != n.is_some() {
+                        return Err(format!("line {line_no}: some vertices of the face have normals and some do not"));
+                    }
+                    match n {
+                        Some(n) => {
+                            let _ = write!(out, " {}//{}", resolved[0].unwrap_or(0), n);
+                        }
+                        None => {
+                            let _ = write!(out, " {}", resolved[0].unwrap_or(0));
                         }
                     }
                 }
+                out.push('\n');
+            }
+            "p" | "l" => skipped += 1,
+            "usemtl" => {
+                if rest.is_empty() {
+                    return Err(format!("line {line_no}: usemtl without a material name"));
+                }
+                if !materials.iter().any(|m| m == rest) {
+                    materials.push(rest.to_string());
+                }
+                let _ = writeln!(out, "usemtl {rest}");
+            }
+            "mtllib" => {
+                if rest.is_empty() {
+                    return Err(format!("line {line_no}: mtllib without a file name"));
+                }
+                let _ = writeln!(out, "mtllib {rest}");
             }
             _ => {}
         }
     }
-    Ok(())
+    Ok(CanonicalObj { text: out, skipped_points_and_lines: skipped, unknown_materials: materials })
+}
+
+/// An OBJ index (1-based, or negative = relative to the end) as a 1-based absolute index.
+fn resolve_index(word: &str, count: u64) -> Result<u64, &'static str> {
+    let idx: i64 = word.parse().map_err(|_| "malformed index")?;
+    // i128: −2^63 has no i64 negation.
+    let absolute = if idx < 0 { count as i128 + idx as i128 + 1 } else { idx as i128 };
+    if idx == 0 || absolute < 1 || absolute > count as i128 {
+        return Err("index out of range");
+    }
+    if absolute as u64 > MAX_MESH_ELEMENTS {
+        return Err("index beyond the mesh size limit");
+    }
+    Ok(absolute as u64)
+}
+
+/// The finite numbers of a statement; `counts` lists the accepted numbers of them.
+fn numbers(words: std::str::SplitWhitespace, line_no: usize, what: &str, counts: &[usize]) -> Result<Vec<f64>, String> {
+    let values: Vec<&str> = words.collect();
+    if !counts.contains(&values.len()) {
+        let expected: Vec<String> = counts.iter().map(|c| c.to_string()).collect();
+        return Err(format!("line {line_no}: {what} needs {} numbers, found {}", expected.join(" or "), values.len()));
+    }
+    values
+        .iter()
+        .map(|w| match w.parse::<f64>() {
+            // Positions are rounded to f32 after rebasing: a value beyond f32 is an error now.
+            Ok(x) if x.is_finite() && x.abs() <= f32::MAX as f64 => Ok(x),
+            Ok(_) => Err(format!("line {line_no}: {what} has a non-finite value '{w}'")),
+            Err(_) => Err(format!("line {line_no}: {what} has a malformed number '{w}'")),
+        })
+        .collect()
+}
+
+/// One `newmtl` of an MTL file, as read (values checked, not yet converted).
+#[derive(Debug, Clone, PartialEq)]
+struct MtlMaterial {
+    name: String,
+    source: PathBuf,
+    kd: Option<Vec3>,
+    ks: Option<Vec3>,
+    ke: Option<Vec3>,
+    illum: Option<u32>,
+    /// Texture statements met (`map_Kd`, `bump`, …), for the warning.
+    textures: Vec<String>,
+}
+
+impl MtlMaterial {
+    fn to_material(&self, warnings: &mut Vec<String>) -> Material {
+        let kd = self.kd.unwrap_or(Vec3::splat(DEFAULT_OBJ_ALBEDO));
+        let ks = self.ks.unwrap_or(Vec3::ZERO);
+        let illum = self.illum.unwrap_or(2);
+        let mut material = if illum == 3 || illum == 5 {
+            Material::mirror(self.name.clone(), ks)
+        } else {
+            if ks.max_element() > 0.0 {
+                warnings.push(format!(
+                    "{}: material '{}': Ks/Ns of illum {illum} are not rendered (Lambert with Kd)",
+                    self.source.display(),
+                    self.name
+                ));
+            }
+            Material::lambert(self.name.clone(), kd)
+        };
+        if !self.textures.is_empty() {
+            warnings.push(format!(
+                "{}: material '{}': textures are not supported ({} ignored)",
+                self.source.display(),
+                self.name,
+                self.textures.join(", ")
+            ));
+        }
+        material.emission = self.ke.unwrap_or(Vec3::ZERO);
+        material
+    }
+}
+
+/// Parses an MTL file. Colours (`Kd`, `Ks`, `Ka`, `Tf`) are one number (grey, as the format
+/// allows) or three, reflectances in [0, 1]; `Ke` is finite and ≥ 0; `Ns` ≥ 0, `Ni` > 0,
+/// `d`/`Tr` in [0, 1], `illum` 0–10. Errors are "line N: problem".
+fn parse_mtl(text: &str) -> Result<Vec<MtlMaterial>, String> {
+    let mut out: Vec<MtlMaterial> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line_no = i + 1;
+        let line = raw.split('#').next().unwrap_or("").trim();
+        let mut words = line.split_whitespace();
+        let Some(keyword) = words.next() else {
+            continue;
+        };
+        let rest = line[keyword.len()..].trim();
+        let args: Vec<&str> = words.collect();
+        if keyword == "newmtl" {
+            if rest.is_empty() {
+                return Err(format!("line {line_no}: newmtl without a name"));
+            }
+            out.push(MtlMaterial {
+                name: rest.to_string(),
+                source: PathBuf::new(),
+                kd: None,
+                ks: None,
+                ke: None,
+                illum: None,
+                textures: Vec::new(),
+            });
+            continue;
+        }
+        let known =
+            matches!(keyword, "Ka" | "Kd" | "Ks" | "Ke" | "Tf" | "Ns" | "Ni" | "d" | "Tr" | "illum" | "sharpness")
+                || keyword.starts_with("map_")
+                || matches!(keyword, "bump" | "disp" | "decal" | "refl" | "norm");
+        if !known {
+            continue; // Unknown statements (PBR extensions, vendor keys) do not change the image.
+        }
+        let Some(current) = out.last_mut() else {
+            return Err(format!("line {line_no}: '{keyword}' before any newmtl"));
+        };
+        let scalar = |lo: f32, hi: f32| -> Result<f32, String> {
+            let [w] = args[..] else {
+                return Err(format!("line {line_no}: {keyword} needs one number, found {}", args.len()));
+            };
+            let v: f32 = w.parse().map_err(|_| format!("line {line_no}: {keyword} has a malformed number '{w}'"))?;
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(format!("line {line_no}: {keyword} must be in [{lo}, {hi}], got {w}"));
+            }
+            Ok(v)
+        };
+        match keyword {
+            "Ka" | "Kd" | "Ks" | "Tf" | "Ke" => {
+                let hi = if keyword == "Ke" { f32::MAX } else { 1.0 };
+                let c = colour(&args, line_no, keyword, hi)?;
+                match keyword {
+                    "Kd" => current.kd = Some(c),
+                    "Ks" => current.ks = Some(c),
+                    "Ke" => current.ke = Some(c),
+                    _ => {}
+                }
+            }
+            "Ns" | "sharpness" => {
+                scalar(0.0, f32::MAX)?;
+            }
+            "Ni" => {
+                let v = scalar(0.0, f32::MAX)?;
+                if v == 0.0 {
+                    return Err(format!("line {line_no}: Ni must be > 0, got 0"));
+                }
+            }
+            "d" | "Tr" => {
+                scalar(0.0, 1.0)?;
+            }
+            "illum" => {
+                let [w] = args[..] else {
+                    return Err(format!("line {line_no}: illum needs one number, found {}", args.len()));
+                };
+                match w.parse::<u32>() {
+                    Ok(v) if v <= 10 => current.illum = Some(v),
+                    _ => return Err(format!("line {line_no}: illum must be an integer 0–10, got '{w}'")),
+                }
+            }
+            _ => {
+                if args.is_empty() {
+                    return Err(format!("line {line_no}: {keyword} without a file name"));
+                }
+                current.textures.push(keyword.to_string());
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// An MTL colour: `r` (grey) or `r g b`, each finite and in [0, hi].
+fn colour(args: &[&str], line_no: usize, keyword: &str, hi: f32) -> Result<Vec3, String> {
+    if args.first().is_some_and(|w| *w == "spectral" || *w == "xyz") {
+        return Err(format!("line {line_no}: {keyword} {}: only RGB colours are supported", args[0]));
+    }
+    if args.len() != 1 && args.len() != 3 {
+        return Err(format!("line {line_no}: {keyword} needs 1 or 3 numbers, found {}", args.len()));
+    }
+    let mut c = [0.0f32; 3];
+    for (k, w) in args.iter().enumerate() {
+        let v: f32 = w.parse().map_err(|_| format!("line {line_no}: {keyword} has a malformed number '{w}'"))?;
+        if !(v.is_finite() && (0.0..=hi).contains(&v)) {
+            let range = if hi == f32::MAX { "finite and >= 0".to_string() } else { format!("in [0, {hi}]") };
+            return Err(format!("line {line_no}: {keyword} must be {range}, got {w}"));
+        }
+        c[k] = v;
+    }
+    if args.len() == 1 {
+        c = [c[0]; 3];
+    }
+    Ok(Vec3::from_array(c))
 }
 
 #[cfg(test)]
 mod tests {
-    use super::validate_obj_text;
+    use super::*;
 
     #[test]
-    fn validation_names_the_line() {
-        assert!(validate_obj_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").is_ok());
-        let e = validate_obj_text("v 0 0 0\nv nan 0 0\n").unwrap_err();
+    fn obj_validation_names_the_line() {
+        let ok = canonical_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+        assert_eq!(ok.text, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+        let e = canonical_obj("v 0 0 0\nv nan 0 0\n").err().unwrap();
         assert!(e.contains("line 2") && e.contains("non-finite"), "{e}");
-        let e = validate_obj_text("v 0 0 0\nv 1 0 0\nf 1 2 3\n").unwrap_err();
+        let e = canonical_obj("v 0 0 0\nv 1 0 0\nf 1 2 3\n").err().unwrap();
         assert!(e.contains("line 3") && e.contains("out of range"), "{e}");
-        let e = validate_obj_text("v 0 0 zero\n").unwrap_err();
+        let e = canonical_obj("v 0 0 zero\n").err().unwrap();
         assert!(e.contains("malformed"), "{e}");
-        assert!(validate_obj_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -3/ -2 -1\n").is_ok());
+        let e = canonical_obj("v 0 0\n").err().unwrap();
+        assert!(e.contains("line 1: vertex position needs 3 or 4 or 6 or 7 numbers, found 2"), "{e}");
+        let e = canonical_obj("v 0 0 1e39\n").err().unwrap();
+        assert!(e.contains("non-finite"), "{e}");
+        let rel = canonical_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf -3//-1 -2//1 -1//1\n").unwrap();
+        assert!(rel.text.ends_with("f 1//1 2//1 3//1\n"), "{}", rel.text);
+        let e = canonical_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nf -9223372036854775808 1 2\n").err().unwrap();
+        assert!(e.contains("out of range"), "{e}");
+        let e = canonical_obj("v 0 0 0\nv 1 0 0\nv 0 1 0\nvn 0 0 1\nf 1//1 2 3\n").err().unwrap();
+        assert!(e.contains("line 5: some vertices"), "{e}");
+        let e = canonical_obj("v 0 0 0\nf 1/2/3/4 1 1\n").err().unwrap();
+        assert!(e.contains("malformed face vertex"), "{e}");
+    }
+
+    #[test]
+    fn mtl_parsing_checks_every_value() {
+        let m = parse_mtl("newmtl a\n  Kd 0.5 # grey\nKe 10 20 30\nillum 5\nKs 0.9\nmap_Kd tex.png\n").unwrap();
+        assert_eq!(m[0].kd, Some(Vec3::splat(0.5)));
+        assert_eq!(m[0].ke, Some(Vec3::new(10.0, 20.0, 30.0)));
+        assert_eq!(m[0].ks, Some(Vec3::splat(0.9)));
+        assert_eq!(m[0].illum, Some(5));
+        assert_eq!(m[0].textures, ["map_Kd"]);
+        for (text, want) in [
+            ("newmtl a\nKd nan 0 0\n", "line 2: Kd must be in [0, 1], got nan"),
+            ("newmtl a\nKe inf 0 0\n", "line 2: Ke must be finite and >= 0, got inf"),
+            ("newmtl a\nKd 0.5 0.5\n", "line 2: Kd needs 1 or 3 numbers, found 2"),
+            ("newmtl a\nKd -1 0 0\n", "Kd must be in [0, 1]"),
+            ("newmtl a\nKd 1.5 0 0\n", "Kd must be in [0, 1]"),
+            ("Kd 1 1 1\n", "line 1: 'Kd' before any newmtl"),
+            ("newmtl a\nNs\n", "line 2: Ns needs one number, found 0"),
+            ("newmtl a\nillum 7.5\n", "illum must be an integer"),
+            ("newmtl a\nNi 0\n", "Ni must be > 0"),
+            ("newmtl a\nd 2\n", "d must be in [0, 1]"),
+            ("newmtl a\nKd spectral x.rfl\n", "only RGB"),
+            ("newmtl\n", "newmtl without a name"),
+        ] {
+            let e = parse_mtl(text).unwrap_err();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
     }
 }

@@ -3,8 +3,23 @@
 use super::{Camera, DirectionalLight, Environment, PointLight, RenderConfig, Scene, SceneError, SpotLight};
 use crate::materials::MaterialKind;
 use glam::Vec3;
-use serde::Deserialize;
+use serde::{Deserialize, Deserializer};
 use std::path::Path;
+
+/// A vector of exactly N numbers: TOML arrays of another length are errors, never truncated.
+fn exactly<'de, D: Deserializer<'de>, T: Deserialize<'de> + Copy + Default, const N: usize>(
+    d: D,
+) -> Result<[T; N], D::Error> {
+    let v: Vec<T> = Vec::deserialize(d)?;
+    <[T; N]>::try_from(v.as_slice())
+        .map_err(|_| serde::de::Error::custom(format!("expected an array of {N} numbers, found {}", v.len())))
+}
+
+fn exactly_opt<'de, D: Deserializer<'de>, T: Deserialize<'de> + Copy + Default, const N: usize>(
+    d: D,
+) -> Result<Option<[T; N]>, D::Error> {
+    exactly::<D, T, N>(d).map(Some)
+}
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -22,9 +37,11 @@ struct SceneFile {
 #[serde(deny_unknown_fields)]
 struct CameraSection {
     // Positions are read as f64 and rebased on the render origin (Scene::origin).
+    #[serde(deserialize_with = "exactly")]
     from: [f64; 3],
+    #[serde(deserialize_with = "exactly")]
     to: [f64; 3],
-    #[serde(default = "default_up")]
+    #[serde(default = "default_up", deserialize_with = "exactly")]
     up: [f32; 3],
     vfov: f32,
 }
@@ -47,8 +64,11 @@ struct RenderSection {
 #[serde(deny_unknown_fields)]
 struct MeshSection {
     path: String,
+    #[serde(default, deserialize_with = "exactly_opt")]
     emission: Option<[f32; 3]>,
+    #[serde(default, deserialize_with = "exactly_opt")]
     albedo: Option<[f32; 3]>,
+    #[serde(default, deserialize_with = "exactly_opt")]
     mirror: Option<[f32; 3]>,
 }
 
@@ -56,20 +76,27 @@ struct MeshSection {
 #[serde(tag = "type", rename_all = "lowercase", deny_unknown_fields)]
 enum LightSection {
     Point {
+        #[serde(deserialize_with = "exactly")]
         position: [f64; 3],
+        #[serde(deserialize_with = "exactly")]
         intensity: [f32; 3],
     },
     /// Extension: a spot light as KHR_lights_punctual defines it (angles in degrees).
     Spot {
+        #[serde(deserialize_with = "exactly")]
         position: [f64; 3],
+        #[serde(deserialize_with = "exactly")]
         direction: [f32; 3],
+        #[serde(deserialize_with = "exactly")]
         intensity: [f32; 3],
         inner_angle: f32,
         outer_angle: f32,
     },
     /// Extension: a directional light; `direction` is the way the light travels.
     Directional {
+        #[serde(deserialize_with = "exactly")]
         direction: [f32; 3],
+        #[serde(deserialize_with = "exactly")]
         irradiance: [f32; 3],
     },
 }
@@ -78,6 +105,7 @@ enum LightSection {
 #[serde(deny_unknown_fields)]
 struct EnvironmentSection {
     path: Option<String>,
+    #[serde(default, deserialize_with = "exactly_opt")]
     color: Option<[f32; 3]>,
     #[serde(default = "one")]
     scale: f32,
@@ -112,8 +140,17 @@ fn non_negative(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError
     Ok(v)
 }
 
+/// A reflectance: every component in [0, 1] (above 1 a surface would create energy).
+fn reflectance(path: &Path, what: &str, v: [f32; 3]) -> Result<Vec3, SceneError> {
+    let v = non_negative(path, what, v)?;
+    if v.max_element() > 1.0 {
+        return Err(SceneError::new(path, format!("{what} must be in [0, 1] (a reflectance), got {v:?}")));
+    }
+    Ok(v)
+}
+
 pub fn load(path: &Path) -> Result<Scene, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SceneError::new(path, format!("cannot read: {e}")))?;
+    let text = super::input::read_text_bounded(path, "TOML scene", super::input::MAX_SCENE_FILE_BYTES)?;
     let file: SceneFile = toml::from_str(&text).map_err(|e| {
         let at = e.span().map(|s| {
             let line = text[..s.start.min(text.len())].matches('\n').count() + 1;
@@ -141,11 +178,11 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
         if !mesh_path.exists() {
             return Err(SceneError::new(path, format!("mesh[{i}]: file not found: {}", mesh_path.display())));
         }
-        let materials = scene.add_model_file(&mesh_path)?;
+        let materials = scene.add_model_file(&mesh_path).map_err(|e| e.referenced_by(path, &format!("mesh[{i}]")))?;
         // Overrides apply to every triangle of this file: its materials are its own copies.
         let emission = m.emission.map(|e| non_negative(path, &what("emission"), e)).transpose()?;
-        let albedo = m.albedo.map(|a| non_negative(path, &what("albedo"), a)).transpose()?;
-        let mirror = m.mirror.map(|a| non_negative(path, &what("mirror"), a)).transpose()?;
+        let albedo = m.albedo.map(|a| reflectance(path, &what("albedo"), a)).transpose()?;
+        let mirror = m.mirror.map(|a| reflectance(path, &what("mirror"), a)).transpose()?;
         // Faces without a material get a default material that must be overridden too.
         for mat in &mut scene.materials[materials] {
             if let Some(e) = emission {
@@ -213,17 +250,34 @@ pub fn load(path: &Path) -> Result<Scene, SceneError> {
     }
 
     if let Some(env) = file.environment {
-        if !(env.scale.is_finite() && env.scale >= 0.0) {
-            return Err(SceneError::new(path, format!("environment.scale must be finite and >= 0, got {}", env.scale)));
+        if !(env.scale.is_finite() && env.scale > 0.0) {
+            return Err(SceneError::new(path, format!("environment.scale must be finite and > 0, got {}", env.scale)));
         }
         scene.environment = match (env.path, env.color) {
             (Some(_), Some(_)) => {
                 return Err(SceneError::new(path, "environment: `path` and `color` exclude each other"))
             }
             (None, None) => return Err(SceneError::new(path, "environment: needs `path` (lat-long EXR) or `color`")),
-            (None, Some(c)) => Environment::Color(non_negative(path, "environment.color", c)? * env.scale),
+            (None, Some(c)) => {
+                let radiance = non_negative(path, "environment.color", c)? * env.scale;
+                if !radiance.is_finite() {
+                    return Err(SceneError::new(
+                        path,
+                        format!("environment.color × scale overflows f32: {c:?} × {}", env.scale),
+                    ));
+                }
+                Environment::Color(radiance)
+            }
             (Some(p), None) => {
-                let map = super::load_environment_exr(&dir.join(p), &mut scene.stats.warnings)?;
+                let map = super::load_environment_exr(&dir.join(p), &mut scene.stats.warnings)
+                    .map_err(|e| e.referenced_by(path, "environment.path"))?;
+                let brightest = map.texels.iter().fold(0.0f32, |m, t| m.max(t.max_element()));
+                if !(brightest * env.scale).is_finite() {
+                    return Err(SceneError::new(
+                        path,
+                        format!("environment: the brightest texel ({brightest}) × scale {} overflows f32", env.scale),
+                    ));
+                }
                 Environment::Map { map, scale: env.scale }
             }
         };
