@@ -23,6 +23,10 @@ layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer Environme
 layout(set = 0, binding = BINDING_COUNTERS, scalar) buffer CountersBlock { GpuCounters counters; };
 layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { GpuLight lights[]; };
 layout(set = 0, binding = BINDING_LIGHT_ALIAS, scalar) readonly buffer LightAliasBlock { GpuAliasEntry light_alias[]; };
+// The light tree (lib/lights.glsl, --light-sampler tree): nodes depth-first, and per light the
+// bit trail to its leaf (all ones: not in the tree).
+layout(set = 0, binding = BINDING_LIGHT_TREE_NODES, scalar) readonly buffer LightTreeNodesBlock { GpuLightTreeNode light_tree_nodes[]; };
+layout(set = 0, binding = BINDING_LIGHT_TREE_TRAILS, scalar) readonly buffer LightTreeTrailsBlock { uint64_t light_tree_trails[]; };
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };

@@ -58,9 +58,14 @@ void main() {
     a = vec4(w, pdf);
     b = vec4(environment_pdf_solid_angle(w), environment_radiance(w).x, 0.0, 0.0);
 #elif defined(TWIN_LIGHT_SELECTION)
+    // A shading point around TWIN_POINT and a normal from the launch's random numbers (the
+    // twin draws them alike), then the selection word and, for the tree, one word per level.
+    vec3 p = TWIN_POINT + 4.0 * vec3(u, u3) - 2.0;
+    vec3 n = normalize(vec3(rng_next(rng), rng_next(rng), rng_next(rng)) - 0.5);
     float pmf;
-    uint k = light_select(rng_next_bits(rng), pmf);
-    a = vec4(float(k), pmf, light_pmf(k), 0.0);
+    uint k = light_select(rng_next_bits(rng), rng, p, n, pmf);
+    // NEE's pmf and the one the MIS side reads for the same light and point.
+    a = vec4(float(k), pmf, light_pmf(k, p, n), 0.0);
 #elif defined(TWIN_SAMPLER) || defined(TWIN_SAMPLER_DIRECTION)
     // Sample i of pixel `pass.first_sample` under frame.sampler_kind: the camera jitter, then
     // bounce 3's draws in the integrator's order (32 light-selection bits in two exact halves).

@@ -127,8 +127,9 @@ gpu_struct! {
         pub shadow_end: u32,
         /// `SAMPLER_*`: the path's random numbers (`--sampler`).
         pub sampler_kind: u32,
-        /// Keeps the size a multiple of the 8-byte alignment (no implicit padding).
-        pub _padding: u32,
+        /// Light-list index of the first infinite light (directional, environment): the
+        /// light tree holds the lights before it and chooses these beside itself.
+        pub light_first_infinite: u32,
     }
 }
 
@@ -234,6 +235,26 @@ gpu_struct! {
         pub alias: u32,
         pub pmf: f32,
         pub _reserved: u32,
+    }
+}
+
+gpu_struct! {
+    /// One node of the light tree (`lights::LightTree`), depth-first: an interior node's first
+    /// child follows it, `child_or_light` is its second; a leaf's `child_or_light` is its light.
+    pub struct GpuLightTreeNode {
+        pub bounds_min: [f32; 3],
+        /// Total power of the node's lights.
+        pub phi: f32,
+        pub bounds_max: [f32; 3],
+        /// Cosine of the half-angle of the cone of emission normals around `w`.
+        pub cos_theta_o: f32,
+        pub w: [f32; 3],
+        /// Cosine of the spread of emission around each normal.
+        pub cos_theta_e: f32,
+        pub child_or_light: u32,
+        /// `LIGHT_TREE_LEAF` | `LIGHT_TREE_TWO_SIDED`.
+        pub flags: u32,
+        pub _reserved: [u32; 2],
     }
 }
 
@@ -410,6 +431,10 @@ pub const LIGHT_POINT: u32 = 1;
 pub const LIGHT_SPOT: u32 = 2;
 pub const LIGHT_DIRECTIONAL: u32 = 3;
 pub const LIGHT_ENVIRONMENT: u32 = 4;
+/// `GpuLightTreeNode::flags`: the node is a leaf (one light).
+pub const LIGHT_TREE_LEAF: u32 = 1;
+/// `GpuLightTreeNode::flags`: the node's lights emit on both sides.
+pub const LIGHT_TREE_TWO_SIDED: u32 = 2;
 /// "No light" in light-id buffers and `GpuFrameParams::environment_light`.
 pub const NO_LIGHT: u32 = u32::MAX;
 /// "No material" (a probed vertex where the ray escaped).
@@ -441,6 +466,9 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("NO_MATERIAL", NO_MATERIAL),
     ("LIGHT_SAMPLER_UNIFORM", 0),
     ("LIGHT_SAMPLER_POWER", 1),
+    ("LIGHT_SAMPLER_TREE", 2),
+    ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
+    ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
     ("TRIANGLE_SAMPLING_AREA", 0),
     ("TRIANGLE_SAMPLING_SOLID_ANGLE", 1),
     ("MIS_HEURISTIC_POWER", 0),
@@ -509,6 +537,8 @@ pub mod binding {
     pub const PROBE_SAMPLES: u32 = 12;
     pub const PROBE_VERTICES: u32 = 13;
     pub const PROBE_LIGHT_STATS: u32 = 14;
+    pub const LIGHT_TREE_NODES: u32 = 15;
+    pub const LIGHT_TREE_TRAILS: u32 = 16;
 }
 
 /// What kind of descriptor a binding is.
@@ -534,6 +564,8 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_PROBE_SAMPLES", binding::PROBE_SAMPLES, BindingKind::StorageBuffer),
     ("BINDING_PROBE_VERTICES", binding::PROBE_VERTICES, BindingKind::StorageBuffer),
     ("BINDING_PROBE_LIGHT_STATS", binding::PROBE_LIGHT_STATS, BindingKind::StorageBuffer),
+    ("BINDING_LIGHT_TREE_NODES", binding::LIGHT_TREE_NODES, BindingKind::StorageBuffer),
+    ("BINDING_LIGHT_TREE_TRAILS", binding::LIGHT_TREE_TRAILS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
@@ -561,6 +593,7 @@ pub fn glsl_header() -> String {
         GpuLight::glsl_definition(),
         GpuLightStats::glsl_definition(),
         GpuAliasEntry::glsl_definition(),
+        GpuLightTreeNode::glsl_definition(),
         GpuProbeSample::glsl_definition(),
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
@@ -586,6 +619,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuLight>(),
         entry::<GpuLightStats>(),
         entry::<GpuAliasEntry>(),
+        entry::<GpuLightTreeNode>(),
         entry::<GpuProbeSample>(),
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),

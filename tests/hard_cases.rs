@@ -5,6 +5,7 @@
 mod common;
 
 use common::*;
+use neelab::lights::LightSamplerKind;
 use neelab::render::{Integrator, OffsetMode, RenderSettings, TriangleSampling};
 use neelab::scene::{ObjWriter, Scene};
 use std::path::Path;
@@ -306,6 +307,19 @@ fn a_thousand_lights_over_six_decades() {
     let mis = render_with_variance(&scene, settings(16, 64, 1, Integrator::Mis));
     let t = neelab::stats::block_z_test(&nee.estimate(), &mis.estimate(), 4, 0.01);
     assert!(t.passed(), "nee against mis: max |z| {:.1} (threshold {:.1})", t.max_abs_z(), t.threshold);
+    // The light tree, on both sides of MIS and alone, agrees with mis + power.
+    for integrator in [Integrator::Nee, Integrator::Mis] {
+        let s = RenderSettings { light_sampler: LightSamplerKind::Tree, ..settings(16, 64, 1, integrator) };
+        let tree = render_with_variance(&scene, s);
+        let t = neelab::stats::block_z_test(&tree.estimate(), &mis.estimate(), 4, 0.01);
+        assert!(
+            t.passed(),
+            "{} + tree against mis + power: max |z| {:.1} (threshold {:.1})",
+            integrator.name(),
+            t.max_abs_z(),
+            t.threshold
+        );
+    }
 }
 
 /// Edge-on, coplanar, tiny, micro and mirrored lights and a point light on a surface stay

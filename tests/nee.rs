@@ -110,7 +110,7 @@ fn unbiased_integrators_match_the_rectangle_light_irradiance() {
     let expected = plane_expected(&scene, 24, 24, 1.0);
     let mut configs: Vec<(String, RenderSettings)> = vec![("bsdf".into(), settings(Integrator::Bsdf, 256))];
     for integrator in [Integrator::Nee, Integrator::Mis] {
-        for light_sampler in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        for light_sampler in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
             for triangle_sampling in [TriangleSampling::Area, TriangleSampling::SolidAngle] {
                 let s = RenderSettings { light_sampler, triangle_sampling, ..settings(integrator, 32) };
                 configs.push((format!("{} {light_sampler:?} {triangle_sampling:?}", integrator.name()), s));

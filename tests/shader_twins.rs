@@ -246,17 +246,35 @@ fn light_selection_and_mis_match_their_cpu_twins() {
     let mut f = fixture(dir.path());
     let selection: LightSelection = f.lights.selection();
     assert_eq!(f.lights.lights.len(), 6, "2 triangles, 3 points, 1 environment");
-    for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+    for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
         let s = RenderSettings { light_sampler: kind, ..f.renderer.settings().clone() };
         f.renderer.set_settings(s).unwrap();
         let out = f.renderer.run_shader_twin("LIGHT_SELECTION", 0, COUNT).unwrap();
+        let mut mismatched = 0;
         for (i, o) in out.iter().enumerate() {
-            // The routine's fourth random number, as 32 bits (after u and u3).
+            // The shading point and normal the routine draws, then its selection word.
             let mut rng = Rng::new(i as u32, 0, SEED);
-            let _ = (rng.next_2d(), rng.next_f32());
-            let (k, pmf) = selection.sample(kind, &ShadingContext::default(), rng.next_u32()).unwrap();
-            assert_eq!((o[0] as usize, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
+            let (u, u3) = (rng.next_2d(), rng.next_f32());
+            let position = TWIN_POINT + 4.0 * Vec3::new(u[0], u[1], u3) - 2.0;
+            let normal = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+            let ctx = ShadingContext { position, normal };
+            let x = rng.next_u32();
+            let (k, pmf) = selection.sample(kind, &ctx, x, || rng.next_u32()).unwrap_or((u32::MAX as usize, 0.0));
+            // NEE's pmf and the MIS side's are the same number on the device, always.
+            assert_eq!(o[1].to_bits(), o[2].to_bits(), "{kind:?} {i}: NEE pmf {} but MIS pmf {}", o[1], o[2]);
+            if kind == LightSamplerKind::Tree {
+                // GPU and CPU square roots may differ by an ulp, so a child probability can
+                // round to the neighbouring tick and a walk can, very rarely, turn the other way.
+                if o[0] as usize != k {
+                    mismatched += 1;
+                    continue;
+                }
+                assert!(close(o[1], pmf, 1e-5), "tree {i}: pmf {} on the device, {pmf} on the CPU", o[1]);
+            } else {
+                assert_eq!((o[0] as usize, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
+            }
         }
+        assert!(mismatched <= COUNT as usize / 1000, "{kind:?}: {mismatched} of {COUNT} walks differ from the CPU's");
     }
     for h in [MisHeuristic::Power, MisHeuristic::Balance] {
         let s = RenderSettings { mis_heuristic: h, ..f.renderer.settings().clone() };

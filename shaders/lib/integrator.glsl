@@ -70,17 +70,18 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     vec2 u_light = sampler_2d(path_sampler, SAMPLER_SLOT_LIGHT_POINT);
     if (frame.light_count == 0u) return vec3(0.0);
     float pmf;
-    uint index = light_select(u_select, pmf);
+    // The light is chosen for this shading point (the tree reads position and normal).
+    uint index = light_select(u_select, path_sampler.rng, hit.position, ng, pmf);
+    if (index == NO_LIGHT || !(pmf > 0.0)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_NO_LIGHT);
+        return vec3(0.0);
+    }
     if (scatterings == 0u) aov_light_id(index);
 #ifdef LIGHT_STATS
     atomicAdd(light_stats[index].selections, 1u);
 #endif
     probe_nee_selected(index);
     LightSample ls;
-    if (!(pmf > 0.0)) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_NO_LIGHT);
-        return vec3(0.0);
-    }
     if (!sample_light(index, hit.position, u_light, ls)) {
         probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
         return vec3(0.0);
@@ -110,7 +111,7 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
 #ifdef AOV_MIS_AUDIT
     if (!ls.is_delta) {
         GpuLight l = lights[index];
-        float light_pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (l.kind == LIGHT_TRIANGLE
+        float light_pdf_other = frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (l.kind == LIGHT_TRIANGLE
             ? triangle_light_pdf_solid_angle(l, hit.position, hit.position + ls.wi * ls.distance)
             : environment_pdf_solid_angle(ls.wi));
         audit = abs(mis_weight(light_pdf, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
@@ -141,7 +142,7 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
     float probe_w_bsdf_side = 0.0;
     if (!ls.is_delta) {
         GpuLight pl = lights[index];
-        float pdf_other = frame.debug_light_pdf_scale * light_pmf(index) * (pl.kind == LIGHT_TRIANGLE
+        float pdf_other = frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (pl.kind == LIGHT_TRIANGLE
             ? triangle_light_pdf_solid_angle(pl, hit.position, hit.position + ls.wi * ls.distance)
             : environment_pdf_solid_angle(ls.wi));
         probe_w_bsdf_side = bsdf_hit_weight(false, bsdf_pdf, pdf_other);
@@ -182,6 +183,9 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
     vec3 throughput = vec3(1.0);
     // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
     vec3 prev_position = origin;
+    // The geometric normal (on the side the path arrived) of the previous vertex: with its
+    // position, what a light sampler that depends on the shading point (the tree) was given there.
+    vec3 prev_normal = vec3(0.0);
     float prev_bsdf_pdf = 0.0;
     bool prev_delta = true;
     for (uint bounce = 0u;; ++bounce) {
@@ -198,7 +202,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
                 if (!prev_delta && frame.environment_light != NO_LIGHT)
-                    light_pdf = light_pmf(frame.environment_light) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+                    light_pdf = light_pmf(frame.environment_light, prev_position, prev_normal) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
             }
@@ -209,7 +213,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             if (max3(hit.env_radiance) > 0.0) {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
-                    pmf = light_pmf(frame.environment_light);
+                    pmf = light_pmf(frame.environment_light, prev_position, prev_normal);
                     pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
@@ -240,7 +244,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
                 if (!prev_delta && hit.light != NO_LIGHT)
-                    light_pdf = light_pmf(hit.light) * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
+                    light_pdf = light_pmf(hit.light, prev_position, prev_normal) * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
                               * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
@@ -251,7 +255,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
-                    pmf = light_pmf(hit.light);
+                    pmf = light_pmf(hit.light, prev_position, prev_normal);
                     pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,
@@ -284,6 +288,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         if (dot(wi, ng) <= 0.0) break;
         throughput *= bs.weight;
         prev_position = hit.position;
+        prev_normal = ng;
         prev_bsdf_pdf = bs.pdf_solid_angle;
         prev_delta = bs.is_delta;
 

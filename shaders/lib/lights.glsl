@@ -9,24 +9,170 @@ uint64_t bucket_start(uint b, uint n) {
     return ((uint64_t(b) << 32) + uint64_t(n - 1u)) / uint64_t(n);
 }
 
-float light_pmf(uint index) {
+// --- the light tree (twin of src/lights/tree.rs): importance at (p, n), child probabilities
+// quantised to 2^-24, one fresh 24-bit draw per level, so the pmf is exact and NEE and MIS read
+// the same product. `precise` keeps the compiler from contracting or reordering the arithmetic
+// differently at the two call sites. ---
+
+const uint LIGHT_TREE_ONE = 16777216u; // 2^24
+const uint64_t LIGHT_TREE_NOT_IN_TREE = 0xffffffffffffffffUL;
+
+float light_tree_cos_sub_clamped(float sin_a, float cos_a, float sin_b, float cos_b) {
+    precise float r = cos_a > cos_b ? 1.0 : cos_a * cos_b + sin_a * sin_b;
+    return r;
+}
+
+float light_tree_sin_sub_clamped(float sin_a, float cos_a, float sin_b, float cos_b) {
+    precise float r = cos_a > cos_b ? 0.0 : sin_a * cos_b - cos_a * sin_b;
+    return r;
+}
+
+// Twin of LightBounds::importance.
+float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
+    vec3 lo = node.bounds_min, hi = node.bounds_max;
+    precise vec3 pc = 0.5 * (lo + hi);
+    precise vec3 to_p = p - pc;
+    precise float dist2 = dot(to_p, to_p);
+    precise float d2 = max(dist2, 0.5 * length(hi - lo));
+    precise float dist = length(to_p);
+    precise vec3 wi = dist > 0.0 ? to_p / dist : vec3(0.0);
+    precise float cos_theta_w = dist > 0.0 ? dot(node.w, wi) : 1.0;
+    if ((node.flags & LIGHT_TREE_TWO_SIDED) != 0u) cos_theta_w = abs(cos_theta_w);
+    precise float sin_theta_w = sqrt(max(1.0 - cos_theta_w * cos_theta_w, 0.0));
+    precise vec3 diag = hi - lo;
+    precise float radius2 = 0.25 * dot(diag, diag);
+    precise float cos_theta_b = (dist * dist < radius2 || dist == 0.0) ? -1.0 : sqrt(max(1.0 - radius2 / (dist * dist), 0.0));
+    precise float sin_theta_b = sqrt(max(1.0 - cos_theta_b * cos_theta_b, 0.0));
+    precise float sin_theta_o = sqrt(max(1.0 - node.cos_theta_o * node.cos_theta_o, 0.0));
+    float cos_theta_x = light_tree_cos_sub_clamped(sin_theta_w, cos_theta_w, sin_theta_o, node.cos_theta_o);
+    float sin_theta_x = light_tree_sin_sub_clamped(sin_theta_w, cos_theta_w, sin_theta_o, node.cos_theta_o);
+    float cos_theta_p = light_tree_cos_sub_clamped(sin_theta_x, cos_theta_x, sin_theta_b, cos_theta_b);
+    if (cos_theta_p <= node.cos_theta_e) return 0.0;
+    precise float importance = node.phi * cos_theta_p / d2;
+    if (n != vec3(0.0)) {
+        precise float cos_theta_i = dist > 0.0 ? abs(dot(wi, n)) : 1.0;
+        precise float sin_theta_i = sqrt(max(1.0 - cos_theta_i * cos_theta_i, 0.0));
+        importance *= light_tree_cos_sub_clamped(sin_theta_i, cos_theta_i, sin_theta_b, cos_theta_b);
+    }
+    return max(importance, 0.0);
+}
+
+// Twin of split_ticks: 2^-24 ticks of child 0 at the node; total 0 = neither child can light p.
+uint light_tree_split(uint node_index, vec3 p, vec3 n, out uint total) {
+    uint c0 = node_index + 1u, c1 = light_tree_nodes[node_index].child_or_light;
+    float i0 = light_tree_importance(light_tree_nodes[c0], p, n);
+    float i1 = light_tree_importance(light_tree_nodes[c1], p, n);
+    total = LIGHT_TREE_ONE;
+    if (!(i0 > 0.0) && !(i1 > 0.0)) { total = 0u; return 0u; }
+    if (!(i1 > 0.0)) return LIGHT_TREE_ONE;
+    if (!(i0 > 0.0)) return 0u;
+    precise float p0;
+    if (isinf(i0) || isinf(i1)) p0 = (isinf(i0) && isinf(i1)) ? 0.5 : (isinf(i0) ? 1.0 : 0.0);
+    else p0 = i0 / (i0 + i1);
+    return uint(clamp(round(p0 * float(LIGHT_TREE_ONE)), 1.0, float(LIGHT_TREE_ONE - 1u)));
+}
+
+// (ticks of the tree, ticks of each infinite light): all K + 1 alike, PBRT-v4's rule.
+uvec2 light_tree_ticks() {
+    uint k = frame.light_count - frame.light_first_infinite;
+    bool tree = frame.light_first_infinite > 0u;
+    if (!tree) return k == 0u ? uvec2(0u) : uvec2(0u, LIGHT_TREE_ONE / k);
+    if (k == 0u) return uvec2(LIGHT_TREE_ONE, 0u);
+    uint per = LIGHT_TREE_ONE / (k + 1u);
+    return uvec2(LIGHT_TREE_ONE - k * per, per);
+}
+
+float light_tree_infinite_pmf(uint k, uvec2 ticks) {
+    uint count = frame.light_count - frame.light_first_infinite;
+    uint t = k + 1u == count ? LIGHT_TREE_ONE - ticks.x - k * ticks.y : ticks.y;
+    return float(t) / float(LIGHT_TREE_ONE);
+}
+
+// Twin of LightTree::pmf.
+float light_tree_pmf(uint index, vec3 p, vec3 n) {
+    uvec2 ticks = light_tree_ticks();
+    if (index >= frame.light_first_infinite) return light_tree_infinite_pmf(index - frame.light_first_infinite, ticks);
+    uint64_t trail = light_tree_trails[index];
+    if (trail == LIGHT_TREE_NOT_IN_TREE) return 0.0;
+    precise float pmf = float(ticks.x) / float(LIGHT_TREE_ONE);
+    uint at = 0u;
+    for (uint depth = 0u;; ++depth) {
+        GpuLightTreeNode node = light_tree_nodes[at];
+        if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
+            if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return 0.0;
+            return pmf;
+        }
+        uint total;
+        uint t0 = light_tree_split(at, p, n, total);
+        if (total == 0u) return 0.0;
+        if (((trail >> depth) & 1UL) == 0UL) {
+            pmf *= float(t0) / float(LIGHT_TREE_ONE);
+            at = at + 1u;
+        } else {
+            pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
+            at = node.child_or_light;
+        }
+    }
+    return 0.0;
+}
+
+// Twin of LightTree::sample: NO_LIGHT (pmf 0) where no light can reach p.
+uint light_tree_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    uvec2 ticks = light_tree_ticks();
+    uint u = x >> 8u;
+    pmf = 0.0;
+    if (u >= ticks.x) {
+        uint count = frame.light_count - frame.light_first_infinite;
+        if (count == 0u) return NO_LIGHT;
+        uint k = min((u - ticks.x) / max(ticks.y, 1u), count - 1u);
+        pmf = light_tree_infinite_pmf(k, ticks);
+        return frame.light_first_infinite + k;
+    }
+    precise float tree_pmf = float(ticks.x) / float(LIGHT_TREE_ONE);
+    uint at = 0u;
+    for (;;) {
+        GpuLightTreeNode node = light_tree_nodes[at];
+        if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
+            if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return NO_LIGHT;
+            pmf = tree_pmf;
+            return node.child_or_light;
+        }
+        uint total;
+        uint t0 = light_tree_split(at, p, n, total);
+        if (total == 0u) return NO_LIGHT;
+        if ((rng_next_bits(rng) >> 8u) < t0) {
+            tree_pmf *= float(t0) / float(LIGHT_TREE_ONE);
+            at = at + 1u;
+        } else {
+            tree_pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
+            at = node.child_or_light;
+        }
+    }
+    return NO_LIGHT;
+}
+
+// Probability that light_select at shading point (p, n) chooses light `index`.
+float light_pmf(uint index, vec3 p, vec3 n) {
     if (index >= frame.light_count) return 0.0;
     if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM)
         return float(bucket_start(index + 1u, frame.light_count) - bucket_start(index, frame.light_count)) * 2.3283064365386963e-10;
+    if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_pmf(index, p, n);
     return light_alias[index].pmf;
 }
 
 // One 32-bit word x picks bucket ⌊x·n/2³²⌋; uniform takes it, power keeps it for the first
-// `keep` words of the bucket and takes its alias for the rest (zero-power lights never).
-uint light_select(uint x, out float pmf) {
-    uint n = frame.light_count;
-    uint b = uint((uint64_t(x) * uint64_t(n)) >> 32);
+// `keep` words of the bucket and takes its alias for the rest (zero-power lights never). The
+// tree walks from (p, n), drawing one more word per level from `rng`. NO_LIGHT: none can reach p.
+uint light_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
+    uint count = frame.light_count;
+    uint b = uint((uint64_t(x) * uint64_t(count)) >> 32);
     uint i = b;
     if (frame.light_sampler != LIGHT_SAMPLER_UNIFORM) {
         GpuAliasEntry e = light_alias[b];
-        i = uint64_t(x) - bucket_start(b, n) < uint64_t(e.keep) ? b : e.alias;
+        i = uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
     }
-    pmf = light_pmf(i);
+    pmf = light_pmf(i, p, n);
     return i;
 }
 

@@ -23,7 +23,8 @@ vec3 trace_camera_direction(vec2 pixel_position) {
 uint trace_shadow_ray(PathPayload hit, vec3 ng, inout Rng rng) {
     if (frame.light_count == 0u) return 0u;
     float pmf;
-    uint index = light_select(rng_next_bits(rng), pmf);
+    uint index = light_select(rng_next_bits(rng), rng, hit.position, ng, pmf);
+    if (index == NO_LIGHT) return 0u;
     LightSample ls;
     if (!sample_light(index, hit.position, rng_next_2d(rng), ls)) return 0u;
     vec3 origin = offset_ray_origin(hit.position, hit.position_error, dot(ls.wi, ng) > 0.0 ? ng : -ng);

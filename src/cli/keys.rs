@@ -5,7 +5,7 @@
 //!
 //! Keys (a `-` in a key may be written `_` and vice versa):
 //! `width`, `height`, `spp`, `max_bounces`, `seed`, `integrator` (bsdf | nee | nee+bsdf | mis),
-//! `light_sampler` (uniform | power), `triangle_sampling` (area | solid-angle),
+//! `light_sampler` (uniform | power | tree), `triangle_sampling` (area | solid-angle),
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
 //! `rr_start`, `debug_light_pdf_scale`, `backend` (auto | pipeline | query),
@@ -28,7 +28,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("max_bounces", "scattering events per path"),
     ("seed", "random seed"),
     ("integrator", "bsdf | nee | nee+bsdf | mis"),
-    ("light_sampler", "uniform | power"),
+    ("light_sampler", "uniform | power | tree"),
     ("triangle_sampling", "area | solid-angle"),
     ("mis_heuristic", "power | balance"),
     ("offset_mode", "error-bound | fixed | robust"),

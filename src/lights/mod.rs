@@ -5,9 +5,11 @@
 
 mod environment;
 mod selection;
+mod tree;
 
 pub use environment::{uv_to_direction, EnvironmentDistribution};
 pub use selection::{LightSamplerKind, LightSelection, ShadingContext};
+pub use tree::{split_ticks, LightBounds, LightTree, NOT_IN_TREE};
 
 use crate::gpu_types::{GpuLight, LIGHT_DIRECTIONAL, LIGHT_ENVIRONMENT, LIGHT_POINT, LIGHT_SPOT, LIGHT_TRIANGLE};
 use crate::scene::{Environment, Scene, TriangleFilter};
@@ -258,8 +260,18 @@ impl LightList {
         LightList { lights, powers, triangle_light_ids, environment_index, environment, dropped_zero_area }
     }
 
+    /// The light selection for every `--light-sampler` (alias table and light tree).
     pub fn selection(&self) -> LightSelection {
-        LightSelection::new(&self.powers)
+        LightSelection::with_tree(&self.lights, &self.powers)
+    }
+
+    /// Index of the first infinite light (directional, environment): the list holds every
+    /// bounded light before them (the light tree relies on it).
+    pub fn first_infinite(&self) -> usize {
+        self.lights
+            .iter()
+            .position(|l| matches!(l, Light::Directional { .. } | Light::Environment))
+            .unwrap_or(self.lights.len())
     }
 
     /// How many lights of each kind (for `neelab info`).

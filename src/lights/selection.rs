@@ -21,6 +21,9 @@ pub enum LightSamplerKind {
     Uniform,
     /// Proportional to the lights' power estimates (alias table).
     Power,
+    /// A light BVH walked by importance at the shading point (PBRT-v4's BVHLightSampler):
+    /// exact pmf, the same on the NEE and MIS sides.
+    Tree,
 }
 
 impl LightSamplerKind {
@@ -28,12 +31,13 @@ impl LightSamplerKind {
         match self {
             LightSamplerKind::Uniform => 0,
             LightSamplerKind::Power => 1,
+            LightSamplerKind::Tree => 2,
         }
     }
 }
 
-/// Where a light is chosen for: unused by `uniform` and `power`, there for samplers that
-/// depend on the shading point (a light tree, ReSTIR).
+/// Where a light is chosen for: unused by `uniform` and `power`; the tree's pmf depends on
+/// it (the position and the geometric normal of the shading point).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct ShadingContext {
     pub position: glam::Vec3,
@@ -59,6 +63,8 @@ pub struct LightSelection {
     /// power sampler's exact pmf.
     pub table: Vec<GpuAliasEntry>,
     uniform_pmf: Vec<f32>,
+    /// The light tree (`with_tree`); without it `tree` falls back to `power`.
+    pub tree: Option<super::LightTree>,
 }
 
 impl LightSelection {
@@ -66,7 +72,7 @@ impl LightSelection {
     pub fn new(powers: &[f64]) -> LightSelection {
         let n = powers.len();
         if n == 0 {
-            return LightSelection { table: Vec::new(), uniform_pmf: Vec::new() };
+            return LightSelection { table: Vec::new(), uniform_pmf: Vec::new(), tree: None };
         }
         let clean: Vec<f64> = powers.iter().map(|&p| if p.is_finite() && p > 0.0 { p } else { 0.0 }).collect();
         let total: f64 = clean.iter().sum();
@@ -113,23 +119,39 @@ impl LightSelection {
         for (entry, count) in table.iter_mut().zip(counts) {
             entry.pmf = (count as f64 / WORDS) as f32;
         }
-        LightSelection { table, uniform_pmf }
+        LightSelection { table, uniform_pmf, tree: None }
+    }
+
+    /// `new` plus the light tree over `lights` (the light list, in order).
+    pub fn with_tree(lights: &[super::Light], powers: &[f64]) -> LightSelection {
+        LightSelection { tree: Some(super::LightTree::build(lights, powers)), ..LightSelection::new(powers) }
     }
 
     pub fn light_count(&self) -> usize {
         self.table.len()
     }
 
-    /// Chooses a light with the 32-bit random word `x`: (index, pmf). `None` without lights.
-    pub fn sample(&self, kind: LightSamplerKind, ctx: &ShadingContext, x: u32) -> Option<(usize, f32)> {
+    /// Chooses a light with the 32-bit random word `x` (the tree draws one more word per
+    /// level from `next`): (index, pmf). `None` without lights (or, for the tree, where no
+    /// light can reach the shading point).
+    pub fn sample(
+        &self,
+        kind: LightSamplerKind,
+        ctx: &ShadingContext,
+        x: u32,
+        next: impl FnMut() -> u32,
+    ) -> Option<(usize, f32)> {
         let n = self.light_count() as u32;
         if n == 0 {
             return None;
         }
+        if let (LightSamplerKind::Tree, Some(tree)) = (kind, &self.tree) {
+            return tree.sample(ctx.position, ctx.normal, x, next);
+        }
         let b = bucket_of(x, n);
         let i = match kind {
             LightSamplerKind::Uniform => b,
-            LightSamplerKind::Power => {
+            LightSamplerKind::Power | LightSamplerKind::Tree => {
                 let entry = &self.table[b as usize];
                 let offset = x as u64 - bucket_start(b, n);
                 if offset < entry.keep as u64 {
@@ -143,10 +165,11 @@ impl LightSelection {
     }
 
     /// Probability that `sample` chooses light `index` (exact, rounded to f32 once).
-    pub fn pmf(&self, kind: LightSamplerKind, _ctx: &ShadingContext, index: usize) -> f32 {
-        match kind {
-            LightSamplerKind::Uniform => self.uniform_pmf.get(index).copied().unwrap_or(0.0),
-            LightSamplerKind::Power => self.table.get(index).map_or(0.0, |e| e.pmf),
+    pub fn pmf(&self, kind: LightSamplerKind, ctx: &ShadingContext, index: usize) -> f32 {
+        match (kind, &self.tree) {
+            (LightSamplerKind::Uniform, _) => self.uniform_pmf.get(index).copied().unwrap_or(0.0),
+            (LightSamplerKind::Tree, Some(tree)) => tree.pmf(ctx.position, ctx.normal, index),
+            (LightSamplerKind::Power | LightSamplerKind::Tree, _) => self.table.get(index).map_or(0.0, |e| e.pmf),
         }
     }
 
@@ -186,7 +209,7 @@ mod tests {
             let n = 200_000;
             let mut counts = vec![0.0; powers.len()];
             for _ in 0..n {
-                let (i, pmf) = sel.sample(kind, &ctx, rng.next_u32()).unwrap();
+                let (i, pmf) = sel.sample(kind, &ctx, rng.next_u32(), || unreachable!()).unwrap();
                 assert_eq!(pmf, sel.pmf(kind, &ctx, i), "returned pmf == pmf()");
                 assert!(pmf > 0.0, "a zero-power light was chosen");
                 counts[i] += 1.0;
@@ -234,7 +257,7 @@ mod tests {
         let mut x = 0u32;
         let mut visited = 0u64;
         loop {
-            counts[sel.sample(LightSamplerKind::Power, &ctx, x).unwrap().0] += 1;
+            counts[sel.sample(LightSamplerKind::Power, &ctx, x, || 0).unwrap().0] += 1;
             visited += 1;
             match x.checked_add(step) {
                 Some(next) => x = next,
@@ -253,10 +276,10 @@ mod tests {
     fn edges_of_the_word_range() {
         let sel = LightSelection::new(&[1.0, 1.0]);
         let ctx = ShadingContext::default();
-        assert_eq!(sel.sample(LightSamplerKind::Power, &ctx, 0).unwrap().0, 0);
-        assert_eq!(sel.sample(LightSamplerKind::Power, &ctx, u32::MAX).unwrap().0, 1);
-        assert_eq!(sel.sample(LightSamplerKind::Uniform, &ctx, u32::MAX).unwrap().0, 1);
-        assert!(LightSelection::new(&[]).sample(LightSamplerKind::Power, &ctx, 5).is_none());
+        assert_eq!(sel.sample(LightSamplerKind::Power, &ctx, 0, || 0).unwrap().0, 0);
+        assert_eq!(sel.sample(LightSamplerKind::Power, &ctx, u32::MAX, || 0).unwrap().0, 1);
+        assert_eq!(sel.sample(LightSamplerKind::Uniform, &ctx, u32::MAX, || 0).unwrap().0, 1);
+        assert!(LightSelection::new(&[]).sample(LightSamplerKind::Power, &ctx, 5, || 0).is_none());
         let zero = LightSelection::new(&[0.0, 0.0]);
         assert_eq!(zero.pmf(LightSamplerKind::Power, &ctx, 1), 0.5, "all-zero powers: uniform");
         // Bucket boundaries for N = 3: ⌈b·2³²/3⌉.

@@ -26,6 +26,8 @@ pub struct GpuScene {
     pub environment: Buffer,
     pub lights: Buffer,
     pub light_alias: Buffer,
+    pub light_tree_nodes: Buffer,
+    pub light_tree_trails: Buffer,
     pub environment_cdf: Buffer,
     _light_ids: Vec<Option<Buffer>>,
 }
@@ -118,12 +120,13 @@ impl GpuScene {
         let environment = Buffer::from_slice(device, &texels, BufferUsage::STORAGE_BUFFER, "environment texels")?;
         let gpu_lights: Vec<GpuLight> = light_list.lights.iter().map(|l| l.to_gpu()).collect();
         let lights = Buffer::from_slice(device, &gpu_lights, BufferUsage::STORAGE_BUFFER, "lights")?;
-        let light_alias = Buffer::from_slice(
-            device,
-            &light_list.selection().table,
-            BufferUsage::STORAGE_BUFFER,
-            "light alias table",
-        )?;
+        let selection = light_list.selection();
+        let light_alias =
+            Buffer::from_slice(device, &selection.table, BufferUsage::STORAGE_BUFFER, "light alias table")?;
+        let tree = selection.tree.as_ref().expect("LightList::selection builds the tree");
+        let light_tree_nodes = Buffer::from_slice(device, &tree.nodes, BufferUsage::STORAGE_BUFFER, "light tree")?;
+        let light_tree_trails =
+            Buffer::from_slice(device, &tree.trails, BufferUsage::STORAGE_BUFFER, "light tree trails")?;
         // Marginal CDF over rows, then the conditional CDF of each row.
         let env_cdf: Vec<f32> = match &light_list.environment {
             Some(EnvironmentDistribution::Map { marginal_cdf, conditional_cdf, .. }) => {
@@ -141,6 +144,8 @@ impl GpuScene {
             environment,
             lights,
             light_alias,
+            light_tree_nodes,
+            light_tree_trails,
             environment_cdf,
             _light_ids: light_ids,
         })
@@ -163,7 +168,10 @@ impl GpuScene {
             blas_bytes: self._blases.iter().map(|b| b.size_bytes()).sum(),
             tlas_bytes: self.tlas.size_bytes() + self.instances.size(),
             geometry_bytes: mesh_bytes,
-            light_bytes: self.lights.size() + self.light_alias.size(),
+            light_bytes: self.lights.size()
+                + self.light_alias.size()
+                + self.light_tree_nodes.size()
+                + self.light_tree_trails.size(),
         }
     }
 }

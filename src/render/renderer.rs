@@ -80,6 +80,7 @@ struct SharedScene {
     environment: EnvironmentParams,
     light_count: u32,
     environment_light: u32,
+    light_first_infinite: u32,
     /// The scene's render origin (world f64): added back to the `position` AOV.
     origin: glam::DVec3,
 }
@@ -198,6 +199,7 @@ impl Renderer {
             environment: EnvironmentParams::of(&scene.environment),
             light_count: light_list.lights.len() as u32,
             environment_light: light_list.environment_index.map_or(NO_LIGHT, |i| i as u32),
+            light_first_infinite: light_list.first_infinite() as u32,
             origin: scene.origin,
         });
         Self::with_shared(device, shared, scene.camera_or_default(), settings, sources, HashMap::new())
@@ -311,6 +313,8 @@ impl Renderer {
         d.write_buffer(binding::COUNTERS, &self.counters)?;
         d.write_buffer(binding::LIGHTS, &scene.lights)?;
         d.write_buffer(binding::LIGHT_ALIAS, &scene.light_alias)?;
+        d.write_buffer(binding::LIGHT_TREE_NODES, &scene.light_tree_nodes)?;
+        d.write_buffer(binding::LIGHT_TREE_TRAILS, &scene.light_tree_trails)?;
         d.write_buffer(binding::ENVIRONMENT_CDF, &scene.environment_cdf)?;
         d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
         d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
@@ -555,7 +559,7 @@ impl Renderer {
                 ShadowEnd::Relative => 1,
             },
             sampler_kind: s.sampler.gpu_value(),
-            _padding: 0,
+            light_first_infinite: self.shared.light_first_infinite,
         }
     }
 

@@ -28,7 +28,41 @@ impl TriangleFilter {
     }
 }
 
+/// Meshes with at least this many triangles are put in Morton order at load
+/// (`Mesh::sort_triangles_spatially`).
+pub const SPATIAL_SORT_MIN_TRIANGLES: usize = 256;
+
+/// 10 bits of `v` spread to every third bit (for a 30-bit Morton code).
+fn spread_bits(v: u32) -> u32 {
+    let mut x = v & 0x3ff;
+    x = (x | x << 16) & 0x0300_00ff;
+    x = (x | x << 8) & 0x0300_f00f;
+    x = (x | x << 4) & 0x030c_30c3;
+    x = (x | x << 2) & 0x0924_9249;
+    x
+}
+
 impl Mesh {
+    /// Reorders the triangles (with their materials) along a Z-order curve of their
+    /// centroids over the mesh's bounds, ties in file order. The image does not change; the
+    /// ray tracer does: lavapipe's BLAS builder follows the triangles' order, and 10k small
+    /// triangles scattered in random order over a 12 m ceiling traced at 0.036 M rays/s, 2.2
+    /// once sorted (in a grid order: 3.1; measured, 48², `bsdf`). Vertices stay where they are.
+    pub fn sort_triangles_spatially(&mut self) {
+        let (lo, hi) =
+            self.positions.iter().fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), p| (l.min(*p), h.max(*p)));
+        let extent = (hi - lo).max(Vec3::splat(f32::MIN_POSITIVE));
+        let key = |tri: &[u32; 3]| {
+            let c = tri.iter().fold(Vec3::ZERO, |a, &i| a + self.positions[i as usize]) / 3.0;
+            let q = ((c - lo) / extent * 1023.0).clamp(Vec3::ZERO, Vec3::splat(1023.0));
+            spread_bits(q.x as u32) << 2 | spread_bits(q.y as u32) << 1 | spread_bits(q.z as u32)
+        };
+        let mut order: Vec<(u32, usize)> = self.indices.iter().enumerate().map(|(i, t)| (key(t), i)).collect();
+        order.sort_by_key(|&(k, i)| (k, i));
+        self.indices = order.iter().map(|&(_, i)| self.indices[i]).collect();
+        self.material_ids = order.iter().map(|&(_, i)| self.material_ids[i]).collect();
+    }
+
     /// Removes degenerate triangles; returns how many were removed.
     pub fn drop_degenerate_triangles(&mut self) -> usize {
         let before = self.indices.len();
@@ -48,6 +82,19 @@ impl Mesh {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spatial_sort_keeps_every_triangle_with_its_material() {
+        let positions: Vec<Vec3> = (0..30).map(|i| Vec3::new((i * 7 % 30) as f32, (i % 3) as f32, 0.0)).collect();
+        let indices: Vec<[u32; 3]> = (0..10).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
+        let material_ids: Vec<u32> = (0..10).collect();
+        let mut m = Mesh { name: "m".into(), positions, normals: None, indices: indices.clone(), material_ids };
+        m.sort_triangles_spatially();
+        let mut pairs: Vec<([u32; 3], u32)> = m.indices.iter().copied().zip(m.material_ids.iter().copied()).collect();
+        pairs.sort();
+        assert_eq!(pairs, indices.iter().copied().zip(0..10).collect::<Vec<_>>());
+        assert_eq!(spread_bits(0b11), 0b1001);
+    }
 
     #[test]
     fn degenerate_triangles_are_recognised() {

@@ -224,6 +224,9 @@ impl Scene {
     fn finish(&mut self, path: &Path) -> Result<(), SceneError> {
         for mesh in &mut self.meshes {
             self.stats.dropped_degenerate_triangles += mesh.drop_degenerate_triangles();
+            if mesh.indices.len() >= mesh::SPATIAL_SORT_MIN_TRIANGLES {
+                mesh.sort_triangles_spatially();
+            }
         }
         // Keep instance → mesh indices valid while removing empty meshes.
         let mut remap = vec![usize::MAX; self.meshes.len()];

@@ -286,11 +286,18 @@ impl Inspector {
         }
     }
 
-    /// The selection pmf of every light under A's light sampler (the selections of the
-    /// samplers so far do not depend on the shading point).
+    /// The selection pmf of every light under A's light sampler. `uniform` and `power` do not
+    /// depend on the shading point; for the tree the pmfs are those at the probed pixel's
+    /// first hit (its position, with no normal: the cosine at the surface left out, since
+    /// the probe does not record the normal), the origin without a probe. The probe's own
+    /// NEE events show the exact pmf each sample used.
     pub fn light_pmfs(&self) -> Vec<f32> {
         let kind = self.a.settings().light_sampler;
-        let ctx = ShadingContext::default();
+        let first_hit = self.probe.as_ref().and_then(|p| p.samples.first()?.vertices.first()?.position);
+        let ctx = ShadingContext {
+            position: first_hit.map_or(glam::Vec3::ZERO, glam::Vec3::from_array),
+            normal: glam::Vec3::ZERO,
+        };
         (0..self.selection.light_count()).map(|i| self.selection.pmf(kind, &ctx, i)).collect()
     }
 

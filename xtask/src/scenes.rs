@@ -272,6 +272,110 @@ fn many_lights_1k() -> Vec<(String, Content)> {
     ]
 }
 
+/// The many-light scenes of the light-sampler bench (issue 11): `lights` emissive triangles
+/// in one mesh over a 3 × 3 grid of rooms (4 × 4 × 3 each) whose walls have a doorway or a
+/// window with slanted blinds, so most lights are hidden from most points; powers over six
+/// decades (64 emissions 10^−3 … 10^3, by a fixed hash per triangle, and sizes × 1 … 3). The
+/// camera stands in the middle room looking through a doorway. The rooms and the lights are
+/// two OBJ files (two BLASes): lavapipe's BVH builder, given the 12 m floor and ceiling and
+/// 10k lights of 4 cm in one BLAS, traces 60× slower. Made at bench time (the 100k version
+/// is 11 MB of OBJ), not kept in `assets/`. Returns (file name, text) pairs, the TOML last.
+pub fn many_rooms(lights: u32) -> Vec<(String, String)> {
+    const CELL: f64 = 4.0;
+    const HEIGHT: f64 = 3.0;
+    let mut obj = ObjWriter::default();
+    let half = 1.5 * CELL;
+    obj.object("floor", "grey");
+    obj.quad([[-half, 0.0, -half], [half, 0.0, -half], [half, 0.0, half], [-half, 0.0, half]], [0.0, 1.0, 0.0]);
+    obj.object("ceiling", "grey");
+    obj.quad(
+        [[-half, HEIGHT, -half], [half, HEIGHT, -half], [half, HEIGHT, half], [-half, HEIGHT, half]],
+        [0.0, -1.0, 0.0],
+    );
+    // Walls on the lines x = −6, −2, 2, 6 (and z likewise), one segment per cell side; the
+    // inner segments alternate a doorway (1 × 2.2) and a window (2 × 1 at 1 … 2) with blinds.
+    obj.object("walls", "grey");
+    let mut segment = 0u32;
+    for axis in 0..2 {
+        for line in 0..4 {
+            let c = -half + CELL * line as f64;
+            for cell in 0..3 {
+                let (a, b) = (-half + CELL * cell as f64, -half + CELL * (cell + 1) as f64);
+                // A wall rectangle from (u0, y0) to (u1, y1) in the wall's plane.
+                let rect = |u0: f64, u1: f64, y0: f64, y1: f64, obj: &mut ObjWriter| {
+                    let at = |u: f64, y: f64| if axis == 0 { [c, y, u] } else { [u, y, c] };
+                    let n = if axis == 0 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
+                    obj.quad([at(u0, y0), at(u1, y0), at(u1, y1), at(u0, y1)], n);
+                };
+                let outer = line == 0 || line == 3;
+                let m = 0.5 * (a + b);
+                if outer {
+                    rect(a, b, 0.0, HEIGHT, &mut obj);
+                } else if segment.is_multiple_of(2) {
+                    rect(a, m - 0.5, 0.0, HEIGHT, &mut obj);
+                    rect(m + 0.5, b, 0.0, HEIGHT, &mut obj);
+                    rect(m - 0.5, m + 0.5, 2.2, HEIGHT, &mut obj);
+                } else {
+                    rect(a, m - 1.0, 0.0, HEIGHT, &mut obj);
+                    rect(m + 1.0, b, 0.0, HEIGHT, &mut obj);
+                    rect(m - 1.0, m + 1.0, 0.0, 1.0, &mut obj);
+                    rect(m - 1.0, m + 1.0, 2.0, HEIGHT, &mut obj);
+                    // Five slats tilted 45° across the window.
+                    for k in 0..5 {
+                        let y = 1.1 + 0.2 * k as f64;
+                        let at = |u: f64, y: f64, d: f64| if axis == 0 { [c + d, y, u] } else { [u, y, c + d] };
+                        let n = if axis == 0 { [1.0, 1.0, 0.0] } else { [0.0, 1.0, 1.0] };
+                        obj.quad(
+                            [
+                                at(m - 1.0, y - 0.09, -0.09),
+                                at(m + 1.0, y - 0.09, -0.09),
+                                at(m + 1.0, y + 0.09, 0.09),
+                                at(m - 1.0, y + 0.09, 0.09),
+                            ],
+                            n,
+                        );
+                    }
+                }
+                if !outer {
+                    segment += 1;
+                }
+            }
+        }
+    }
+    obj.object("furniture", "grey");
+    for (x, z) in [(-4.0, -4.5), (0.5, -0.8), (4.2, 3.6), (-3.6, 4.1), (4.0, -3.5)] {
+        obj.rotated_box(x, z, [0.9, 0.8, 0.6], 20.0 * x);
+    }
+    let mut mtl = format!("{HEADER}newmtl grey\nKd 0.6 0.6 0.6\n");
+    for k in 0..64 {
+        let e = 10f64.powf(-3.0 + 6.0 * k as f64 / 63.0);
+        let _ = write!(mtl, "newmtl lamp{k}\nKd 0 0 0\nKe {e:.6e} {:.6e} {:.6e}\n", e * 0.9, e * 0.8);
+    }
+    let name =
+        format!("many_rooms_{}", if lights.is_multiple_of(1000) { format!("{}k", lights / 1000) } else { lights.to_string() });
+    let rooms = obj.finish(HEADER, &format!("{name}.mtl"));
+    let mut obj = ObjWriter::default();
+    obj.object("lights", "lamp0");
+    for k in 0..lights {
+        let h =
+            |salt: u32| neelab::sampling::rng::pcg_hash(k.wrapping_mul(0x9e37_79b9) ^ salt) as f64 / u32::MAX as f64;
+        let (x, z) = (-half + 0.1 + (2.0 * half - 0.2) * h(1), -half + 0.1 + (2.0 * half - 0.2) * h(2));
+        let size = 0.02 * (1.0 + 2.0 * h(3));
+        obj.use_material(&format!("lamp{}", (h(4) * 64.0) as u32 % 64));
+        // Counter-clockwise seen from below: facing down, 1 cm under the ceiling.
+        let y = HEIGHT - 0.01;
+        obj.triangle([[x - size, y, z - size], [x + size, y, z - size], [x, y, z + size]]);
+    }
+    let (rooms_file, lights_file) = (format!("{name}_rooms.obj"), format!("{name}_lights.obj"));
+    let toml = toml(([-0.8, 1.6, 1.4], [1.2, 1.1, -2.0], 65.0), &[&rooms_file, &lights_file], "");
+    vec![
+        (rooms_file, rooms),
+        (lights_file, obj.finish(HEADER, &format!("{name}.mtl"))),
+        (format!("{name}.mtl"), mtl),
+        (format!("{name}.toml"), toml),
+    ]
+}
+
 /// A 2 × 2 emitter 1e-5 above a floor, the camera between them (the hard case of an emitter
 /// touching a surface: exactly ρ·Le = 0.5 everywhere).
 fn touching_light() -> Vec<(String, Content)> {

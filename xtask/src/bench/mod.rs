@@ -93,9 +93,40 @@ impl BenchOptions {
     }
 }
 
-/// The bench suite, in `assets/scenes/`.
-pub const SCENES: &[&str] =
-    &["cornell", "glossy", "mirror", "sun", "grazing", "many_lights_1k", "touching_light", "divider"];
+/// The bench suite: scenes of `assets/scenes/`, and the many-light rooms made at bench time
+/// (`scenes::many_rooms`, written to `<out>/scenes/`).
+pub const SCENES: &[&str] = &[
+    "cornell",
+    "glossy",
+    "mirror",
+    "sun",
+    "grazing",
+    "many_lights_1k",
+    "touching_light",
+    "divider",
+    "many_rooms_1k",
+    "many_rooms_10k",
+    "many_rooms_100k",
+];
+
+/// The TOML of bench scene `name`: in `assets/scenes/`, or generated into `out/scenes/`
+/// (`many_rooms_<N>k`; rewritten only when the generator's output changed).
+pub fn scene_path(root: &Path, out: &Path, name: &str) -> Result<PathBuf> {
+    let Some(count) =
+        name.strip_prefix("many_rooms_").and_then(|k| k.strip_suffix('k')).and_then(|k| k.parse::<u32>().ok())
+    else {
+        return Ok(root.join("assets/scenes").join(name).join(format!("{name}.toml")));
+    };
+    let dir = out.join("scenes").join(name);
+    std::fs::create_dir_all(&dir)?;
+    for (file, text) in crate::scenes::many_rooms(count * 1000) {
+        let path = dir.join(file);
+        if std::fs::read(&path).ok().as_deref() != Some(text.as_bytes()) {
+            std::fs::write(&path, text)?;
+        }
+    }
+    Ok(dir.join(format!("{name}.toml")))
+}
 
 /// One configuration of the estimator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,7 +174,7 @@ impl Config {
 /// has a heuristic), each with both samplers; or the quick subset (Sobol for bsdf and the
 /// default mis only).
 pub fn configs(quick: bool) -> Vec<Config> {
-    use LightSamplerKind::{Power, Uniform};
+    use LightSamplerKind::{Power, Tree, Uniform};
     use SamplerKind::{Independent, Sobol};
     use TriangleSampling::{Area, SolidAngle};
     let c = |integrator, light_sampler, triangle_sampling, mis_heuristic, sampler| Config {
@@ -160,6 +191,7 @@ pub fn configs(quick: bool) -> Vec<Config> {
             c(Integrator::NeeBsdf, Power, Area, MisHeuristic::Power, Independent),
             c(Integrator::Mis, Power, Area, MisHeuristic::Power, Independent),
             c(Integrator::Mis, Uniform, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Mis, Tree, Area, MisHeuristic::Power, Independent),
             c(Integrator::Mis, Power, SolidAngle, MisHeuristic::Power, Independent),
             c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Sobol),
             c(Integrator::Mis, Power, Area, MisHeuristic::Power, Sobol),
@@ -167,13 +199,16 @@ pub fn configs(quick: bool) -> Vec<Config> {
     }
     let mut estimators = vec![(Integrator::Bsdf, Power, Area, MisHeuristic::Power)];
     for integrator in [Integrator::Nee, Integrator::NeeBsdf] {
-        for ls in [Uniform, Power] {
+        // (the double-counting nee+bsdf only needs showing once per light sampler kind)
+        let samplers: &[LightSamplerKind] =
+            if integrator == Integrator::Nee { &[Uniform, Power, Tree] } else { &[Uniform, Power] };
+        for &ls in samplers {
             for ts in [Area, SolidAngle] {
                 estimators.push((integrator, ls, ts, MisHeuristic::Power));
             }
         }
     }
-    for ls in [Uniform, Power] {
+    for ls in [Uniform, Power, Tree] {
         for ts in [Area, SolidAngle] {
             for h in [MisHeuristic::Power, MisHeuristic::Balance] {
                 estimators.push((Integrator::Mis, ls, ts, h));
@@ -251,7 +286,7 @@ fn reference(
             sampler: SamplerKind::Independent,
             ..base.clone()
         };
-    let mut key = folder_hash(&root.join("assets/scenes").join(name), 0xcbf2_9ce4_8422_2325)?;
+    let mut key = folder_hash(scene.source.parent().unwrap_or(Path::new(".")), 0xcbf2_9ce4_8422_2325)?;
     key = folder_hash(&root.join("shaders"), key)?;
     key = fnv(format!("{settings:?}").into_bytes(), key);
     let path = cache.join(format!("{name}-{}x{}-{spp}spp-{key:016x}.exr", base.width, base.height));
@@ -756,7 +791,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
         let path = scaling_scene(&dir, 2_000, n)?;
         let scene = Scene::load(&path)?;
         let mut per_sampler = serde_json::Map::new();
-        for sampler in [LightSamplerKind::Uniform, LightSamplerKind::Power] {
+        for sampler in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
             let s = RenderSettings { light_sampler: sampler, ..base.clone() };
             per_sampler.insert(neelab::cli::keys::value_name(sampler), json!(ms_per_spp(device, &scene, s)?));
         }
@@ -800,7 +835,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     let mut scene_json = serde_json::Map::new();
     let mut headline = Vec::new();
     for name in &names {
-        let path = root.join("assets/scenes").join(name).join(format!("{name}.toml"));
+        let path = scene_path(root, &out, name)?;
         let scene = Scene::load(&path).with_context(|| format!("bench scene {name}"))?;
         eprintln!("{name}:");
         let base = RenderSettings {
