@@ -23,5 +23,11 @@ layout(local_size_x = 8, local_size_y = 8) in;
 void main() {
     // The dispatch rounds up to whole 8×8 groups: skip the pixels past the launch.
     if (any(greaterThanEqual(gl_GlobalInvocationID.xy, uvec2(pass.launch_size)))) return;
+#ifdef RESTIR
+    if (pass.restir_phase != RESTIR_PHASE_SHADE) {
+        restir_run_phase(gl_GlobalInvocationID.xy + pass.pixel_offset);
+        return;
+    }
+#endif
     integrate_pixel(gl_GlobalInvocationID.xy + pass.pixel_offset);
 }

@@ -16,5 +16,11 @@
 #include "lib/integrator.glsl"
 
 void main() {
+#ifdef RESTIR
+    if (pass.restir_phase != RESTIR_PHASE_SHADE) {
+        restir_run_phase(gl_LaunchIDEXT.xy + pass.pixel_offset);
+        return;
+    }
+#endif
     integrate_pixel(gl_LaunchIDEXT.xy + pass.pixel_offset);
 }

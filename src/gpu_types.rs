@@ -130,6 +130,18 @@ gpu_struct! {
         /// Light-list index of the first infinite light (directional, environment): the
         /// light tree holds the lights before it and chooses these beside itself.
         pub light_first_infinite: u32,
+        /// ReSTIR (`RestirSettings`): `RESTIR_MODE_*`, initial candidates, spatial
+        /// neighbours and radius (pixels), history clamp (× M; 0 = no temporal reuse) and
+        /// samples per independent chain.
+        pub restir_mode: u32,
+        pub restir_candidates: u32,
+        pub restir_neighbours: u32,
+        pub restir_radius: f32,
+        pub restir_history: u32,
+        pub restir_chain: u32,
+        /// Device address of the reservoirs: three `GpuReservoir` per pixel, in three
+        /// planes (initial/temporal, spatial = the one shaded, history).
+        pub reservoirs: u64,
     }
 }
 
@@ -147,6 +159,8 @@ gpu_struct! {
         /// Pixels (width, rows) the launch covers: a compute dispatch rounds up to whole
         /// 8×8 groups and skips the invocations past them (`--backend query`).
         pub launch_size: [u32; 2],
+        /// RESTIR variants: `RESTIR_PHASE_*` (0 = the integrator itself).
+        pub restir_phase: u32,
     }
 }
 
@@ -259,6 +273,40 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// A ReSTIR reservoir (`shaders/lib/restir.glsl`): the light sample it holds, its weights,
+    /// and the primary-hit surface it belongs to (what a neighbour needs to evaluate and test
+    /// it). `light` = `NO_LIGHT`: empty; `material` = `NO_MATERIAL`: no usable surface.
+    pub struct GpuReservoir {
+        /// Triangle, point, spot light: the light point; directional, environment: the
+        /// direction towards the light.
+        pub y: [f32; 3],
+        pub light: u32,
+        /// Σ of the resampling weights seen.
+        pub w_sum: f32,
+        /// Candidates represented (a float: histories are clamped to a multiple).
+        pub m: f32,
+        /// Unbiased contribution weight: estimates 1 / p(y) in the light's measure.
+        pub w: f32,
+        /// p̂(y) at this reservoir's surface (luminance of the unshadowed integrand).
+        pub target: f32,
+        pub position: [f32; 3],
+        pub material: u32,
+        /// Geometric normal on the camera's side.
+        pub normal: [f32; 3],
+        /// Distance from the camera.
+        pub depth: f32,
+        pub shading_normal: [f32; 3],
+        pub _reserved0: u32,
+        /// Unit direction towards the camera.
+        pub wo: [f32; 3],
+        pub _reserved1: u32,
+        /// Rounding bound of `position` (for ray origins).
+        pub position_error: [f32; 3],
+        pub _reserved2: u32,
+    }
+}
+
+gpu_struct! {
     /// Per-light NEE statistics (`RenderSettings::light_stats`), added to atomically.
     pub struct GpuLightStats {
         /// Times NEE selected this light.
@@ -315,7 +363,11 @@ gpu_struct! {
         pub hit_contribution_unweighted: [f32; 3],
         pub hit_pdf_bsdf: f32,
         pub hit_weight: f32,
-        pub _reserved: [u32; 3],
+        /// `PROBE_RESTIR`: the reservoir ReSTIR shaded here (its light is `nee_light`, its
+        /// contribution `nee_contribution`): W and M.
+        pub restir_w: f32,
+        pub restir_m: f32,
+        pub _reserved: u32,
     }
 }
 
@@ -408,6 +460,7 @@ pub const PROBE_HAS_NEE: u32 = 2;
 pub const PROBE_NEE_VISIBLE: u32 = 4;
 pub const PROBE_NEE_DELTA: u32 = 8;
 pub const PROBE_HAS_HIT: u32 = 16;
+pub const PROBE_RESTIR: u32 = 32;
 /// `GpuProbeVertex::nee_status`.
 pub const PROBE_NEE_TRACED: u32 = 0;
 pub const PROBE_NEE_NO_LIGHT: u32 = 1;
@@ -467,6 +520,13 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("LIGHT_SAMPLER_UNIFORM", 0),
     ("LIGHT_SAMPLER_POWER", 1),
     ("LIGHT_SAMPLER_TREE", 2),
+    ("RESTIR_MODE_UNBIASED", 0),
+    ("RESTIR_MODE_BIASED", 1),
+    ("RESTIR_PHASE_SHADE", 0),
+    ("RESTIR_PHASE_INITIAL", 1),
+    ("RESTIR_PHASE_TEMPORAL", 2),
+    ("RESTIR_PHASE_SPATIAL", 3),
+    ("RESTIR_MAX_NEIGHBOURS", crate::render::RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
     ("TRIANGLE_SAMPLING_AREA", 0),
@@ -494,6 +554,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("PROBE_NEE_VISIBLE", PROBE_NEE_VISIBLE),
     ("PROBE_NEE_DELTA", PROBE_NEE_DELTA),
     ("PROBE_HAS_HIT", PROBE_HAS_HIT),
+    ("PROBE_RESTIR", PROBE_RESTIR),
     ("PROBE_NEE_TRACED", PROBE_NEE_TRACED),
     ("PROBE_NEE_NO_LIGHT", PROBE_NEE_NO_LIGHT),
     ("PROBE_NEE_SAMPLE_FAILED", PROBE_NEE_SAMPLE_FAILED),
@@ -594,6 +655,7 @@ pub fn glsl_header() -> String {
         GpuLightStats::glsl_definition(),
         GpuAliasEntry::glsl_definition(),
         GpuLightTreeNode::glsl_definition(),
+        GpuReservoir::glsl_definition(),
         GpuProbeSample::glsl_definition(),
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
@@ -620,6 +682,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuLightStats>(),
         entry::<GpuAliasEntry>(),
         entry::<GpuLightTreeNode>(),
+        entry::<GpuReservoir>(),
         entry::<GpuProbeSample>(),
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),

@@ -26,6 +26,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("lib/aov.glsl", include_str!("../shaders/lib/aov.glsl")),
     ("lib/mis.glsl", include_str!("../shaders/lib/mis.glsl")),
     ("lib/probe.glsl", include_str!("../shaders/lib/probe.glsl")),
+    ("lib/restir.glsl", include_str!("../shaders/lib/restir.glsl")),
     ("raygen.rgen.glsl", include_str!("../shaders/raygen.rgen.glsl")),
     ("twin_tests.rgen.glsl", include_str!("../shaders/twin_tests.rgen.glsl")),
     ("miss_path.rmiss.glsl", include_str!("../shaders/miss_path.rmiss.glsl")),

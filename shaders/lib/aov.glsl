@@ -88,6 +88,16 @@ vec3 light_false_colour(uint index) {
     return vec3(float(h & 255u), float((h >> 8u) & 255u), float((h >> 16u) & 255u)) / 255.0;
 }
 
+// ReSTIR: the reservoir shaded at the first hit.
+void aov_restir(float w, float m) {
+#ifdef AOV_RESTIR_W
+    aov_sample[AOV_RESTIR_W] += vec4(vec3(w), 1.0);
+#endif
+#ifdef AOV_RESTIR_M
+    aov_sample[AOV_RESTIR_M] += vec4(vec3(m), 1.0);
+#endif
+}
+
 void aov_light_id(uint index) {
 #ifdef AOV_LIGHT_ID
     aov_sample[AOV_LIGHT_ID].rgb += light_false_colour(index);

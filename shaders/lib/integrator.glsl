@@ -177,6 +177,10 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
 }
 #endif
 
+#ifdef RESTIR
+#include "lib/restir.glsl"
+#endif
+
 vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
                 inout uint rays) {
     vec3 radiance = vec3(0.0);
@@ -186,6 +190,8 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
     // The geometric normal (on the side the path arrived) of the previous vertex: with its
     // position, what a light sampler that depends on the shading point (the tree) was given there.
     vec3 prev_normal = vec3(0.0);
+    // ReSTIR lit the first hit: emission its BSDF ray finds is not counted again (weight 0).
+    bool restir_at_first_hit = false;
     float prev_bsdf_pdf = 0.0;
     bool prev_delta = true;
     for (uint bounce = 0u;; ++bounce) {
@@ -205,6 +211,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                     light_pdf = light_pmf(frame.environment_light, prev_position, prev_normal) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+                if (restir_at_first_hit && bounce == 1u) w = 0.0;
             }
             vec3 contribution = throughput * hit.env_radiance;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
@@ -248,6 +255,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                               * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
+                if (restir_at_first_hit && bounce == 1u) w = 0.0;
             }
             vec3 contribution = throughput * material.emission;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
@@ -274,6 +282,12 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         // --- emitter sampling (NEE) ---
 #ifdef USE_NEE
         if (material.kind != MATERIAL_MIRROR) {
+#ifdef RESTIR
+            if (bounce == 0u) {
+                radiance += restir_shade(pixel_index, rays);
+                restir_at_first_hit = true;
+            } else
+#endif
             radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, path_sampler, rays);
         }
 #endif

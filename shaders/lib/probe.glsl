@@ -59,7 +59,9 @@ void probe_vertex(uint vertex, bool surface, vec3 position, uint material, vec3 
     v.hit_contribution_unweighted = vec3(0.0);
     v.hit_pdf_bsdf = 0.0;
     v.hit_weight = 0.0;
-    v._reserved = uvec3(0u);
+    v.restir_w = 0.0;
+    v.restir_m = 0.0;
+    v._reserved = 0u;
     probe_vertices[probe_slot(vertex)] = v;
     probe_samples[probe_current_sample].vertex_count = vertex + 1u;
 #endif
@@ -106,6 +108,23 @@ void probe_nee_traced(uint vertex, uint light, float pmf, float pdf_light, float
     probe_vertices[i].nee_blocker = blocker;
     probe_vertices[i].nee_contribution = contribution;
     probe_vertices[i].nee_contribution_unweighted = contribution_unweighted;
+#endif
+}
+
+// The reservoir ReSTIR shaded at the first hit (`light` = NO_LIGHT: it held nothing).
+void probe_restir(uint light, float w, float m, bool visible, vec3 contribution) {
+#ifdef PROBE
+    if (light != NO_LIGHT && visible) {
+        probe_light_stats[light].nee_unoccluded += 1u;
+        probe_light_stats[light].nee_contribution += probe_luminance(contribution);
+    }
+    if (!probe_records(0u)) return;
+    uint i = probe_slot(0u);
+    probe_vertices[i].flags |= PROBE_RESTIR | (visible ? PROBE_NEE_VISIBLE : 0u);
+    probe_vertices[i].nee_light = light;
+    probe_vertices[i].restir_w = w;
+    probe_vertices[i].restir_m = m;
+    probe_vertices[i].nee_contribution = contribution;
 #endif
 }
 

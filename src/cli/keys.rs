@@ -5,7 +5,9 @@
 //!
 //! Keys (a `-` in a key may be written `_` and vice versa):
 //! `width`, `height`, `spp`, `max_bounces`, `seed`, `integrator` (bsdf | nee | nee+bsdf | mis),
-//! `light_sampler` (uniform | power | tree), `triangle_sampling` (area | solid-angle),
+//! `light_sampler` (uniform | power | tree | restir), `restir_mode` (unbiased | biased),
+//! `restir_candidates`, `restir_neighbours`, `restir_radius`, `restir_history`, `restir_chain`,
+//! `restir_secondary` (uniform | power | tree), `triangle_sampling` (area | solid-angle),
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
 //! `rr_start`, `debug_light_pdf_scale`, `backend` (auto | pipeline | query),
@@ -28,7 +30,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("max_bounces", "scattering events per path"),
     ("seed", "random seed"),
     ("integrator", "bsdf | nee | nee+bsdf | mis"),
-    ("light_sampler", "uniform | power | tree"),
+    ("light_sampler", "uniform | power | tree | restir"),
     ("triangle_sampling", "area | solid-angle"),
     ("mis_heuristic", "power | balance"),
     ("offset_mode", "error-bound | fixed | robust"),
@@ -41,6 +43,13 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("all_features", "debugging: compile every scene feature in (true | false)"),
     ("backend", "auto | pipeline | query (ray queries in a compute shader)"),
     ("sampler", "independent | sobol (Owen-scrambled Sobol)"),
+    ("restir_mode", "light_sampler restir: unbiased (1/Z, visibility) | biased (1/M)"),
+    ("restir_candidates", "light_sampler restir: initial candidates per pixel and sample"),
+    ("restir_neighbours", "light_sampler restir: spatial neighbours (0 = none, at most 8)"),
+    ("restir_radius", "light_sampler restir: spatial radius, pixels"),
+    ("restir_history", "light_sampler restir: temporal history clamp × M (0 = no temporal reuse)"),
+    ("restir_chain", "light_sampler restir: samples per independent chain"),
+    ("restir_secondary", "light_sampler restir: uniform | power | tree at the later vertices"),
     ("camera_from", "x,y,z"),
     ("camera_to", "x,y,z"),
     ("camera_up", "x,y,z"),
@@ -137,6 +146,13 @@ pub fn apply_render_key(
         "shadow_end" => s.shadow_end = choice::<ShadowEnd>(k, value)?,
         "backend" => s.backend = choice::<Backend>(k, value)?,
         "sampler" => s.sampler = choice::<SamplerKind>(k, value)?,
+        "restir_mode" => s.restir.mode = choice::<crate::render::RestirMode>(k, value)?,
+        "restir_candidates" => s.restir.candidates = count(k, value)?,
+        "restir_neighbours" => s.restir.neighbours = count(k, value)?,
+        "restir_radius" => s.restir.radius = finite(k, value)?,
+        "restir_history" => s.restir.history = count(k, value)?,
+        "restir_chain" => s.restir.chain = count(k, value)?,
+        "restir_secondary" => s.restir.secondary = choice::<LightSamplerKind>(k, value)?,
         "shadow_offset" => s.ray_offset = finite(k, value)?,
         "tmax_epsilon" => s.tmax_epsilon = finite(k, value)?,
         "debug_light_pdf_scale" => s.debug_light_pdf_scale = finite(k, value)?,
@@ -187,6 +203,13 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("debug_light_pdf_scale", format!("{:?}", s.debug_light_pdf_scale)),
         ("backend", value_name(s.backend)),
         ("sampler", value_name(s.sampler)),
+        ("restir_mode", value_name(s.restir.mode)),
+        ("restir_candidates", s.restir.candidates.to_string()),
+        ("restir_neighbours", s.restir.neighbours.to_string()),
+        ("restir_radius", format!("{:?}", s.restir.radius)),
+        ("restir_history", s.restir.history.to_string()),
+        ("restir_chain", s.restir.chain.to_string()),
+        ("restir_secondary", value_name(s.restir.secondary)),
         ("camera_from", v(camera.from)),
         ("camera_to", v(camera.to)),
         ("camera_up", v(camera.up)),
@@ -221,7 +244,7 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
             "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end"
-            | "backend" | "sampler" => {
+            | "restir_mode" | "restir_secondary" | "backend" | "sampler" => {
                 format!("\"{value}\"")
             }
             "camera_from" | "camera_to" | "camera_up" => format!("[{}]", value.replace(',', ", ")),

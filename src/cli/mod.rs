@@ -127,6 +127,29 @@ pub struct RenderArgs {
     /// Sobol, padded per dimension; README "Samplers") [default: sobol].
     #[arg(long, value_enum)]
     pub sampler: Option<crate::sampling::sobol::SamplerKind>,
+    /// --light-sampler restir: unbiased (1/Z weights with visibility) or biased (1/M)
+    /// [default: unbiased].
+    #[arg(long, value_enum)]
+    pub restir_mode: Option<crate::render::RestirMode>,
+    /// --light-sampler restir: initial candidates per pixel and sample [default: 16].
+    #[arg(long)]
+    pub restir_candidates: Option<u32>,
+    /// --light-sampler restir: spatial neighbours (0 = no spatial reuse, at most 8) [default: 3].
+    #[arg(long)]
+    pub restir_neighbours: Option<u32>,
+    /// --light-sampler restir: spatial radius in pixels [default: 20].
+    #[arg(long)]
+    pub restir_radius: Option<f32>,
+    /// --light-sampler restir: temporal history clamp, × M (0 = no temporal reuse) [default: 20].
+    #[arg(long)]
+    pub restir_history: Option<u32>,
+    /// --light-sampler restir: samples per independent chain (history dropped at each start)
+    /// [default: 8].
+    #[arg(long)]
+    pub restir_chain: Option<u32>,
+    /// --light-sampler restir: the light sampler of the later vertices [default: tree].
+    #[arg(long, value_enum)]
+    pub restir_secondary: Option<LightSamplerKind>,
     /// Camera position x,y,z (overrides the scene's camera).
     #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_from: Option<glam::Vec3>,
@@ -193,6 +216,13 @@ impl RenderArgs {
         put("all_features", self.all_features.then(|| "true".to_string()));
         put("backend", self.backend.map(value_name));
         put("sampler", self.sampler.map(value_name));
+        put("restir_mode", self.restir_mode.map(value_name));
+        put("restir_candidates", self.restir_candidates.map(|v| v.to_string()));
+        put("restir_neighbours", self.restir_neighbours.map(|v| v.to_string()));
+        put("restir_radius", self.restir_radius.map(|v| v.to_string()));
+        put("restir_history", self.restir_history.map(|v| v.to_string()));
+        put("restir_chain", self.restir_chain.map(|v| v.to_string()));
+        put("restir_secondary", self.restir_secondary.map(value_name));
         out
     }
 

@@ -24,6 +24,9 @@ pub enum LightSamplerKind {
     /// A light BVH walked by importance at the shading point (PBRT-v4's BVHLightSampler):
     /// exact pmf, the same on the NEE and MIS sides.
     Tree,
+    /// ReSTIR DI at the first hit (candidates from `power`, reservoirs reused over time and
+    /// space; `--restir-*`); the other vertices use `--restir-secondary`.
+    Restir,
 }
 
 impl LightSamplerKind {
@@ -32,6 +35,8 @@ impl LightSamplerKind {
             LightSamplerKind::Uniform => 0,
             LightSamplerKind::Power => 1,
             LightSamplerKind::Tree => 2,
+            // The vertices after the first use the secondary sampler (RenderSettings::nee_light_sampler).
+            LightSamplerKind::Restir => 1,
         }
     }
 }
@@ -151,7 +156,7 @@ impl LightSelection {
         let b = bucket_of(x, n);
         let i = match kind {
             LightSamplerKind::Uniform => b,
-            LightSamplerKind::Power | LightSamplerKind::Tree => {
+            LightSamplerKind::Power | LightSamplerKind::Tree | LightSamplerKind::Restir => {
                 let entry = &self.table[b as usize];
                 let offset = x as u64 - bucket_start(b, n);
                 if offset < entry.keep as u64 {
@@ -169,7 +174,10 @@ impl LightSelection {
         match (kind, &self.tree) {
             (LightSamplerKind::Uniform, _) => self.uniform_pmf.get(index).copied().unwrap_or(0.0),
             (LightSamplerKind::Tree, Some(tree)) => tree.pmf(ctx.position, ctx.normal, index),
-            (LightSamplerKind::Power | LightSamplerKind::Tree, _) => self.table.get(index).map_or(0.0, |e| e.pmf),
+            // ReSTIR's candidates come from the power sampler.
+            (LightSamplerKind::Power | LightSamplerKind::Tree | LightSamplerKind::Restir, _) => {
+                self.table.get(index).map_or(0.0, |e| e.pmf)
+            }
         }
     }
 

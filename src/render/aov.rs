@@ -71,6 +71,8 @@ aovs! {
     LightPmf => "light_pmf", PerEvent, 3, "Mean selection probability of the sampled light.";
     LightId => "light_id", PerSample, 3, "False colour of the light NEE chose at the first vertex (averaged over samples).";
     LightPdfSa => "light_pdf_sa", PerEvent, 3, "Mean solid-angle pdf of the sampled light point (selection excluded).";
+    RestirW => "restir_w", PerEvent, 3, "ReSTIR: mean unbiased contribution weight W of the reservoir shaded at the first hit.";
+    RestirM => "restir_m", PerEvent, 3, "ReSTIR: mean candidate count M of the reservoir shaded at the first hit.";
     ShadowVisible => "shadow_visible", PerEvent, 3, "Fraction of shadow rays that were unoccluded.";
     ShadowClass => "shadow_class", ClassFractions, 4, "Occluded shadow rays: R = hit the shading point's own triangle (self-intersection), G = hit the light's own triangle (t_max overshoot), B = hit within ε of the light point, A = a real occluder.";
     Albedo => "albedo", FirstSample, 3, "First hit: Lambert/base colour, or mirror reflectance.";

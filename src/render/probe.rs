@@ -12,7 +12,7 @@
 use crate::gpu_types::{
     GpuProbeLightStats, GpuProbeSample, GpuProbeVertex, NO_LIGHT, NO_MATERIAL, PROBE_HAS_HIT, PROBE_HAS_NEE,
     PROBE_MAX_SAMPLES, PROBE_MAX_VERTICES, PROBE_NEE_BELOW_SURFACE, PROBE_NEE_BSDF_ZERO, PROBE_NEE_DELTA,
-    PROBE_NEE_NO_LIGHT, PROBE_NEE_SAMPLE_FAILED, PROBE_NEE_TRACED, PROBE_NEE_VISIBLE, PROBE_SURFACE,
+    PROBE_NEE_NO_LIGHT, PROBE_NEE_SAMPLE_FAILED, PROBE_NEE_TRACED, PROBE_NEE_VISIBLE, PROBE_RESTIR, PROBE_SURFACE,
     SHADOW_HIT_LIGHT_TRIANGLE, SHADOW_HIT_NEAR_LIGHT, SHADOW_HIT_OWN_TRIANGLE,
 };
 use serde_json::{json, Value};
@@ -94,6 +94,18 @@ impl NeeRejection {
     }
 }
 
+/// The reservoir ReSTIR shaded at the first hit (`--light-sampler restir`): under the probe
+/// it is the reservoir the last full pass left at the pixel.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestirEvent {
+    pub light: Option<u32>,
+    /// Unbiased contribution weight (estimates 1 / p(y)) and candidate count.
+    pub w: f32,
+    pub m: f32,
+    pub visible: bool,
+    pub contribution: [f32; 3],
+}
+
 /// A NEE sample whose shadow ray was traced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NeeEvent {
@@ -147,6 +159,7 @@ pub struct ProbeVertex {
     /// A NEE sample that traced no shadow ray: its light (if one was chosen), pmf and why.
     pub nee_rejected: Option<(Option<u32>, f32, NeeRejection)>,
     pub emitter_hit: Option<EmitterHit>,
+    pub restir: Option<RestirEvent>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -324,6 +337,13 @@ fn decode_vertex(g: &GpuProbeVertex) -> ProbeVertex {
         contribution: g.hit_contribution,
         contribution_unweighted: g.hit_contribution_unweighted,
     });
+    let restir = (g.flags & PROBE_RESTIR != 0).then(|| RestirEvent {
+        light: light_index(g.nee_light),
+        w: g.restir_w,
+        m: g.restir_m,
+        visible: g.flags & PROBE_NEE_VISIBLE != 0,
+        contribution: g.nee_contribution,
+    });
     ProbeVertex {
         position: surface.then_some(g.position),
         escape_direction: (!surface).then_some(g.position),
@@ -332,6 +352,7 @@ fn decode_vertex(g: &GpuProbeVertex) -> ProbeVertex {
         nee,
         nee_rejected,
         emitter_hit,
+        restir,
     }
 }
 
@@ -357,6 +378,9 @@ fn vertex_json(v: &ProbeVertex, material_names: &[String]) -> Value {
         })),
         "nee_rejected": v.nee_rejected.map(|(light, pmf, why)| json!({
             "light": light, "pmf": pmf, "reason": why.name(),
+        })),
+        "restir": v.restir.map(|r| json!({
+            "light": r.light, "w": r.w, "m": r.m, "visible": r.visible, "contribution": r.contribution,
         })),
         "emitter_hit": v.emitter_hit.map(|h| json!({
             "light": h.light,

@@ -71,6 +71,12 @@ impl EnvironmentParams {
     }
 }
 
+/// `GpuPassConstants::restir_phase` (the shaders' `RESTIR_PHASE_*`).
+const RESTIR_PHASE_SHADE: u32 = 0;
+const RESTIR_PHASE_INITIAL: u32 = 1;
+const RESTIR_PHASE_TEMPORAL: u32 = 2;
+const RESTIR_PHASE_SPATIAL: u32 = 3;
+
 /// The part of a renderer that another renderer of the same scene can share (compare mode):
 /// the scene on the device and the layout every variant is built against.
 struct SharedScene {
@@ -168,6 +174,9 @@ pub struct Renderer {
     frame_params: Buffer,
     accumulation: Buffer,
     aov_accumulation: Buffer,
+    /// ReSTIR's reservoirs (three planes of `GpuReservoir` per pixel) while it runs; 16
+    /// bytes otherwise.
+    reservoirs: Buffer,
     light_stats: Buffer,
     counters: Buffer,
     probe_samples: Buffer,
@@ -252,6 +261,7 @@ impl Renderer {
             counters: host_buffer(std::mem::size_of::<GpuCounters>(), "counters")?,
             accumulation: Self::make_accumulation(device, &settings)?,
             aov_accumulation: Self::make_aov_accumulation(device, &settings)?,
+            reservoirs: Self::make_reservoirs(device, &settings)?,
             light_stats: device_buffer(std::mem::size_of::<GpuLightStats>() * lights, "light stats")?,
             probe_samples: device_buffer(
                 std::mem::size_of::<GpuProbeSample>() * PROBE_MAX_SAMPLES as usize,
@@ -287,6 +297,23 @@ impl Renderer {
             BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
             MemoryLocation::GpuOnly,
             "AOV accumulation",
+        )
+    }
+
+    /// Three planes of reservoirs per pixel under ReSTIR (initial and temporal, spatial, the
+    /// history the next sample reuses), nothing otherwise.
+    fn make_reservoirs(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
+        let size = if s.uses_restir() {
+            3 * s.width as u64 * s.height as u64 * std::mem::size_of::<crate::gpu_types::GpuReservoir>() as u64
+        } else {
+            16
+        };
+        Buffer::new(
+            device,
+            size,
+            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+            "reservoirs",
         )
     }
 
@@ -403,6 +430,9 @@ impl Renderer {
         if aov_resized {
             self.aov_accumulation = Self::make_aov_accumulation(&self.device, &self.settings)?;
         }
+        if resized || self.settings.uses_restir() != old.uses_restir() {
+            self.reservoirs = Self::make_reservoirs(&self.device, &self.settings)?;
+        }
         self.apply_settings()
     }
 
@@ -421,6 +451,9 @@ impl Renderer {
         defines.extend(super::aov::defines(&settings.aovs));
         if settings.light_stats {
             defines.push(("LIGHT_STATS".into(), "1".into()));
+        }
+        if settings.uses_restir() {
+            defines.push(("RESTIR".into(), "1".into()));
         }
         let backend = self.trace_backend(settings);
         let entry = if backend == TraceBackend::Query { QUERY_ENTRY } else { RAYGEN };
@@ -540,7 +573,7 @@ impl Renderer {
             env_height,
             tmax_epsilon: s.tmax_epsilon,
             light_count: self.shared.light_count,
-            light_sampler: s.light_sampler.gpu_value(),
+            light_sampler: s.nee_light_sampler().gpu_value(),
             triangle_sampling: match s.triangle_sampling {
                 TriangleSampling::Area => 0,
                 TriangleSampling::SolidAngle => 1,
@@ -560,6 +593,13 @@ impl Renderer {
             },
             sampler_kind: s.sampler.gpu_value(),
             light_first_infinite: self.shared.light_first_infinite,
+            restir_mode: s.restir.mode.gpu_value(),
+            restir_candidates: s.restir.candidates,
+            restir_neighbours: s.restir.neighbours,
+            restir_radius: s.restir.radius,
+            restir_history: s.restir.history,
+            restir_chain: s.restir.chain,
+            reservoirs: self.reservoirs.address(),
         }
     }
 
@@ -619,7 +659,9 @@ impl Renderer {
             return Ok(None);
         }
         let (w, h) = (self.settings.width, self.settings.height);
-        let (first_row, rows, count) = if self.row_cursor == 0 && max_rows >= h {
+        // ReSTIR reuses neighbours' reservoirs of the same sample: whole images only.
+        let restir = self.settings.uses_restir();
+        let (first_row, rows, count) = if (self.row_cursor == 0 && max_rows >= h) || restir {
             (0, h, remaining.min(samples.max(1)))
         } else {
             (self.row_cursor, max_rows.clamp(1, h - self.row_cursor), 1)
@@ -634,7 +676,25 @@ impl Renderer {
         let pipeline = &self.pipelines[&self.variant_key(&self.settings)];
         let descriptors = &self.descriptors;
         let (wall, gpu) = Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
-            pipeline.record_launch(rec, descriptors, &push, w, rows)
+            if restir {
+                // Per sample: initial candidates, temporal reuse, spatial reuse (each reading
+                // what the last wrote, across pixels), then the integrator shades with the result.
+                for s in 0..count {
+                    for phase in [RESTIR_PHASE_INITIAL, RESTIR_PHASE_TEMPORAL, RESTIR_PHASE_SPATIAL, RESTIR_PHASE_SHADE]
+                    {
+                        let p = GpuPassConstants {
+                            first_sample: push.first_sample + s,
+                            sample_count: 1,
+                            restir_phase: phase,
+                            ..push
+                        };
+                        pipeline.record_launch(rec, descriptors, &p, w, rows);
+                        rec.barrier_all();
+                    }
+                }
+            } else {
+                pipeline.record_launch(rec, descriptors, &push, w, rows)
+            }
         })?;
         let counters: GpuCounters = self.counters.read::<GpuCounters>()?[0];
         let rays = (counters.rays_traced_high as u64) << 32 | counters.rays_traced_low as u64;
@@ -758,6 +818,7 @@ impl Renderer {
             pixel_offset: [request.x, request.y],
             probe_detail_samples: request.detail_samples.min(PROBE_MAX_SAMPLES),
             launch_size: [1, 1],
+            restir_phase: 0,
         };
         let pipeline = &self.pipelines[&key];
         let (descriptors, samples, vertices, stats) =
@@ -833,6 +894,15 @@ impl Renderer {
                 (aov, value)
             })
             .collect())
+    }
+
+    /// ReSTIR's reservoirs after the last sample (three planes of width × height: initial
+    /// and temporal, spatial — the one shaded —, history); empty unless ReSTIR runs.
+    pub fn reservoirs(&self) -> Result<Vec<crate::gpu_types::GpuReservoir>, RenderError> {
+        if !self.settings.uses_restir() {
+            return Ok(Vec::new());
+        }
+        Ok(self.reservoirs.read()?)
     }
 
     /// The current estimate: the mean of the finite samples of each pixel.

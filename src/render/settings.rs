@@ -85,6 +85,60 @@ pub enum ShadowEnd {
     Relative,
 }
 
+/// `--restir-mode`: how ReSTIR weights the reservoirs it combines (README, "ReSTIR DI").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestirMode {
+    /// 1/Z weights: only the reservoirs whose surface could have produced the sample count,
+    /// visibility included (one shadow ray per reservoir combined): unbiased.
+    Unbiased,
+    /// 1/M weights without the extra shadow rays: cheaper, biased where surfaces disagree.
+    Biased,
+}
+
+impl RestirMode {
+    pub fn gpu_value(self) -> u32 {
+        match self {
+            RestirMode::Unbiased => 0,
+            RestirMode::Biased => 1,
+        }
+    }
+}
+
+/// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RestirSettings {
+    pub mode: RestirMode,
+    /// Initial candidates per pixel and sample, drawn from the power sampler.
+    pub candidates: u32,
+    /// Spatial neighbours combined per pixel (0: no spatial reuse).
+    pub neighbours: u32,
+    /// Radius (pixels) the neighbours are drawn in.
+    pub radius: f32,
+    /// Temporal reuse: the previous sample's reservoir at the pixel, its M clamped to this
+    /// many times the new reservoir's (0: no temporal reuse).
+    pub history: u32,
+    /// Samples per independent chain: the history is dropped every this many samples, so
+    /// chains are independent of each other (README says what this does to the statistics).
+    pub chain: u32,
+    /// The light sampler of the vertices after the first (uniform, power or tree).
+    pub secondary: crate::lights::LightSamplerKind,
+}
+
+impl Default for RestirSettings {
+    fn default() -> Self {
+        RestirSettings {
+            mode: RestirMode::Unbiased,
+            candidates: 16,
+            neighbours: 3,
+            radius: 20.0,
+            history: 20,
+            chain: 8,
+            secondary: crate::lights::LightSamplerKind::Tree,
+        }
+    }
+}
+
 /// Which trace path the integrator's rays take (`--backend`). Both run the same integrator
 /// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
@@ -264,6 +318,8 @@ pub struct RenderSettings {
     pub backend: Backend,
     /// The path's random numbers (`--sampler`; README "Samplers").
     pub sampler: crate::sampling::sobol::SamplerKind,
+    /// `--light-sampler restir`'s parameters.
+    pub restir: RestirSettings,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -273,7 +329,25 @@ fn serialize_aovs<S: serde::Serializer>(aovs: &[super::aov::Aov], s: S) -> Resul
     s.collect_seq(aovs.iter().map(|a| a.name()))
 }
 
+/// The most spatial neighbours ReSTIR combines (the shader's fixed-size input array).
+pub const RESTIR_MAX_NEIGHBOURS: u32 = 8;
+
 impl RenderSettings {
+    /// Whether ReSTIR runs (`--light-sampler restir` with an integrator that does NEE).
+    pub fn uses_restir(&self) -> bool {
+        self.light_sampler == crate::lights::LightSamplerKind::Restir
+            && matches!(self.integrator, Integrator::Nee | Integrator::Mis)
+    }
+
+    /// The light sampler NEE uses at the vertices ReSTIR does not handle.
+    pub fn nee_light_sampler(&self) -> crate::lights::LightSamplerKind {
+        if self.light_sampler == crate::lights::LightSamplerKind::Restir {
+            self.restir.secondary
+        } else {
+            self.light_sampler
+        }
+    }
+
     pub const DEFAULT_WIDTH: u32 = 256;
     pub const DEFAULT_HEIGHT: u32 = 256;
     pub const DEFAULT_SPP: u32 = 64;
@@ -318,6 +392,22 @@ impl RenderSettings {
         if !(self.debug_light_pdf_scale.is_finite() && self.debug_light_pdf_scale > 0.0) {
             return Err(format!("debug light pdf scale must be finite and > 0, got {}", self.debug_light_pdf_scale));
         }
+        let r = &self.restir;
+        if r.candidates == 0 || r.candidates > 1024 {
+            return Err(format!("restir candidates must be in 1..=1024, got {}", r.candidates));
+        }
+        if r.neighbours > RESTIR_MAX_NEIGHBOURS {
+            return Err(format!("restir neighbours must be at most {RESTIR_MAX_NEIGHBOURS}, got {}", r.neighbours));
+        }
+        if !(r.radius.is_finite() && r.radius >= 1.0) {
+            return Err(format!("restir radius must be finite and >= 1 pixel, got {}", r.radius));
+        }
+        if r.chain == 0 {
+            return Err("restir chain must be at least 1 sample".into());
+        }
+        if r.secondary == crate::lights::LightSamplerKind::Restir {
+            return Err("restir secondary sampler must be uniform, power or tree".into());
+        }
         if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
             return Err(format!("t_max epsilon must be in [0, 1), got {}", self.tmax_epsilon));
         }
@@ -349,6 +439,7 @@ impl Default for RenderSettings {
             all_features: false,
             backend: Backend::Auto,
             sampler: crate::sampling::sobol::SamplerKind::Sobol,
+            restir: RestirSettings::default(),
         }
     }
 }

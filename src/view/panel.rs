@@ -54,6 +54,33 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
         ui.label("light sampler");
         radio_enum::<LightSamplerKind>(ui, &mut s.light_sampler);
         ui.end_row();
+        if s.light_sampler == LightSamplerKind::Restir {
+            ui.label("ReSTIR weights");
+            radio_enum::<crate::render::RestirMode>(ui, &mut s.restir.mode);
+            ui.end_row();
+            ui.label("ReSTIR candidates");
+            ui.add(egui::Slider::new(&mut s.restir.candidates, 1..=64));
+            ui.end_row();
+            ui.label("ReSTIR neighbours");
+            ui.add(egui::Slider::new(&mut s.restir.neighbours, 0..=crate::render::RESTIR_MAX_NEIGHBOURS));
+            ui.end_row();
+            ui.label("ReSTIR radius (px)");
+            ui.add(egui::Slider::new(&mut s.restir.radius, 1.0..=64.0));
+            ui.end_row();
+            ui.label("ReSTIR history × M").on_hover_text("0: no temporal reuse");
+            ui.add(egui::Slider::new(&mut s.restir.history, 0..=50));
+            ui.end_row();
+            ui.label("ReSTIR chain (samples)");
+            ui.add(egui::Slider::new(&mut s.restir.chain, 1..=256));
+            ui.end_row();
+            ui.label("later vertices");
+            ui.horizontal(|ui| {
+                for k in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
+                    ui.radio_value(&mut s.restir.secondary, k, crate::cli::keys::value_name(k));
+                }
+            });
+            ui.end_row();
+        }
         ui.label("triangle sampling");
         radio_enum::<TriangleSampling>(ui, &mut s.triangle_sampling);
         ui.end_row();
@@ -287,6 +314,20 @@ fn vertex_lines(ui: &mut egui::Ui, k: usize, v: &ProbeVertex, names: &[String]) 
         );
         let t = RichText::new(text).monospace().small();
         ui.label(if n.weight_sum_error() > WEIGHT_TOLERANCE { t.color(RED) } else { t });
+    }
+    if let Some(r) = &v.restir {
+        let l = r.light.map_or("—".to_string(), |l| l.to_string());
+        ui.label(
+            RichText::new(format!(
+                "  ReSTIR reservoir: light {l}, W {:.3e}, M {:.0}, {}, adds {}",
+                r.w,
+                r.m,
+                if r.visible { "visible" } else { "not visible" },
+                f3(r.contribution)
+            ))
+            .monospace()
+            .small(),
+        );
     }
     if let Some((light, pmf, why)) = v.nee_rejected {
         let l = light.map_or("—".to_string(), |l| l.to_string());

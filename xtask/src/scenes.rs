@@ -275,7 +275,8 @@ fn many_lights_1k() -> Vec<(String, Content)> {
 /// The many-light scenes of the light-sampler bench (issue 11): `lights` emissive triangles
 /// in one mesh over a 3 × 3 grid of rooms (4 × 4 × 3 each) whose walls have a doorway or a
 /// window with slanted blinds, so most lights are hidden from most points; powers over six
-/// decades (64 emissions 10^−3 … 10^3, by a fixed hash per triangle, and sizes × 1 … 3). The
+/// decades (64 emissions 10^−3 … 10^3, by a fixed hash per triangle, and sizes × 1 … 3, one
+/// light per cell of a √N × √N grid over the ceiling so that none overlap). The
 /// camera stands in the middle room looking through a doorway. The rooms and the lights are
 /// two OBJ files (two BLASes): lavapipe's BVH builder, given the 12 m floor and ceiling and
 /// 10k lights of 4 cm in one BLAS, traces 60× slower. Made at bench time (the 100k version
@@ -351,16 +352,24 @@ pub fn many_rooms(lights: u32) -> Vec<(String, String)> {
         let e = 10f64.powf(-3.0 + 6.0 * k as f64 / 63.0);
         let _ = write!(mtl, "newmtl lamp{k}\nKd 0 0 0\nKe {e:.6e} {:.6e} {:.6e}\n", e * 0.9, e * 0.8);
     }
-    let name =
-        format!("many_rooms_{}", if lights.is_multiple_of(1000) { format!("{}k", lights / 1000) } else { lights.to_string() });
+    let name = format!(
+        "many_rooms_{}",
+        if lights.is_multiple_of(1000) { format!("{}k", lights / 1000) } else { lights.to_string() }
+    );
     let rooms = obj.finish(HEADER, &format!("{name}.mtl"));
     let mut obj = ObjWriter::default();
     obj.object("lights", "lamp0");
+    let cells = (lights as f64).sqrt().ceil() as u32;
     for k in 0..lights {
         let h =
             |salt: u32| neelab::sampling::rng::pcg_hash(k.wrapping_mul(0x9e37_79b9) ^ salt) as f64 / u32::MAX as f64;
-        let (x, z) = (-half + 0.1 + (2.0 * half - 0.2) * h(1), -half + 0.1 + (2.0 * half - 0.2) * h(2));
-        let size = 0.02 * (1.0 + 2.0 * h(3));
+        // One light per cell of a grid over the ceiling, jittered inside it and never larger
+        // than a fifth of it: coplanar lights must not overlap (NEE would count both where a
+        // ray sees one; with 100k random ones the bsdf and mis images differed by 14 %).
+        let (i, j) = (k % cells, k / cells);
+        let cell = 2.0 * half / cells as f64;
+        let size = (0.02 * (1.0 + 2.0 * h(3))).min(0.2 * cell);
+        let (x, z) = (-half + cell * (i as f64 + 0.3 + 0.4 * h(1)), -half + cell * (j as f64 + 0.3 + 0.4 * h(2)));
         obj.use_material(&format!("lamp{}", (h(4) * 64.0) as u32 % 64));
         // Counter-clockwise seen from below: facing down, 1 cm under the ceiling.
         let y = HEIGHT - 0.01;

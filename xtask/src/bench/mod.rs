@@ -19,7 +19,10 @@ use analysis::{fit_slope, interpolate_log, tail_slope, time_to, verdict, Point, 
 use anyhow::{bail, Context, Result};
 use neelab::lights::LightSamplerKind;
 use neelab::output::{read_exr_channels, write_exr_layers, Image};
-use neelab::render::{Aov, Backend, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel, TriangleSampling};
+use neelab::render::{
+    Aov, Backend, Integrator, RenderSettings, Renderer, RestirMode, RestirSettings, TraceBackend, TraceKernel,
+    TriangleSampling,
+};
 use neelab::sampling::mis::MisHeuristic;
 use neelab::sampling::sobol::SamplerKind;
 use neelab::scene::Scene;
@@ -136,9 +139,20 @@ pub struct Config {
     pub triangle_sampling: TriangleSampling,
     pub mis_heuristic: MisHeuristic,
     pub sampler: SamplerKind,
+    /// `light_sampler` restir: its weights (ReSTIR's other parameters at their defaults).
+    pub restir: RestirMode,
 }
 
 impl Config {
+    /// The light sampler's name in labels (`restir` says its mode).
+    fn light_sampler_label(&self) -> String {
+        use neelab::cli::keys::value_name;
+        match self.light_sampler {
+            LightSamplerKind::Restir => format!("restir-{}", value_name(self.restir)),
+            ls => value_name(ls),
+        }
+    }
+
     /// The configuration's name in the report (`· sobol` marks the Sobol sampler).
     pub fn label(&self) -> String {
         use neelab::cli::keys::value_name;
@@ -146,11 +160,11 @@ impl Config {
             Integrator::Bsdf => "bsdf".into(),
             Integrator::Mis => format!(
                 "mis · {} · {} · {}",
-                value_name(self.light_sampler),
+                self.light_sampler_label(),
                 value_name(self.triangle_sampling),
                 value_name(self.mis_heuristic)
             ),
-            i => format!("{} · {} · {}", i.name(), value_name(self.light_sampler), value_name(self.triangle_sampling)),
+            i => format!("{} · {} · {}", i.name(), self.light_sampler_label(), value_name(self.triangle_sampling)),
         };
         match self.sampler {
             SamplerKind::Independent => estimator,
@@ -165,6 +179,7 @@ impl Config {
             triangle_sampling: self.triangle_sampling,
             mis_heuristic: self.mis_heuristic,
             sampler: self.sampler,
+            restir: RestirSettings { mode: self.restir, ..base.restir },
             ..base.clone()
         }
     }
@@ -174,7 +189,7 @@ impl Config {
 /// has a heuristic), each with both samplers; or the quick subset (Sobol for bsdf and the
 /// default mis only).
 pub fn configs(quick: bool) -> Vec<Config> {
-    use LightSamplerKind::{Power, Tree, Uniform};
+    use LightSamplerKind::{Power, Restir, Tree, Uniform};
     use SamplerKind::{Independent, Sobol};
     use TriangleSampling::{Area, SolidAngle};
     let c = |integrator, light_sampler, triangle_sampling, mis_heuristic, sampler| Config {
@@ -183,7 +198,9 @@ pub fn configs(quick: bool) -> Vec<Config> {
         triangle_sampling,
         mis_heuristic,
         sampler,
+        restir: RestirMode::Unbiased,
     };
+    let biased = |config: Config| Config { restir: RestirMode::Biased, ..config };
     if quick {
         return vec![
             c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Independent),
@@ -192,6 +209,8 @@ pub fn configs(quick: bool) -> Vec<Config> {
             c(Integrator::Mis, Power, Area, MisHeuristic::Power, Independent),
             c(Integrator::Mis, Uniform, Area, MisHeuristic::Power, Independent),
             c(Integrator::Mis, Tree, Area, MisHeuristic::Power, Independent),
+            c(Integrator::Mis, Restir, Area, MisHeuristic::Power, Independent),
+            biased(c(Integrator::Mis, Restir, Area, MisHeuristic::Power, Independent)),
             c(Integrator::Mis, Power, SolidAngle, MisHeuristic::Power, Independent),
             c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Sobol),
             c(Integrator::Mis, Power, Area, MisHeuristic::Power, Sobol),
@@ -215,10 +234,16 @@ pub fn configs(quick: bool) -> Vec<Config> {
             }
         }
     }
-    [Independent, Sobol]
+    let mut all: Vec<Config> = [Independent, Sobol]
         .into_iter()
         .flat_map(|sampler| estimators.iter().map(move |&(i, ls, ts, h)| c(i, ls, ts, h, sampler)))
-        .collect()
+        .collect();
+    // ReSTIR (its candidates and triangle points are its own, so one triangle-sampling mode).
+    for sampler in [Independent, Sobol] {
+        let unbiased = c(Integrator::Mis, Restir, Area, MisHeuristic::Power, sampler);
+        all.extend([unbiased, biased(unbiased)]);
+    }
+    all
 }
 
 /// 64-bit FNV-1a: the reference cache key.
@@ -284,6 +309,10 @@ fn reference(
             samples_per_pass: 16,
             integrator: Integrator::Mis,
             sampler: SamplerKind::Independent,
+            // The light tree: with 100k lights `power` gives a nearby light a pmf so small that
+            // 4096 samples miss most of its light, and a power reference came out 22 % dark
+            // on many_rooms_100k (the tree and ReSTIR were then flagged "biased" against it).
+            light_sampler: LightSamplerKind::Tree,
             ..base.clone()
         };
     let mut key = folder_hash(scene.source.parent().unwrap_or(Path::new(".")), 0xcbf2_9ce4_8422_2325)?;
@@ -413,6 +442,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
             "config": {
                 "integrator": config.integrator.name(),
                 "light_sampler": neelab::cli::keys::value_name(config.light_sampler),
+                "restir_mode": (config.light_sampler == LightSamplerKind::Restir).then(|| neelab::cli::keys::value_name(config.restir)),
                 "triangle_sampling": neelab::cli::keys::value_name(config.triangle_sampling),
                 "mis_heuristic": neelab::cli::keys::value_name(config.mis_heuristic),
                 "sampler": neelab::cli::keys::value_name(config.sampler),
@@ -826,7 +856,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     let _ = writeln!(
         md,
         "{size}² pixels; each configuration rendered progressively to {max_spp} spp and measured at every power of two (GPU \
-         time from timestamp queries); references: `mis` at {reference_spp} spp, cached. relMSE = mean (x − ref)² / (ref² + \
+         time from timestamp queries); references: `mis` with the light tree at {reference_spp} spp, cached. relMSE = mean (x − ref)² / (ref² + \
          0.01), less the reference's own expected share (its per-pixel variance; they are independent, so the errors add). Efficiency = relMSE of `bsdf` / relMSE at equal time. Slope: least squares of log relMSE against log seconds \
          from 4 spp (−1 for an unbiased estimator). `{}`{}.\n",
         if o.quick { "cargo xtask bench --quick" } else { "cargo xtask bench" },

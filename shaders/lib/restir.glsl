@@ -1,0 +1,332 @@
+// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020, "Spatiotemporal
+// reservoir resampling for real-time ray tracing with dynamic direct lighting"). Included by
+// lib/integrator.glsl in RESTIR variants. Per sample, four launches over the whole image:
+//   RESTIR_PHASE_INITIAL   the camera ray (the same one the integrator traces for this sample),
+//                          M candidates from the power sampler resampled by weighted reservoir
+//                          sampling with target p̂ = luminance of the unshadowed integrand,
+//                          then one shadow ray: an occluded winner gets W = 0 (visibility reuse)
+//   RESTIR_PHASE_TEMPORAL  combined with the previous sample's final reservoir at the pixel
+//                          (M clamped to frame.restir_history × M; dropped at every chain start)
+//   RESTIR_PHASE_SPATIAL   combined with k neighbours within a radius whose surface is similar
+//   RESTIR_PHASE_SHADE     the integrator: at the first hit, F(y) · W · V instead of NEE
+// Samples live in the light's own measure, the one every pixel shares: points on triangle
+// lights (area: F includes cos θ_light / d²), directions for the environment (solid angle),
+// the light itself for point, spot and directional lights. W estimates 1 / p(y) there.
+// Unbiased mode: 1/Z weights, Z = the M of the combined reservoirs whose surface sees y with
+// p̂ > 0 (one shadow ray each); biased mode: 1/M.
+
+layout(buffer_reference, scalar, buffer_reference_align = 16) buffer ReservoirBuffer { GpuReservoir r[]; };
+#define reservoirs ReservoirBuffer(frame.reservoirs).r
+
+// The three planes: initial (rewritten in place by the temporal phase), spatial (shaded), history.
+uint restir_slot(uint plane, uint pixel_index) { return plane * frame.width * frame.height + pixel_index; }
+
+float restir_luminance(vec3 c) { return dot(c, vec3(0.2126, 0.7152, 0.0722)); }
+
+GpuReservoir restir_empty() {
+    GpuReservoir r;
+    r.y = vec3(0.0);
+    r.light = NO_LIGHT;
+    r.w_sum = 0.0;
+    r.m = 0.0;
+    r.w = 0.0;
+    r.target = 0.0;
+    r.position = vec3(0.0);
+    r.material = NO_MATERIAL;
+    r.normal = vec3(0.0, 0.0, 1.0);
+    r.depth = 0.0;
+    r.shading_normal = vec3(0.0, 0.0, 1.0);
+    r._reserved0 = 0u;
+    r.wo = vec3(0.0, 0.0, 1.0);
+    r._reserved1 = 0u;
+    r.position_error = vec3(0.0);
+    r._reserved2 = 0u;
+    return r;
+}
+
+// The unshadowed NEE integrand at reservoir r's surface for light sample y (RGB, in the
+// light's measure), 0 where the light is behind the light or the surface; `wi` and `dist` are
+// the shadow ray's direction and length (RAY_TMAX for infinite lights).
+vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float dist) {
+    wi = vec3(0.0, 0.0, 1.0);
+    dist = RAY_TMAX;
+    if (light == NO_LIGHT || r.material == NO_MATERIAL) return vec3(0.0);
+    GpuLight l = lights[light];
+    vec3 radiance = vec3(0.0);
+    float g = 1.0;
+    if (l.kind == LIGHT_TRIANGLE || l.kind == LIGHT_POINT || l.kind == LIGHT_SPOT) {
+        vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
+        vec3 d = target - r.position;
+        float d2 = dot(d, d);
+        if (!(d2 > 0.0)) return vec3(0.0);
+        dist = sqrt(d2);
+        wi = d / dist;
+        radiance = l.emission;
+        if (l.kind == LIGHT_TRIANGLE) {
+            float cos_light = dot(l.normal, -wi);
+            if (cos_light <= 0.0) return vec3(0.0); // one-sided: the back gives nothing
+            g = cos_light / d2;
+        } else {
+            g = 1.0 / d2;
+            if (l.kind == LIGHT_SPOT) g *= spot_attenuation(dot(l.normal, -wi), l.cos_inner, l.cos_outer);
+        }
+    } else if (l.kind == LIGHT_DIRECTIONAL) {
+        wi = -l.normal;
+        radiance = l.emission;
+    } else {
+        wi = y;
+        radiance = environment_radiance(wi);
+    }
+    if (dot(wi, r.normal) <= 0.0) return vec3(0.0);
+    Frame shading = frame_from_normal(r.shading_normal);
+    vec3 f = bsdf_eval(materials[r.material], frame_to_local(shading, r.wo), frame_to_local(shading, wi));
+    return f * radiance * g;
+}
+
+float restir_target(GpuReservoir r, uint light, vec3 y) {
+    vec3 wi;
+    float dist;
+    return restir_luminance(restir_integrand(r, light, y, wi, dist));
+}
+
+// Whether light sample y is unoccluded from r's surface (the shadow ray NEE would trace).
+bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
+    vec3 wi;
+    float dist;
+    restir_integrand(r, light, y, wi, dist);
+    vec3 origin = offset_ray_origin(r.position, r.position_error, r.normal);
+    vec3 dir = wi;
+    float tmax = RAY_TMAX;
+    if (dist < RAY_TMAX) {
+        GpuLight l = lights[light];
+        vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
+        if (frame.shadow_end == SHADOW_END_EXACT && l.kind == LIGHT_TRIANGLE)
+            target = offset_ray_origin_error_bound(y, triangle_point_error(l), l.normal);
+        vec3 to_light = target - origin;
+        float len = length(to_light);
+        if (!(len > 0.0)) return false;
+        dir = to_light / len;
+        tmax = frame.shadow_end == SHADOW_END_RELATIVE ? len * (1.0 - frame.tmax_epsilon) : len;
+    }
+    rays += 1u;
+    return trace_unoccluded(origin, dir, tmax);
+}
+
+// A candidate: light `light` (chosen with pmf) and a sample y on it, with its source density
+// in the light's measure. Triangle points by area, whatever --triangle-sampling says (the
+// reuse needs the area measure).
+bool restir_sample_candidate(uint light, float pmf, vec3 x, vec2 u, out vec3 y, out float p_source) {
+    GpuLight l = lights[light];
+    y = l.p0;
+    p_source = pmf;
+    if (l.kind == LIGHT_TRIANGLE) {
+        vec2 bary;
+        float pdf_area;
+        y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf_area);
+        p_source = pmf * pdf_area;
+    } else if (l.kind == LIGHT_DIRECTIONAL) {
+        y = -l.normal;
+    } else if (l.kind == LIGHT_ENVIRONMENT) {
+        float pdf_sa;
+        y = sample_environment(u, pdf_sa);
+        p_source = pmf * pdf_sa;
+    }
+    return p_source > 0.0;
+}
+
+// Weighted reservoir sampling: keeps (light, y) with probability w / w_sum.
+void restir_update(inout GpuReservoir r, uint light, vec3 y, float target, float w, float m, float u) {
+    r.w_sum += w;
+    r.m += m;
+    if (w > 0.0 && u * r.w_sum < w) {
+        r.light = light;
+        r.y = y;
+        r.target = target;
+    }
+}
+
+// Whether neighbour n's surface is like q's (Bitterli: normals within 25°, depths within 10 %).
+bool restir_similar(GpuReservoir q, GpuReservoir n) {
+    return n.material != NO_MATERIAL && dot(q.normal, n.normal) > 0.906 && abs(n.depth - q.depth) <= 0.1 * q.depth;
+}
+
+// Combines `count` reservoirs into one for inputs[0]'s surface (Bitterli Alg. 4, and Alg. 6's
+// 1/Z in the unbiased mode).
+GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uint count, inout Rng rng, inout uint rays) {
+    GpuReservoir s = inputs[0];
+    s.light = NO_LIGHT;
+    s.w_sum = 0.0;
+    s.m = 0.0;
+    s.w = 0.0;
+    s.target = 0.0;
+    for (uint i = 0u; i < count; ++i) {
+        GpuReservoir r = inputs[i];
+        float target_here = (r.light != NO_LIGHT && r.w > 0.0) ? restir_target(s, r.light, r.y) : 0.0;
+        restir_update(s, r.light, r.y, target_here, target_here * r.w * r.m, r.m, rng_next(rng));
+    }
+    if (s.light == NO_LIGHT || !(s.target > 0.0)) {
+        s.light = NO_LIGHT;
+        return s;
+    }
+    // Every reservoir holds only samples its own surface sees (an occluded one gets W = 0,
+    // as the initial phase does): so "could reservoir i have produced y" is exactly "p̂_i(y) > 0
+    // and y visible from i", the test Z makes. (Without this, a reservoir that inherited an
+    // occluded y from a neighbour passes it on as history with W > 0, Z misses its M, and the
+    // image comes out brighter: +4.5 % here before the fix.)
+    bool visible_here = restir_visible(s, s.light, s.y, rays);
+    float z = s.m;
+    if (frame.restir_mode == RESTIR_MODE_UNBIASED) {
+        // Only the reservoirs that could have produced y count.
+        z = visible_here ? inputs[0].m : 0.0;
+        for (uint i = 1u; i < count; ++i) {
+            GpuReservoir r = inputs[i];
+            if (restir_target(r, s.light, s.y) > 0.0 && restir_visible(r, s.light, s.y, rays)) z += r.m;
+        }
+    }
+    s.w = (visible_here && z > 0.0) ? s.w_sum / (z * s.target) : 0.0;
+    if (!(s.w < 3.0e38)) s.w = 0.0; // never an infinite weight
+    return s;
+}
+
+// The power sampler's choice (the alias table), whatever frame.light_sampler says.
+uint restir_select_power(uint x, out float pmf) {
+    uint count = frame.light_count;
+    uint b = uint((uint64_t(x) * uint64_t(count)) >> 32);
+    GpuAliasEntry e = light_alias[b];
+    uint i = uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
+    pmf = light_alias[i].pmf;
+    return i;
+}
+
+void restir_count_rays(uint rays) {
+    uint before = atomicAdd(counters.rays_traced_low, rays);
+    if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
+}
+
+void restir_initial(uvec2 pixel) {
+    uint q = pixel.y * frame.width + pixel.x;
+    uint sample_index = pass.first_sample;
+    // The integrator's own camera ray for this sample (same sampler, same jitter).
+    PathSampler path_sampler = path_sampler_new(q, sample_index, frame.seed);
+    vec2 jitter = sampler_camera(path_sampler);
+    vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
+    GpuReservoir r = restir_empty();
+    uint rays = 1u;
+    PathPayload hit;
+    trace_closest(frame.camera_origin, direction, RAY_TMAX, hit);
+    if (hit.hit != 0u && frame.max_bounces > 0u && frame.light_count > 0u && materials[hit.material].kind != MATERIAL_MIRROR) {
+        vec3 wo = -direction;
+        bool front = dot(hit.geo_normal, wo) > 0.0;
+        vec3 ng = front ? hit.geo_normal : -hit.geo_normal;
+        vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
+        if (dot(ns, wo) <= 0.0) ns = ng;
+        r.position = hit.position;
+        r.position_error = hit.position_error;
+        r.material = hit.material;
+        r.normal = ng;
+        r.shading_normal = ns;
+        r.wo = wo;
+        r.depth = distance(frame.camera_origin, hit.position);
+        // ReSTIR's own stream: the path's dimensions stay the integrator's.
+        Rng rng = rng_new(q, sample_index, frame.seed ^ 0x7e571e5u);
+        for (uint i = 0u; i < frame.restir_candidates; ++i) {
+            float pmf;
+            uint light = restir_select_power(rng_next_bits(rng), pmf);
+            vec2 u = rng_next_2d(rng);
+            float u_keep = rng_next(rng);
+            vec3 y = vec3(0.0);
+            float p_source = 1.0;
+            float target = 0.0;
+            if (pmf > 0.0 && restir_sample_candidate(light, pmf, r.position, u, y, p_source)) {
+                target = restir_target(r, light, y);
+            } else {
+                p_source = 1.0;
+            }
+            restir_update(r, light, y, target, target / p_source, 1.0, u_keep);
+        }
+        if (r.light != NO_LIGHT && r.target > 0.0) {
+            r.w = r.w_sum / (r.m * r.target);
+            // Visibility reuse: an occluded winner carries nothing further.
+            if (!restir_visible(r, r.light, r.y, rays)) r.w = 0.0;
+        } else {
+            r.light = NO_LIGHT;
+        }
+    }
+    reservoirs[restir_slot(0u, q)] = r;
+    // A chain's history is its own: a pixel that shades nothing at the chain's first sample
+    // (sky, mirror) must not pass an older chain's reservoir on.
+    if (pass.first_sample % frame.restir_chain == 0u) reservoirs[restir_slot(2u, q)] = restir_empty();
+    restir_count_rays(rays);
+}
+
+void restir_temporal(uvec2 pixel) {
+    uint q = pixel.y * frame.width + pixel.x;
+    GpuReservoir r = reservoirs[restir_slot(0u, q)];
+    // A chain starts every frame.restir_chain samples: its first sample uses no history.
+    bool chain_start = pass.first_sample % frame.restir_chain == 0u;
+    if (r.material == NO_MATERIAL || frame.restir_history == 0u || chain_start) return;
+    GpuReservoir h = reservoirs[restir_slot(2u, q)];
+    if (!restir_similar(r, h)) return; // disoccluded (or no usable history)
+    h.m = min(h.m, float(frame.restir_history) * max(r.m, 1.0));
+    GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u];
+    inputs[0] = r;
+    inputs[1] = h;
+    Rng rng = rng_new(q, pass.first_sample, frame.seed ^ 0x7e3790a1u);
+    uint rays = 0u;
+    reservoirs[restir_slot(0u, q)] = restir_combine(inputs, 2u, rng, rays);
+    restir_count_rays(rays);
+}
+
+void restir_spatial(uvec2 pixel) {
+    uint q = pixel.y * frame.width + pixel.x;
+    GpuReservoir r = reservoirs[restir_slot(0u, q)];
+    if (r.material == NO_MATERIAL || frame.restir_neighbours == 0u) {
+        reservoirs[restir_slot(1u, q)] = r;
+        return;
+    }
+    GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u];
+    inputs[0] = r;
+    uint count = 1u;
+    Rng rng = rng_new(q, pass.first_sample, frame.seed ^ 0x5a7a11u);
+    for (uint k = 0u; k < frame.restir_neighbours; ++k) {
+        // Uniform in the disk of radius frame.restir_radius around the pixel.
+        float radius = frame.restir_radius * sqrt(rng_next(rng));
+        float angle = 2.0 * PI * rng_next(rng);
+        ivec2 n = ivec2(pixel) + ivec2(round(radius * vec2(cos(angle), sin(angle))));
+        if (any(lessThan(n, ivec2(0))) || n.x >= int(frame.width) || n.y >= int(frame.height) || n == ivec2(pixel)) continue;
+        GpuReservoir nr = reservoirs[restir_slot(0u, uint(n.y) * frame.width + uint(n.x))];
+        if (restir_similar(r, nr)) inputs[count++] = nr;
+    }
+    uint rays = 0u;
+    reservoirs[restir_slot(1u, q)] = count > 1u ? restir_combine(inputs, count, rng, rays) : r;
+    restir_count_rays(rays);
+}
+
+void restir_run_phase(uvec2 pixel) {
+    if (pass.restir_phase == RESTIR_PHASE_INITIAL) restir_initial(pixel);
+    else if (pass.restir_phase == RESTIR_PHASE_TEMPORAL) restir_temporal(pixel);
+    else restir_spatial(pixel);
+}
+
+// The integrator's first-hit direct light: the final reservoir's sample, F(y) · W · V. Keeps
+// the reservoir as the next sample's history.
+vec3 restir_shade(uint pixel_index, inout uint rays) {
+    GpuReservoir r = reservoirs[restir_slot(1u, pixel_index)];
+#ifndef PROBE
+    reservoirs[restir_slot(2u, pixel_index)] = r;
+#endif
+    aov_restir(r.w, r.m);
+    vec3 wi;
+    float dist;
+    vec3 f = restir_integrand(r, r.light, r.y, wi, dist);
+    if (r.light == NO_LIGHT || !(r.w > 0.0) || !(max3(f) > 0.0)) {
+        probe_restir(r.light, r.w, r.m, false, vec3(0.0));
+        return vec3(0.0);
+    }
+    aov_light_id(r.light);
+    bool visible = restir_visible(r, r.light, r.y, rays);
+    vec3 contribution = visible ? f * r.w : vec3(0.0);
+    probe_restir(r.light, r.w, r.m, visible, contribution);
+    if (visible) aov_contribution(TECH_NEE, 1u, contribution, contribution);
+    return contribution;
+}

@@ -1,0 +1,274 @@
+//! ReSTIR DI (`--light-sampler restir`, issue 11) on the device. Its samples are correlated —
+//! along a pixel's chain (temporal reuse) and between neighbouring pixels (spatial reuse) —
+//! so the per-pixel variance does not give its error: every statistic here comes from
+//! independent replicas (different seeds), compared with a `mis` + `power` reference.
+mod common;
+
+use common::*;
+use neelab::lights::LightSamplerKind;
+use neelab::output::Image;
+use neelab::render::{Integrator, RenderSettings, Renderer, RestirMode, RestirSettings};
+use neelab::scene::{ObjWriter, Scene};
+use neelab::shaders::ShaderSources;
+use std::path::Path;
+
+const SIZE: u32 = 32;
+
+/// A floor with a wall and a block, 80 small lights over four decades under a partial
+/// ceiling (most of the floor sees only some of them), two lights facing away (their
+/// candidates have p̂ = 0), a point light, and a dim sky seen past the ceiling (escaped
+/// pixels: empty reservoirs).
+fn many_light_scene(dir: &Path) -> Scene {
+    let mut obj = ObjWriter::default();
+    obj.object("floor", "grey");
+    obj.quad([[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [2.0, 0.0, 2.0], [-2.0, 0.0, 2.0]], [0.0, 1.0, 0.0]);
+    obj.object("wall", "grey");
+    obj.quad([[0.0, 0.0, -2.0], [0.0, 0.0, 0.5], [0.0, 1.2, 0.5], [0.0, 1.2, -2.0]], [1.0, 0.0, 0.0]);
+    obj.object("ceiling", "grey");
+    obj.quad([[-2.0, 1.6, -2.0], [2.0, 1.6, -2.0], [2.0, 1.6, 0.0], [-2.0, 1.6, 0.0]], [0.0, -1.0, 0.0]);
+    obj.object("block", "grey");
+    obj.rotated_box(0.9, 0.6, [0.4, 0.5, 0.4], 30.0);
+    let mut mtl = String::from("newmtl grey\nKd 0.6 0.6 0.6\n");
+    for k in 0..80u32 {
+        let (x, z) = (-1.8 + 3.6 * (k % 10) as f64 / 9.0, -1.8 + 1.6 * (k / 10) as f64 / 7.0);
+        let e = 10f64.powf(-1.0 + 4.0 * ((k * 37) % 80) as f64 / 79.0);
+        mtl.push_str(&format!("newmtl l{k}\nKd 0 0 0\nKe {e:e} {:e} {:e}\n", e * 0.8, e * 0.6));
+        obj.object(&format!("l{k}"), &format!("l{k}"));
+        let s = 0.04;
+        obj.triangle([[x - s, 1.55, z - s], [x + s, 1.55, z - s], [x, 1.55, z + s]]);
+    }
+    // Two lights facing up, into the ceiling: never anything but p̂ = 0 below.
+    mtl.push_str("newmtl up\nKd 0 0 0\nKe 50 50 50\n");
+    obj.object("up", "up");
+    obj.quad([[-0.5, 1.5, -1.0], [-0.3, 1.5, -1.0], [-0.3, 1.5, -0.8], [-0.5, 1.5, -0.8]], [0.0, 1.0, 0.0]);
+    write(dir, "rooms.obj", &obj.finish("", "rooms.mtl"));
+    write(dir, "rooms.mtl", &mtl);
+    let toml = write(
+        dir,
+        "rooms.toml",
+        "[camera]\nfrom = [1.4, 1.1, 2.4]\nto = [-0.3, -0.2, -0.8]\nvfov = 50\n[[mesh]]\npath = \"rooms.obj\"\n\
+         [[light]]\ntype = \"point\"\nposition = [1.2, 1.0, -1.0]\nintensity = [0.3, 0.3, 0.3]\n\
+         [environment]\ncolor = [0.05, 0.06, 0.08]\n",
+    );
+    Scene::load(&toml).unwrap()
+}
+
+/// Direct light only unless said otherwise (`max_bounces` 1): ReSTIR is a direct-light
+/// estimator, and paths through the small bright lights' surroundings would add heavy tails.
+fn settings(integrator: Integrator, light_sampler: LightSamplerKind, spp: u32, seed: u32) -> RenderSettings {
+    RenderSettings {
+        width: SIZE,
+        height: SIZE,
+        spp,
+        seed,
+        max_bounces: 1,
+        integrator,
+        light_sampler,
+        samples_per_pass: 8,
+        sampler: neelab::sampling::sobol::SamplerKind::Independent,
+        ..RenderSettings::default()
+    }
+}
+
+/// The green channel's mean over each region: the whole image, then its four quadrants.
+fn region_means(image: &Image) -> [f64; 5] {
+    let mut sums = [0.0f64; 5];
+    let mut counts = [0.0f64; 5];
+    for y in 0..image.height {
+        for x in 0..image.width {
+            let v = image.pixel(x, y)[1] as f64;
+            let q = 1 + (x >= image.width / 2) as usize + 2 * (y >= image.height / 2) as usize;
+            for r in [0, q] {
+                sums[r] += v;
+                counts[r] += 1.0;
+            }
+        }
+    }
+    std::array::from_fn(|r| sums[r] / counts[r])
+}
+
+/// Region means of the reference with their standard errors (its samples are independent).
+fn reference(scene: &Scene, max_bounces: u32) -> ([f64; 5], [f64; 5]) {
+    let s = RenderSettings { max_bounces, ..settings(Integrator::Mis, LightSamplerKind::Power, 1024, 99) };
+    let r = render_with_variance(scene, s);
+    let means = region_means(&r.mean);
+    let mut var = [0.0f64; 5];
+    let mut counts = [0.0f64; 5];
+    for y in 0..SIZE {
+        for x in 0..SIZE {
+            let v = r.variance.pixel(x, y)[1] as f64 / r.totals.spp as f64;
+            let q = 1 + (x >= SIZE / 2) as usize + 2 * (y >= SIZE / 2) as usize;
+            for k in [0, q] {
+                var[k] += v;
+                counts[k] += 1.0;
+            }
+        }
+    }
+    (means, std::array::from_fn(|k| var[k].sqrt() / counts[k]))
+}
+
+/// Region means over `replicas` independent renders (seeds 1, 2, …): (mean, standard error).
+fn replicated(scene: &Scene, s: RenderSettings, replicas: u32) -> ([f64; 5], [f64; 5]) {
+    let device = device();
+    let mut renderer = Renderer::new(&device, scene, s.clone(), ShaderSources::default()).unwrap();
+    let mut per_replica = Vec::new();
+    for seed in 1..=replicas {
+        renderer.set_settings(RenderSettings { seed, ..s.clone() }).unwrap();
+        while !renderer.is_complete() {
+            renderer.render_pass().unwrap();
+        }
+        assert_eq!(renderer.totals().nonfinite_samples, 0, "non-finite samples");
+        per_replica.push(region_means(&renderer.image().unwrap()));
+    }
+    assert_eq!(device.validation_error_count(), 0, "validation messages");
+    let n = replicas as f64;
+    let mean: [f64; 5] = std::array::from_fn(|k| per_replica.iter().map(|m| m[k]).sum::<f64>() / n);
+    let se = std::array::from_fn(|k| {
+        (per_replica.iter().map(|m| (m[k] - mean[k]).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
+    });
+    (mean, se)
+}
+
+/// Unbiased ReSTIR agrees with `mis` + `power` over the whole image and each quadrant — with
+/// `mis` for direct light, and with `nee` and the tree after the first hit for two bounces;
+/// the biased mode's bias is measured and printed. (A planted bug — reservoirs passing on
+/// samples their own surface cannot see — made this +4.5 %, z = 3.9, before it was fixed.)
+#[test]
+fn unbiased_restir_agrees_with_mis_and_power() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = many_light_scene(dir.path());
+    let replicas = 16;
+    // Šidák over the 5 regions × 2 unbiased configurations at α = 0.01: 0.001 per test, two-
+    // sided. The standard error comes from 16 replicas, so z follows Student's t with 15
+    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.9995 quantile is
+    // 4.073 — the normal's 3.29 would fail a correct estimator one run in eight.
+    let threshold = 4.073;
+    let mut failures = Vec::new();
+    for (integrator, bounces) in [(Integrator::Mis, 1), (Integrator::Nee, 2)] {
+        let (reference, reference_se) = reference(&scene, bounces);
+        let s = RenderSettings { max_bounces: bounces, ..settings(integrator, LightSamplerKind::Restir, 16, 1) };
+        let (mean, se) = replicated(&scene, s, replicas);
+        for k in 0..5 {
+            let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
+            eprintln!(
+                "{} + restir unbiased, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
+                integrator.name(),
+                mean[k],
+                se[k],
+                reference[k]
+            );
+            if z.abs() > threshold {
+                failures.push(format!("{} region {k}: z = {z:.2}", integrator.name()));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "unbiased ReSTIR disagrees with mis + power (threshold {threshold:.2}): {failures:?}");
+
+    // The biased mode: measured and stated, not asserted to be zero.
+    let (reference, reference_se) = reference(&scene, 1);
+    let s = RenderSettings {
+        restir: RestirSettings { mode: RestirMode::Biased, ..RestirSettings::default() },
+        ..settings(Integrator::Mis, LightSamplerKind::Restir, 16, 1)
+    };
+    let (mean, se) = replicated(&scene, s, replicas);
+    let bias = mean[0] / reference[0] - 1.0;
+    let z = (mean[0] - reference[0]) / (se[0].powi(2) + reference_se[0].powi(2)).sqrt();
+    eprintln!(
+        "biased ReSTIR: image mean {:.5} ± {:.5} against {:.5}: bias {:+.2} % (z = {z:.1})",
+        mean[0],
+        se[0],
+        reference[0],
+        100.0 * bias
+    );
+    assert!(bias.is_finite() && bias.abs() < 0.5, "the biased mode is off by {:.1} %", 100.0 * bias);
+}
+
+/// Reservoirs stay finite and non-negative with candidates of zero target, empty reservoirs
+/// (sky pixels), every reuse option, a moved camera, and the biased mode.
+#[test]
+fn reservoirs_never_hold_nan_or_inf() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = many_light_scene(dir.path());
+    let device = device();
+    let base = settings(Integrator::Mis, LightSamplerKind::Restir, 12, 3);
+    let mut renderer = Renderer::new(&device, &scene, base.clone(), ShaderSources::default()).unwrap();
+    let variants = [
+        RestirSettings::default(),
+        RestirSettings { mode: RestirMode::Biased, neighbours: 8, radius: 40.0, ..RestirSettings::default() },
+        RestirSettings { candidates: 1, neighbours: 0, history: 0, ..RestirSettings::default() },
+        RestirSettings { history: 1000, chain: 1000, ..RestirSettings::default() },
+    ];
+    for (i, restir) in variants.into_iter().enumerate() {
+        renderer.set_settings(RenderSettings { restir, ..base.clone() }).unwrap();
+        if i == 3 {
+            // Half the samples, then a moved camera: the history no longer matches.
+            for _ in 0..2 {
+                renderer.render_pass().unwrap();
+            }
+            let mut cam = scene.camera_or_default();
+            cam.from += glam::Vec3::new(0.3, 0.0, 0.0);
+            renderer.set_camera(cam).unwrap();
+        }
+        while !renderer.is_complete() {
+            renderer.render_pass().unwrap();
+        }
+        assert_eq!(renderer.totals().nonfinite_samples, 0, "variant {i}: non-finite samples");
+        let reservoirs = renderer.reservoirs().unwrap();
+        assert_eq!(reservoirs.len(), 3 * (SIZE * SIZE) as usize);
+        let plane = |p: usize| &reservoirs[p * (SIZE * SIZE) as usize..(p + 1) * (SIZE * SIZE) as usize];
+        let (mut empty, mut held) = (0, 0);
+        for r in plane(1) {
+            if r.material == neelab::gpu_types::NO_MATERIAL {
+                empty += 1;
+                continue;
+            }
+            assert!(r.w.is_finite() && r.w >= 0.0, "variant {i}: W = {}", r.w);
+            assert!(r.m.is_finite() && r.m >= 0.0, "variant {i}: M = {}", r.m);
+            assert!(r.w_sum.is_finite() && r.w_sum >= 0.0, "variant {i}: w_sum = {}", r.w_sum);
+            if r.light != neelab::gpu_types::NO_LIGHT && r.w > 0.0 {
+                held += 1;
+                assert!(r.target > 0.0, "variant {i}: a held sample of target {}", r.target);
+            }
+        }
+        assert!(empty > 0 && held > 0, "variant {i}: {empty} sky pixels, {held} reservoirs holding a sample");
+    }
+    assert_eq!(device.validation_error_count(), 0, "validation messages");
+}
+
+/// The probe shows the reservoir that won at the first hit: its light, W and M, and what it
+/// added — the same reservoir the last pass shaded (read back), and an AOV of W.
+#[test]
+fn the_probe_and_the_aovs_show_the_reservoir() {
+    use neelab::render::{Aov, ProbeRequest};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = many_light_scene(dir.path());
+    let device = device();
+    let s = RenderSettings {
+        aovs: vec![Aov::RestirW, Aov::RestirM],
+        ..settings(Integrator::Mis, LightSamplerKind::Restir, 8, 5)
+    };
+    let mut renderer = Renderer::new(&device, &scene, s, ShaderSources::default()).unwrap();
+    while !renderer.is_complete() {
+        renderer.render_pass().unwrap();
+    }
+    // A floor pixel near the bottom of the image.
+    let (x, y) = (SIZE / 2, SIZE - 3);
+    let shaded = renderer.reservoirs().unwrap()[(SIZE * SIZE + y * SIZE + x) as usize];
+    let p = renderer.probe(&ProbeRequest { x, y, detail_samples: 1, stat_samples: 1 }).unwrap();
+    let r = p.samples[0].vertices[0].restir.expect("a ReSTIR event at the first hit");
+    assert_eq!(r.w, shaded.w, "the probed reservoir is the one the last pass left");
+    assert_eq!(r.m, shaded.m);
+    assert_eq!(r.light, (shaded.light != neelab::gpu_types::NO_LIGHT).then_some(shaded.light));
+    assert!(r.m >= 16.0, "M {} counts at least the initial candidates", r.m);
+    let layers = renderer.aov_layers().unwrap();
+    let w_layer = layers.iter().find(|l| l.aov == Aov::RestirW).unwrap();
+    let m_layer = layers.iter().find(|l| l.aov == Aov::RestirM).unwrap();
+    let at = (y * SIZE + x) as usize;
+    assert!(
+        w_layer.pixels[at][0] > 0.0 && m_layer.pixels[at][0] >= 16.0,
+        "AOVs {:?} {:?}",
+        w_layer.pixels[at],
+        m_layer.pixels[at]
+    );
+    assert_eq!(device.validation_error_count(), 0);
+}
