@@ -8,7 +8,8 @@
 //   RESTIR_PHASE_TEMPORAL  combined with the previous sample's final reservoir at the pixel
 //                          (M clamped to frame.restir_history × M; dropped at every chain start)
 //   RESTIR_PHASE_SPATIAL   combined with k neighbours within a radius whose surface is similar
-//   RESTIR_PHASE_SHADE     the integrator: at the first hit, F(y) · W · V instead of NEE
+//   RESTIR_PHASE_SHADE     the integrator: at the first hit, F(y) · W instead of NEE (W > 0 only
+//                          for samples the surface sees: V = 1 is known)
 // Samples live in the light's own measure, the one every pixel shares: points on triangle
 // lights (area: F includes cos θ_light / d²), directions for the environment (solid angle),
 // the light itself for point, spot and directional lights. W estimates 1 / p(y) there.
@@ -134,15 +135,17 @@ bool restir_sample_candidate(uint light, float pmf, vec3 x, vec2 u, out vec3 y, 
     return p_source > 0.0;
 }
 
-// Weighted reservoir sampling: keeps (light, y) with probability w / w_sum.
-void restir_update(inout GpuReservoir r, uint light, vec3 y, float target, float w, float m, float u) {
+// Weighted reservoir sampling: keeps (light, y) with probability w / w_sum; true if it did.
+bool restir_update(inout GpuReservoir r, uint light, vec3 y, float target, float w, float m, float u) {
     r.w_sum += w;
     r.m += m;
     if (w > 0.0 && u * r.w_sum < w) {
         r.light = light;
         r.y = y;
         r.target = target;
+        return true;
     }
+    return false;
 }
 
 // Whether neighbour n's surface is like q's (Bitterli: normals within 25°, depths within 10 %).
@@ -159,10 +162,12 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     s.m = 0.0;
     s.w = 0.0;
     s.target = 0.0;
+    // The input whose sample won: it holds W > 0, so its own surface sees the sample (below).
+    uint winner = 0u;
     for (uint i = 0u; i < count; ++i) {
         GpuReservoir r = inputs[i];
         float target_here = (r.light != NO_LIGHT && r.w > 0.0) ? restir_target(s, r.light, r.y) : 0.0;
-        restir_update(s, r.light, r.y, target_here, target_here * r.w * r.m, r.m, rng_next(rng));
+        if (restir_update(s, r.light, r.y, target_here, target_here * r.w * r.m, r.m, rng_next(rng))) winner = i;
     }
     if (s.light == NO_LIGHT || !(s.target > 0.0)) {
         s.light = NO_LIGHT;
@@ -173,14 +178,15 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     // and y visible from i", the test Z makes. (Without this, a reservoir that inherited an
     // occluded y from a neighbour passes it on as history with W > 0, Z misses its M, and the
     // image comes out brighter: +4.5 % here before the fix.)
-    bool visible_here = restir_visible(s, s.light, s.y, rays);
+    // (The winner's own visibility is known: no ray for it.)
+    bool visible_here = winner == 0u || restir_visible(s, s.light, s.y, rays);
     float z = s.m;
     if (frame.restir_mode == RESTIR_MODE_UNBIASED) {
         // Only the reservoirs that could have produced y count.
         z = visible_here ? inputs[0].m : 0.0;
         for (uint i = 1u; i < count; ++i) {
             GpuReservoir r = inputs[i];
-            if (restir_target(r, s.light, s.y) > 0.0 && restir_visible(r, s.light, s.y, rays)) z += r.m;
+            if (i == winner || (restir_target(r, s.light, s.y) > 0.0 && restir_visible(r, s.light, s.y, rays))) z += r.m;
         }
     }
     s.w = (visible_here && z > 0.0) ? s.w_sum / (z * s.target) : 0.0;
@@ -324,9 +330,10 @@ vec3 restir_shade(uint pixel_index, inout uint rays) {
         return vec3(0.0);
     }
     aov_light_id(r.light);
-    bool visible = restir_visible(r, r.light, r.y, rays);
-    vec3 contribution = visible ? f * r.w : vec3(0.0);
-    probe_restir(r.light, r.w, r.m, visible, contribution);
-    if (visible) aov_contribution(TECH_NEE, 1u, contribution, contribution);
+    // W > 0: the reservoir's surface — this one — sees its sample (every phase zeroes W
+    // otherwise), so the shadow ray was traced already.
+    vec3 contribution = f * r.w;
+    probe_restir(r.light, r.w, r.m, true, contribution);
+    aov_contribution(TECH_NEE, 1u, contribution, contribution);
     return contribution;
 }

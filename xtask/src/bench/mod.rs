@@ -1,4 +1,4 @@
-//! `cargo xtask bench [--quick] [--out DIR] [--scenes a,b] [--size N] [--max-spp N]
+//! `cargo xtask bench [--quick] [--out DIR] [--scenes a,b] [--configs a,b] [--size N] [--max-spp N]
 //! [--reference-spp N] [--no-ceiling] [--no-scaling]`: what accuracy costs in time.
 //!
 //! For every scene of the suite and every configuration (integrator × light sampler × triangle
@@ -39,6 +39,8 @@ pub struct BenchOptions {
     pub quick: bool,
     pub out: Option<PathBuf>,
     pub scenes: Option<Vec<String>>,
+    /// Only the configurations whose label contains one of these (`--configs`).
+    pub configs: Option<Vec<String>>,
     pub size: Option<u32>,
     pub max_spp: Option<u32>,
     pub reference_spp: Option<u32>,
@@ -52,6 +54,7 @@ impl BenchOptions {
             quick: false,
             out: None,
             scenes: None,
+            configs: None,
             size: None,
             max_spp: None,
             reference_spp: None,
@@ -65,13 +68,14 @@ impl BenchOptions {
                 "--quick" => o.quick = true,
                 "--out" => o.out = Some(PathBuf::from(value()?)),
                 "--scenes" => o.scenes = Some(value()?.split(',').map(str::to_string).collect()),
+                "--configs" => o.configs = Some(value()?.split(',').map(str::to_string).collect()),
                 "--size" => o.size = Some(value()?.parse()?),
                 "--max-spp" => o.max_spp = Some(value()?.parse()?),
                 "--reference-spp" => o.reference_spp = Some(value()?.parse()?),
                 "--no-ceiling" => o.ceiling = false,
                 "--no-scaling" => o.scaling = false,
                 other => bail!(
-                    "unknown bench option {other} (--quick --out DIR --scenes a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling)"
+                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling)"
                 ),
             }
         }
@@ -115,14 +119,24 @@ pub const SCENES: &[&str] = &[
 /// The TOML of bench scene `name`: in `assets/scenes/`, or generated into `out/scenes/`
 /// (`many_rooms_<N>k`; rewritten only when the generator's output changed).
 pub fn scene_path(root: &Path, out: &Path, name: &str) -> Result<PathBuf> {
-    let Some(count) =
-        name.strip_prefix("many_rooms_").and_then(|k| k.strip_suffix('k')).and_then(|k| k.parse::<u32>().ok())
-    else {
+    // `many_rooms_<N>k`, or `many_rooms_<N>k_direct`: the same with direct light only
+    // (max_bounces 1), where ReSTIR — a direct-light estimator — is all there is to compare.
+    let (base, direct) = match name.strip_suffix("_direct") {
+        Some(base) => (base, true),
+        None => (name, false),
+    };
+    let count = base.strip_prefix("many_rooms_").and_then(|k| k.strip_suffix('k')).and_then(|k| k.parse::<u32>().ok());
+    let Some(count) = count else {
         return Ok(root.join("assets/scenes").join(name).join(format!("{name}.toml")));
     };
     let dir = out.join("scenes").join(name);
     std::fs::create_dir_all(&dir)?;
-    for (file, text) in crate::scenes::many_rooms(count * 1000) {
+    for (file, mut text) in crate::scenes::many_rooms(count * 1000) {
+        // The TOML takes the scene's name; the meshes keep theirs.
+        let file = if file.ends_with(".toml") { format!("{name}.toml") } else { file };
+        if direct && file.ends_with(".toml") {
+            text = text.replace("max_bounces = 6", "max_bounces = 1");
+        }
         let path = dir.join(file);
         if std::fs::read(&path).ok().as_deref() != Some(text.as_bytes()) {
             std::fs::write(&path, text)?;
@@ -849,7 +863,11 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     }
     let (size, max_spp, reference_spp) = (o.size(), o.max_spp(), o.reference_spp());
     let names: Vec<String> = o.scenes.clone().unwrap_or_else(|| SCENES.iter().map(|s| s.to_string()).collect());
-    let configs = configs(o.quick);
+    let mut configs = configs(o.quick);
+    if let Some(wanted) = &o.configs {
+        // `bsdf` stays: efficiencies are relative to it.
+        configs.retain(|c| c.label() == "bsdf" || wanted.iter().any(|w| c.label().contains(w.as_str())));
+    }
     let started = Instant::now();
     let mut md = String::new();
     let _ = writeln!(md, "# What accuracy costs in time — {}\n", device.info.name);
