@@ -392,6 +392,13 @@ impl RenderSettings {
         if !(self.debug_light_pdf_scale.is_finite() && self.debug_light_pdf_scale > 0.0) {
             return Err(format!("debug light pdf scale must be finite and > 0, got {}", self.debug_light_pdf_scale));
         }
+        // ReSTIR indexes three planes of reservoirs with 32-bit integers.
+        if self.uses_restir() && 3 * self.width as u64 * self.height as u64 > u32::MAX as u64 {
+            return Err(format!(
+                "{}×{} is too many pixels for ReSTIR's reservoirs (3 per pixel, at most 2^32)",
+                self.width, self.height
+            ));
+        }
         let r = &self.restir;
         if r.candidates == 0 || r.candidates > 1024 {
             return Err(format!("restir candidates must be in 1..=1024, got {}", r.candidates));
