@@ -5,6 +5,7 @@
 //! standard errors.
 mod common;
 
+use neelab::lights::LightSamplerKind;
 use neelab::output::Image;
 use neelab::render::{Aov, Backend, Integrator, ProbeRequest, RenderSettings, Renderer, TraceBackend};
 use neelab::scene::Scene;
@@ -99,6 +100,19 @@ fn every_aov_and_scene_feature_agrees_through_both_backends() {
         let scene = common::suite_scene(name);
         let settings = RenderSettings { aovs: Aov::ALL.to_vec(), ..small(Integrator::Mis) };
         assert_backends_agree(&scene, &settings, None, name);
+    }
+}
+
+#[test]
+fn the_light_tree_and_restir_agree_through_both_backends() {
+    // ReSTIR's phases run in both entry points; the tree's walk in both integrators. (Off a
+    // CPU device the 4-standard-error check is loose for ReSTIR: its samples are correlated,
+    // so the per-pixel variance understates its error — README, "ReSTIR DI".)
+    let scene = common::suite_scene("many_lights_1k");
+    for light_sampler in [LightSamplerKind::Tree, LightSamplerKind::Restir] {
+        let settings =
+            RenderSettings { light_sampler, aovs: vec![Aov::RestirW, Aov::LightPmf], ..small(Integrator::Mis) };
+        assert_backends_agree(&scene, &settings, None, &format!("{light_sampler:?}"));
     }
 }
 
