@@ -3,6 +3,9 @@
 //! of range or misread silently. Each goes through `neelab info` as a separate process under
 //! an address-space limit (`ulimit -v`) and a time limit, and must be refused with exit code
 //! 1, a message naming the file and the problem, and no panic.
+mod common;
+
+use common::glb;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -135,24 +138,6 @@ fn gltf_case(name: &'static str, expect: &[&str], mutate: impl FnOnce(&mut Value
     let (mut gltf, bin) = triangle_gltf();
     mutate(&mut gltf);
     Case::new(name, "t.gltf", expect).file("t.gltf", gltf.to_string()).file("t.bin", bin)
-}
-
-/// A GLB holding `json` and `bin` (the BIN chunk).
-fn glb(json: &Value, bin: &[u8]) -> Vec<u8> {
-    let mut j = json.to_string().into_bytes();
-    j.resize(j.len().next_multiple_of(4), b' ');
-    let mut b = bin.to_vec();
-    b.resize(b.len().next_multiple_of(4), 0);
-    let mut out = b"glTF".to_vec();
-    out.extend(2u32.to_le_bytes());
-    out.extend(((12 + 8 + j.len() + 8 + b.len()) as u32).to_le_bytes());
-    out.extend((j.len() as u32).to_le_bytes());
-    out.extend(0x4E4F_534Au32.to_le_bytes());
-    out.extend(j);
-    out.extend((b.len() as u32).to_le_bytes());
-    out.extend(0x004E_4942u32.to_le_bytes());
-    out.extend(b);
-    out
 }
 
 /// A 4×4 uncompressed EXR whose header claims `w`×`h` pixels (its data window patched).

@@ -5,6 +5,8 @@
 //! one, and an error may not be a caught dependency panic either) — within a time bound,
 //! and the whole binary runs under an address-space limit, so an unbounded allocation
 //! aborts the test instead of passing.
+mod common;
+
 use neelab::scene::Scene;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
@@ -73,7 +75,7 @@ fn bases() -> Vec<Base> {
             files: vec![("spheres.gltf".into(), gltf.clone()), ("spheres.bin".into(), bin.clone())],
             entry: "spheres.gltf",
         },
-        Base { files: vec![("spheres.glb".into(), glb(&gltf, &bin))], entry: "spheres.glb" },
+        Base { files: vec![("spheres.glb".into(), glb_of(&gltf, &bin))], entry: "spheres.glb" },
         Base {
             files: vec![
                 ("env.toml".into(), b"[environment]\npath = \"e.exr\"\nscale = 2\n".to_vec()),
@@ -85,24 +87,10 @@ fn bases() -> Vec<Base> {
 }
 
 /// The glTF JSON with its buffer as the GLB BIN chunk.
-fn glb(gltf: &[u8], bin: &[u8]) -> Vec<u8> {
-    let text = String::from_utf8(gltf.to_vec()).unwrap();
-    let mut json: serde_json::Value = serde_json::from_str(&text).unwrap();
+fn glb_of(gltf: &[u8], bin: &[u8]) -> Vec<u8> {
+    let mut json: serde_json::Value = serde_json::from_slice(gltf).unwrap();
     json["buffers"][0].as_object_mut().unwrap().remove("uri");
-    let mut j = json.to_string().into_bytes();
-    j.resize(j.len().next_multiple_of(4), b' ');
-    let mut b = bin.to_vec();
-    b.resize(b.len().next_multiple_of(4), 0);
-    let mut out = b"glTF".to_vec();
-    out.extend(2u32.to_le_bytes());
-    out.extend(((28 + j.len() + b.len()) as u32).to_le_bytes());
-    out.extend((j.len() as u32).to_le_bytes());
-    out.extend(b"JSON");
-    out.extend(j);
-    out.extend((b.len() as u32).to_le_bytes());
-    out.extend(b"BIN\0");
-    out.extend(b);
-    out
+    common::glb(&json, bin)
 }
 
 /// Values a hostile file puts where a number belongs.

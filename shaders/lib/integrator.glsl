@@ -32,6 +32,14 @@ vec3 camera_ray_direction(vec2 pixel_position) {
     return normalize(d);
 }
 
+// The geometric normal on the side `wo` arrives from, and the shading normal on that side
+// (the geometric one where the shading normal faces away from wo: it cannot shade this side).
+void oriented_normals(PathPayload hit, vec3 wo, out vec3 ng, out vec3 ns) {
+    ng = dot(hit.geo_normal, wo) > 0.0 ? hit.geo_normal : -hit.geo_normal;
+    ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
+    if (dot(ns, wo) <= 0.0) ns = ng;
+}
+
 // Weight of emission found by a BSDF-sampled ray after the camera vertex. `light_pdf` is the
 // full density NEE would have picked that point or direction with (selection × solid angle).
 float bsdf_hit_weight(bool prev_delta, float prev_bsdf_pdf, float light_pdf) {
@@ -234,10 +242,8 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         GpuMaterial material = materials[hit.material];
         vec3 wo = -direction;
         bool front = dot(hit.geo_normal, wo) > 0.0;
-        vec3 ng = front ? hit.geo_normal : -hit.geo_normal;
-        vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
-        // A shading normal facing away from wo cannot shade this side: use the geometry.
-        if (dot(ns, wo) <= 0.0) ns = ng;
+        vec3 ng, ns;
+        oriented_normals(hit, wo, ng, ns);
         probe_vertex(bounce, true, hit.position, hit.material, throughput);
         if (bounce == 0u && first_sample) {
             vec3 albedo = material.kind == MATERIAL_MIRROR ? material.specular : material.base_color;

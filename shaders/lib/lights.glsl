@@ -88,32 +88,45 @@ float light_tree_infinite_pmf(uint k, uvec2 ticks) {
     return float(t) / float(LIGHT_TREE_ONE);
 }
 
-// Twin of LightTree::pmf.
-float light_tree_pmf(uint index, vec3 p, vec3 n) {
-    uvec2 ticks = light_tree_ticks();
-    if (index >= frame.light_first_infinite) return light_tree_infinite_pmf(index - frame.light_first_infinite, ticks);
-    uint64_t trail = light_tree_trails[index];
-    if (trail == LIGHT_TREE_NOT_IN_TREE) return 0.0;
-    precise float pmf = float(ticks.x) / float(LIGHT_TREE_ONE);
+// Twin of LightTree::walk, for both callers: along `trail` (light_tree_pmf), or drawing a
+// fresh word per level from `rng` (light_tree_select, trail = LIGHT_TREE_NOT_IN_TREE). One
+// loop, so NEE's pmf and the MIS side's are the same arithmetic. NO_LIGHT at a dead end.
+uint light_tree_walk(uint64_t trail, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    precise float walk_pmf = float(light_tree_ticks().x) / float(LIGHT_TREE_ONE);
+    pmf = 0.0;
     uint at = 0u;
     for (uint depth = 0u;; ++depth) {
         GpuLightTreeNode node = light_tree_nodes[at];
         if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
-            if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return 0.0;
-            return pmf;
+            if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return NO_LIGHT;
+            pmf = walk_pmf;
+            return node.child_or_light;
         }
         uint total;
         uint t0 = light_tree_split(at, p, n, total);
-        if (total == 0u) return 0.0;
-        if (((trail >> depth) & 1UL) == 0UL) {
-            pmf *= float(t0) / float(LIGHT_TREE_ONE);
-            at = at + 1u;
-        } else {
-            pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
+        if (total == 0u) return NO_LIGHT;
+        bool second = trail == LIGHT_TREE_NOT_IN_TREE ? (rng_next_bits(rng) >> 8u) >= t0
+                                                       : ((trail >> depth) & 1UL) == 1UL;
+        if (second) {
+            walk_pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
             at = node.child_or_light;
+        } else {
+            walk_pmf *= float(t0) / float(LIGHT_TREE_ONE);
+            at = at + 1u;
         }
     }
-    return 0.0;
+    return NO_LIGHT;
+}
+
+// Twin of LightTree::pmf.
+float light_tree_pmf(uint index, vec3 p, vec3 n) {
+    if (index >= frame.light_first_infinite) return light_tree_infinite_pmf(index - frame.light_first_infinite, light_tree_ticks());
+    uint64_t trail = light_tree_trails[index];
+    if (trail == LIGHT_TREE_NOT_IN_TREE) return 0.0;
+    Rng unused = Rng(0u);
+    float pmf;
+    light_tree_walk(trail, unused, p, n, pmf);
+    return pmf;
 }
 
 // Twin of LightTree::sample: NO_LIGHT (pmf 0) where no light can reach p.
@@ -128,27 +141,7 @@ uint light_tree_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
         pmf = light_tree_infinite_pmf(k, ticks);
         return frame.light_first_infinite + k;
     }
-    precise float tree_pmf = float(ticks.x) / float(LIGHT_TREE_ONE);
-    uint at = 0u;
-    for (;;) {
-        GpuLightTreeNode node = light_tree_nodes[at];
-        if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
-            if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return NO_LIGHT;
-            pmf = tree_pmf;
-            return node.child_or_light;
-        }
-        uint total;
-        uint t0 = light_tree_split(at, p, n, total);
-        if (total == 0u) return NO_LIGHT;
-        if ((rng_next_bits(rng) >> 8u) < t0) {
-            tree_pmf *= float(t0) / float(LIGHT_TREE_ONE);
-            at = at + 1u;
-        } else {
-            tree_pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
-            at = node.child_or_light;
-        }
-    }
-    return NO_LIGHT;
+    return light_tree_walk(LIGHT_TREE_NOT_IN_TREE, rng, p, n, pmf);
 }
 
 // Probability that light_select at shading point (p, n) chooses light `index`.
@@ -163,15 +156,18 @@ float light_pmf(uint index, vec3 p, vec3 n) {
 // One 32-bit word x picks bucket ⌊x·n/2³²⌋; uniform takes it, power keeps it for the first
 // `keep` words of the bucket and takes its alias for the rest (zero-power lights never). The
 // tree walks from (p, n), drawing one more word per level from `rng`. NO_LIGHT: none can reach p.
-uint light_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
-    if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
+// The bucket of word x (uniform), or the alias table's choice in it (power).
+uint light_select_bucket(uint x, bool alias) {
     uint count = frame.light_count;
     uint b = uint((uint64_t(x) * uint64_t(count)) >> 32);
-    uint i = b;
-    if (frame.light_sampler != LIGHT_SAMPLER_UNIFORM) {
-        GpuAliasEntry e = light_alias[b];
-        i = uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
-    }
+    if (!alias) return b;
+    GpuAliasEntry e = light_alias[b];
+    return uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
+}
+
+uint light_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
+    uint i = light_select_bucket(x, frame.light_sampler != LIGHT_SAMPLER_UNIFORM);
     pmf = light_pmf(i, p, n);
     return i;
 }

@@ -194,16 +194,6 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     return s;
 }
 
-// The power sampler's choice (the alias table), whatever frame.light_sampler says.
-uint restir_select_power(uint x, out float pmf) {
-    uint count = frame.light_count;
-    uint b = uint((uint64_t(x) * uint64_t(count)) >> 32);
-    GpuAliasEntry e = light_alias[b];
-    uint i = uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
-    pmf = light_alias[i].pmf;
-    return i;
-}
-
 void restir_count_rays(uint rays) {
     uint before = atomicAdd(counters.rays_traced_low, rays);
     if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
@@ -222,10 +212,8 @@ void restir_initial(uvec2 pixel) {
     trace_closest(frame.camera_origin, direction, RAY_TMAX, hit);
     if (hit.hit != 0u && frame.max_bounces > 0u && frame.light_count > 0u && materials[hit.material].kind != MATERIAL_MIRROR) {
         vec3 wo = -direction;
-        bool front = dot(hit.geo_normal, wo) > 0.0;
-        vec3 ng = front ? hit.geo_normal : -hit.geo_normal;
-        vec3 ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
-        if (dot(ns, wo) <= 0.0) ns = ng;
+        vec3 ng, ns;
+        oriented_normals(hit, wo, ng, ns);
         r.position = hit.position;
         r.position_error = hit.position_error;
         r.material = hit.material;
@@ -236,8 +224,9 @@ void restir_initial(uvec2 pixel) {
         // ReSTIR's own stream: the path's dimensions stay the integrator's.
         Rng rng = rng_new(q, sample_index, frame.seed ^ 0x7e571e5u);
         for (uint i = 0u; i < frame.restir_candidates; ++i) {
-            float pmf;
-            uint light = restir_select_power(rng_next_bits(rng), pmf);
+            // The power sampler's choice, whatever frame.light_sampler says.
+            uint light = light_select_bucket(rng_next_bits(rng), true);
+            float pmf = light_alias[light].pmf;
             vec2 u = rng_next_2d(rng);
             float u_keep = rng_next(rng);
             vec3 y = vec3(0.0);

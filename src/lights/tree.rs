@@ -408,22 +408,22 @@ impl LightTree {
         }
     }
 
-    /// Chooses a light at shading point `p` with normal `n`: `x` is the bounce's
-    /// light-selection word (tree or infinite light), `next` gives one fresh 32-bit word per
-    /// tree level. (index, pmf), or `None` where no light can contribute.
-    pub fn sample(&self, p: Vec3, n: Vec3, x: u32, mut next: impl FnMut() -> u32) -> Option<(usize, f32)> {
+    /// The pmf of infinite light k (of the list's tail): the last also takes the ticks the
+    /// ⌊·⌋ left over.
+    fn infinite_pmf(&self, k: usize) -> f32 {
         let (tree, per_infinite) = self.tree_ticks();
-        let u = x >> 8;
-        if u >= tree {
-            let k = ((u - tree) / per_infinite.max(1)).min(self.infinite.len().saturating_sub(1) as u32);
-            // The last infinite light also takes the ticks ⌊·⌋ left over.
-            let ticks =
-                if k as usize + 1 == self.infinite.len() { ONE - tree - k * per_infinite } else { per_infinite };
-            return self.infinite.get(k as usize).map(|&i| (i as usize, ticks as f32 / ONE as f32));
-        }
+        let ticks = if k + 1 == self.infinite.len() { ONE - tree - k as u32 * per_infinite } else { per_infinite };
+        ticks as f32 / ONE as f32
+    }
+
+    /// The walk from the root that both `sample` and `pmf` take: at depth d, `go_second(d, t0)`
+    /// says which child to enter (t0 = the first child's ticks). (leaf's light, pmf), or `None`
+    /// at a dead end. One loop, so the two products are the same arithmetic by construction.
+    fn walk(&self, p: Vec3, n: Vec3, mut go_second: impl FnMut(u32, u32) -> bool) -> Option<(usize, f32)> {
+        let (tree, _) = self.tree_ticks();
         let mut pmf = tree as f32 / ONE as f32;
         let mut at = 0usize;
-        loop {
+        for depth in 0.. {
             let node = &self.nodes[at];
             if node.flags & LIGHT_TREE_LEAF != 0 {
                 // A tree of one light: it must still be able to light p.
@@ -440,56 +440,41 @@ impl LightTree {
             if total == 0 {
                 return None;
             }
-            if next() >> 8 < t0 {
-                pmf *= t0 as f32 / ONE as f32;
-                at = c0;
-            } else {
+            if go_second(depth, t0) {
                 pmf *= (ONE - t0) as f32 / ONE as f32;
                 at = c1;
+            } else {
+                pmf *= t0 as f32 / ONE as f32;
+                at = c0;
             }
         }
+        unreachable!("a walk ends at a leaf or a dead end")
     }
 
-    /// The probability that `sample` at (p, n) chooses light `index`: the same products
-    /// along the light's trail. Twin of `light_tree_pmf`.
-    pub fn pmf(&self, p: Vec3, n: Vec3, index: usize) -> f32 {
+    /// Chooses a light at shading point `p` with normal `n`: `x` is the bounce's
+    /// light-selection word (tree or infinite light), `next` gives one fresh 32-bit word per
+    /// tree level. (index, pmf), or `None` where no light can contribute.
+    pub fn sample(&self, p: Vec3, n: Vec3, x: u32, mut next: impl FnMut() -> u32) -> Option<(usize, f32)> {
         let (tree, per_infinite) = self.tree_ticks();
+        let u = x >> 8;
+        if u >= tree {
+            let k = ((u - tree) / per_infinite.max(1)).min(self.infinite.len().saturating_sub(1) as u32) as usize;
+            return self.infinite.get(k).map(|&i| (i as usize, self.infinite_pmf(k)));
+        }
+        self.walk(p, n, |_, t0| next() >> 8 >= t0)
+    }
+
+    /// The probability that `sample` at (p, n) chooses light `index`: the same walk, along
+    /// the light's trail. Twin of `light_tree_pmf`.
+    pub fn pmf(&self, p: Vec3, n: Vec3, index: usize) -> f32 {
         if let Some(k) = self.infinite.iter().position(|&i| i as usize == index) {
-            let ticks = if k + 1 == self.infinite.len() { ONE - tree - k as u32 * per_infinite } else { per_infinite };
-            return ticks as f32 / ONE as f32;
+            return self.infinite_pmf(k);
         }
         let Some(&trail) = self.trails.get(index) else { return 0.0 };
         if trail == NOT_IN_TREE {
             return 0.0;
         }
-        let mut pmf = tree as f32 / ONE as f32;
-        let mut at = 0usize;
-        let mut depth = 0;
-        loop {
-            let node = &self.nodes[at];
-            if node.flags & LIGHT_TREE_LEAF != 0 {
-                if at == 0 && !(bounds_of_node(node).importance(p, n) > 0.0) {
-                    return 0.0;
-                }
-                return pmf;
-            }
-            let (c0, c1) = (at + 1, node.child_or_light as usize);
-            let (t0, total) = split_ticks(
-                bounds_of_node(&self.nodes[c0]).importance(p, n),
-                bounds_of_node(&self.nodes[c1]).importance(p, n),
-            );
-            if total == 0 {
-                return 0.0;
-            }
-            if trail >> depth & 1 == 0 {
-                pmf *= t0 as f32 / ONE as f32;
-                at = c0;
-            } else {
-                pmf *= (ONE - t0) as f32 / ONE as f32;
-                at = c1;
-            }
-            depth += 1;
-        }
+        self.walk(p, n, |depth, _| trail >> depth & 1 == 1).map_or(0.0, |(_, pmf)| pmf)
     }
 
     /// The probability that `sample` at (p, n) chooses no light: the walk reached a node

@@ -129,3 +129,21 @@ pub fn image_mean_and_error(r: &Rendered, channel: usize) -> (f64, f64) {
     let var: f64 = r.variance.pixels.iter().map(|v| v[channel] as f64 / r.totals.spp as f64).sum::<f64>() / (n * n);
     (mean, var.sqrt())
 }
+
+/// A GLB file holding glTF `json` and `bin` as its BIN chunk, both padded to 4 bytes.
+pub fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut j = json.to_string().into_bytes();
+    j.resize(j.len().next_multiple_of(4), b' ');
+    let mut b = bin.to_vec();
+    b.resize(b.len().next_multiple_of(4), 0);
+    let mut out = b"glTF".to_vec();
+    out.extend(2u32.to_le_bytes());
+    out.extend(((12 + 8 + j.len() + 8 + b.len()) as u32).to_le_bytes());
+    out.extend((j.len() as u32).to_le_bytes());
+    out.extend(b"JSON");
+    out.extend(j);
+    out.extend((b.len() as u32).to_le_bytes());
+    out.extend(b"BIN\0");
+    out.extend(b);
+    out
+}
