@@ -1,5 +1,7 @@
 //! The bench's figure: relMSE against seconds, log-log, a curve per configuration: one colour
 //! per estimator, solid with dots for independent sampling, dashed with triangles for Sobol.
+//! The legend — one line per estimator, and the two styles — stands beside the chart, so that
+//! with 25 estimators it covers no curve.
 use super::analysis::Point;
 use super::Config;
 use anyhow::Result;
@@ -31,8 +33,9 @@ fn hsv(h: f64, s: f64, v: f64) -> (f64, f64, f64) {
 
 pub fn convergence(path: &Path, scene: &str, runs: &[(Config, Vec<Point>, f64)]) -> Result<()> {
     let e = |x: DrawingAreaErrorKind<_>| anyhow::anyhow!("{path:?}: {x:?}");
-    let root = BitMapBackend::new(path, (960, 640)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1280, 720)).into_drawing_area();
     root.fill(&WHITE).map_err(e)?;
+    let (plot_area, legend_area) = root.split_horizontally(960);
     let pts = runs.iter().flat_map(|r| r.1.iter()).filter(|p| p.seconds > 0.0 && p.rel_mse > 0.0);
     let (mut t0, mut t1, mut e0, mut e1) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0f64);
     for p in pts {
@@ -44,7 +47,7 @@ pub fn convergence(path: &Path, scene: &str, runs: &[(Config, Vec<Point>, f64)])
     if !(t0 < t1 && e0 < e1) {
         (t0, t1, e0, e1) = (1e-3, 1.0, 1e-4, 1.0);
     }
-    let mut chart = ChartBuilder::on(&root)
+    let mut chart = ChartBuilder::on(&plot_area)
         .caption(format!("{scene}: relMSE against time"), ("sans-serif", 22))
         .margin(14)
         .x_label_area_size(48)
@@ -75,29 +78,39 @@ pub fn convergence(path: &Path, scene: &str, runs: &[(Config, Vec<Point>, f64)])
         let line: Vec<(f64, f64)> =
             points.iter().filter(|p| p.seconds > 0.0 && p.rel_mse > 0.0).map(|p| (p.seconds, p.rel_mse)).collect();
         if config.sampler == SamplerKind::Sobol {
-            chart
-                .draw_series(DashedLineSeries::new(line.clone(), 6, 4, c.stroke_width(2)))
-                .map_err(e)?
-                .label(config.label())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 6, y)], c.stroke_width(2)));
+            chart.draw_series(DashedLineSeries::new(line.clone(), 6, 4, c.stroke_width(2))).map_err(e)?;
             chart.draw_series(line.into_iter().map(move |p| TriangleMarker::new(p, 4, c.filled()))).map_err(e)?;
         } else {
-            chart
-                .draw_series(LineSeries::new(line.clone(), c.stroke_width(2)))
-                .map_err(e)?
-                .label(config.label())
-                .legend(move |(x, y)| PathElement::new([(x, y), (x + 16, y)], c.stroke_width(2)));
+            chart.draw_series(LineSeries::new(line.clone(), c.stroke_width(2))).map_err(e)?;
             chart.draw_series(line.into_iter().map(move |p| Circle::new(p, 3, c.filled()))).map_err(e)?;
         }
     }
-    chart
-        .configure_series_labels()
-        .position(SeriesLabelPosition::UpperRight)
-        .label_font(("sans-serif", 12))
-        .background_style(WHITE.mix(0.85))
-        .border_style(BLACK)
-        .draw()
-        .map_err(e)?;
+    // The legend beside the chart: the two styles, then a line per estimator.
+    let font = ("sans-serif", 13).into_font();
+    let row = 19;
+    let mut y = 50;
+    let style_rows: [(&str, bool); 2] = [("independent (solid, dots)", false), ("sobol (dashed, triangles)", true)];
+    for (text, dashed) in style_rows {
+        let grey = RGBColor(90, 90, 90);
+        if dashed {
+            for x in [8, 20] {
+                legend_area.draw(&PathElement::new([(x, y), (x + 8, y)], grey.stroke_width(2))).map_err(e)?;
+            }
+            legend_area.draw(&TriangleMarker::new((18, y), 4, grey.filled())).map_err(e)?;
+        } else {
+            legend_area.draw(&PathElement::new([(8, y), (32, y)], grey.stroke_width(2))).map_err(e)?;
+            legend_area.draw(&Circle::new((20, y), 3, grey.filled())).map_err(e)?;
+        }
+        legend_area.draw(&Text::new(text, (40, y - 7), font.clone())).map_err(e)?;
+        y += row;
+    }
+    y += row / 2;
+    for (k, estimator) in estimators.iter().enumerate() {
+        let c = colour(k, estimators.len(), estimator.integrator);
+        legend_area.draw(&PathElement::new([(8, y), (32, y)], c.stroke_width(3))).map_err(e)?;
+        legend_area.draw(&Text::new(estimator.label(), (40, y - 7), font.clone())).map_err(e)?;
+        y += row;
+    }
     root.present().map_err(e)?;
     Ok(())
 }
