@@ -8,6 +8,7 @@
 #extension GL_EXT_scalar_block_layout : require
 #extension GL_EXT_buffer_reference : require
 #extension GL_EXT_shader_explicit_arithmetic_types_int64 : require
+#extension GL_EXT_nonuniform_qualifier : require
 
 #ifdef LIGHT_STATS
 #extension GL_EXT_shader_atomic_float : require
@@ -30,6 +31,8 @@ layout(set = 0, binding = BINDING_LIGHT_TREE_TRAILS, scalar) readonly buffer Lig
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
+// The scene's textures (lib/textures.glsl), as many as it has (one white texel if none).
+layout(set = 0, binding = BINDING_TEXTURES) uniform sampler2D textures[];
 #ifdef PROBE
 // The path probe (lib/probe.glsl): PROBE_MAX_SAMPLES samples × PROBE_MAX_VERTICES vertices.
 layout(set = 0, binding = BINDING_PROBE_SAMPLES, scalar) buffer ProbeSamplesBlock { GpuProbeSample probe_samples[]; };
@@ -48,6 +51,22 @@ layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer Ind
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer NormalBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer MaterialIdBuffer { uint v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer LightIdBuffer { uint v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer UvBuffer { vec2 v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer TangentBuffer { vec4 v[]; };
+
+// Material facts every kernel needs (the BSDFs themselves are lib/bsdf.glsl).
+// Only delta lobes (mirror, glass, fully transmissive metal/rough): NEE is skipped there.
+bool material_is_delta(GpuMaterial m) {
+    return m.kind == MATERIAL_MIRROR || m.kind == MATERIAL_DIELECTRIC
+        || (m.kind == MATERIAL_METAL_ROUGH && (1.0 - clamp(m.metallic, 0.0, 1.0)) * clamp(m.transmission, 0.0, 1.0) >= 1.0);
+}
+
+// What the albedo AOV shows: the reflectance a flat colour would have.
+vec3 material_albedo(GpuMaterial m) {
+    if (m.kind == MATERIAL_MIRROR) return m.specular;
+    if (m.kind == MATERIAL_DIELECTRIC) return m.transmittance;
+    return m.base_color;
+}
 
 // Miss shader indices (order of `misses` in the pipeline).
 #define MISS_PATH 0
@@ -68,6 +87,10 @@ struct PathPayload {
     uint instance;
     vec3 position_error; // bound on |position − the true point on the triangle|, per axis
     uint light;          // index in the light list of the hit triangle, or NO_LIGHT
+    vec2 uv;             // interpolated TEXCOORD_0 (0 without)
+    float uv_area_ratio; // the triangle's uv area over its world area (0 without uvs)
+    vec3 tangent;        // world tangent (along +u) and bitangent of the normal map's frame
+    vec3 bitangent;      // (0 without tangents)
 };
 
 const float PI = 3.14159265358979323846;
@@ -80,3 +103,6 @@ float gamma_bound(float n) {
     const float u = 5.9604644775390625e-8;
     return n * u / (1.0 - n * u);
 }
+
+// Texture lookups (every kernel may shade).
+#include "lib/textures.glsl"

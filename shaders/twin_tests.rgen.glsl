@@ -2,7 +2,8 @@
 // Test entry point (Renderer::run_shader_twin): launch i draws its random numbers exactly as
 // the CPU twin does (Rng(i, 0, seed): u = next_2d, u3 = next) and runs one routine of the
 // shader library, chosen by a TWIN_* define, writing 8 floats to accumulation[2i .. 2i+1].
-// `pass.first_sample` carries the routine's parameter (a material index for TWIN_BSDF).
+// `pass.first_sample` carries the routine's parameter (for TWIN_BSDF a material index, bit 31
+// set to see the material from its back side).
 // tests/shader_twins.rs compares the results with src/sampling, src/materials, src/lights.
 #include "common.glsl"
 #include "lib/rng.glsl"
@@ -47,11 +48,13 @@ void main() {
     a = vec4(w, pdf);
     b = vec4(ok ? 1.0 : 0.0, spherical_triangle_solid_angle(TWIN_POINT, l.p0, l.p1, l.p2), 0.0, 0.0);
 #elif defined(TWIN_BSDF)
-    GpuMaterial m = materials[pass.first_sample];
+    GpuMaterial m = materials[pass.first_sample & 0x7fffffffu];
     BsdfSample s;
-    bool ok = bsdf_sample(m, TWIN_WO, vec3(u, u3), s);
+    bool ok = bsdf_sample(m, TWIN_WO, (pass.first_sample >> 31u) == 0u, vec3(u, u3), s);
     a = vec4(s.wi, ok ? s.pdf_solid_angle : -1.0);
-    b = vec4(s.weight, ok ? bsdf_pdf_solid_angle(m, TWIN_WO, s.wi) : -1.0);
+    // The density bsdf_pdf_solid_angle gives the sampled direction (a delta lobe: its
+    // discrete probability, which only the sample knows).
+    b = vec4(s.weight, ok ? (s.is_delta ? s.pdf_solid_angle : bsdf_pdf_solid_angle(m, TWIN_WO, s.wi)) : -1.0);
 #elif defined(TWIN_ENVIRONMENT)
     float pdf;
     vec3 w = sample_environment(u, pdf);

@@ -177,6 +177,10 @@ gpu_struct! {
         /// Per-triangle index into the light list (`NO_LIGHT` = not emissive); 0 when the
         /// instance has no emissive triangle.
         pub light_ids: u64,
+        /// Per-vertex texture coordinates (`vec2`, glTF TEXCOORD_0 / OBJ `vt`); 0 = none.
+        pub uvs: u64,
+        /// Per-vertex tangents (`vec4`: xyz and the bitangent's sign, MikkTSpace); 0 = none.
+        pub tangents: u64,
         pub triangle_count: u32,
         pub _reserved: u32,
     }
@@ -193,9 +197,41 @@ gpu_struct! {
         pub emission: [f32; 3],
         /// GGX α = roughness², already clamped.
         pub alpha: f32,
-        /// Mirror reflectance.
+        /// Reflectance of the delta lobes (mirror; dielectric reflection tint).
         pub specular: [f32; 3],
         pub metallic: f32,
+        /// Dielectric transmission tint.
+        pub transmittance: [f32; 3],
+        /// Index of refraction behind the front face.
+        pub ior: f32,
+        /// Metal/rough: KHR_materials_transmission's factor.
+        pub transmission: f32,
+        /// Absorption coefficient of the medium behind the front face (per world unit).
+        pub absorption: [f32; 3],
+        /// Indices into the texture array (`NO_TEXTURE`: none), and per texture the UV
+        /// transform as two rows (u' = row_u · (u, v, 1), v' = row_v · (u, v, 1)).
+        pub base_color_texture: u32,
+        pub metal_rough_texture: u32,
+        pub normal_texture: u32,
+        pub emissive_texture: u32,
+        pub base_color_uv_u: [f32; 3],
+        pub normal_scale: f32,
+        pub base_color_uv_v: [f32; 3],
+        /// The roughness factor (`alpha` is its clamped square; a metallic-roughness texture
+        /// multiplies this before squaring).
+        pub roughness: f32,
+        pub metal_rough_uv_u: [f32; 3],
+        pub _reserved1: u32,
+        pub metal_rough_uv_v: [f32; 3],
+        pub _reserved2: u32,
+        pub normal_uv_u: [f32; 3],
+        pub _reserved3: u32,
+        pub normal_uv_v: [f32; 3],
+        pub _reserved4: u32,
+        pub emissive_uv_u: [f32; 3],
+        pub _reserved5: u32,
+        pub emissive_uv_v: [f32; 3],
+        pub _reserved6: u32,
     }
 }
 
@@ -303,6 +339,12 @@ gpu_struct! {
         /// Rounding bound of `position` (for ray origins).
         pub position_error: [f32; 3],
         pub _reserved2: u32,
+        /// The surface's BSDF parameters with its textures applied (the material's own
+        /// factors where it has none): what `materials[material]` would give untextured.
+        pub base_color: [f32; 3],
+        pub alpha: f32,
+        pub metallic: f32,
+        pub _reserved3: [u32; 3],
     }
 }
 
@@ -477,6 +519,7 @@ pub const SHADOW_HIT_OCCLUDER: u32 = 3;
 pub const MATERIAL_LAMBERT: u32 = 0;
 pub const MATERIAL_MIRROR: u32 = 1;
 pub const MATERIAL_METAL_ROUGH: u32 = 2;
+pub const MATERIAL_DIELECTRIC: u32 = 3;
 
 /// Light kinds (`GpuLight::kind`).
 pub const LIGHT_TRIANGLE: u32 = 0;
@@ -490,6 +533,8 @@ pub const LIGHT_TREE_LEAF: u32 = 1;
 pub const LIGHT_TREE_TWO_SIDED: u32 = 2;
 /// "No light" in light-id buffers and `GpuFrameParams::environment_light`.
 pub const NO_LIGHT: u32 = u32::MAX;
+/// "No texture" in `GpuMaterial`'s texture indices.
+pub const NO_TEXTURE: u32 = u32::MAX;
 /// "No material" (a probed vertex where the ray escaped).
 pub const NO_MATERIAL: u32 = u32::MAX;
 
@@ -502,14 +547,18 @@ pub const REJECTION_SOLID_ANGLE: f32 = 2.0;
 pub const REJECTION_TRIES: u32 = 32;
 
 /// Every float constant the shaders share, by GLSL name.
-pub const FLOAT_CONSTANTS: &[(&str, f32)] =
-    &[("MIN_SPHERICAL_SOLID_ANGLE", MIN_SPHERICAL_SOLID_ANGLE), ("REJECTION_SOLID_ANGLE", REJECTION_SOLID_ANGLE)];
+pub const FLOAT_CONSTANTS: &[(&str, f32)] = &[
+    ("MIN_SPHERICAL_SOLID_ANGLE", MIN_SPHERICAL_SOLID_ANGLE),
+    ("REJECTION_SOLID_ANGLE", REJECTION_SOLID_ANGLE),
+    ("MIN_GGX_ALPHA", crate::materials::MIN_GGX_ALPHA),
+];
 
 /// Every integer constant the shaders share, by GLSL name.
 pub const CONSTANTS: &[(&str, u32)] = &[
     ("MATERIAL_LAMBERT", MATERIAL_LAMBERT),
     ("MATERIAL_MIRROR", MATERIAL_MIRROR),
     ("MATERIAL_METAL_ROUGH", MATERIAL_METAL_ROUGH),
+    ("MATERIAL_DIELECTRIC", MATERIAL_DIELECTRIC),
     ("LIGHT_TRIANGLE", LIGHT_TRIANGLE),
     ("LIGHT_POINT", LIGHT_POINT),
     ("LIGHT_SPOT", LIGHT_SPOT),
@@ -517,6 +566,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("LIGHT_ENVIRONMENT", LIGHT_ENVIRONMENT),
     ("NO_LIGHT", NO_LIGHT),
     ("NO_MATERIAL", NO_MATERIAL),
+    ("NO_TEXTURE", NO_TEXTURE),
     ("LIGHT_SAMPLER_UNIFORM", 0),
     ("LIGHT_SAMPLER_POWER", 1),
     ("LIGHT_SAMPLER_TREE", 2),
@@ -600,6 +650,7 @@ pub mod binding {
     pub const PROBE_LIGHT_STATS: u32 = 14;
     pub const LIGHT_TREE_NODES: u32 = 15;
     pub const LIGHT_TREE_TRAILS: u32 = 16;
+    pub const TEXTURES: u32 = 17;
 }
 
 /// What kind of descriptor a binding is.
@@ -607,6 +658,8 @@ pub mod binding {
 pub enum BindingKind {
     AccelerationStructure,
     StorageBuffer,
+    /// An array of combined image samplers, as long as the scene has textures (at least 1).
+    Textures,
 }
 
 /// Every binding of set 0, with its kind: the Vulkan descriptor set layout and the GLSL
@@ -627,6 +680,7 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_PROBE_LIGHT_STATS", binding::PROBE_LIGHT_STATS, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_TREE_NODES", binding::LIGHT_TREE_NODES, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_TREE_TRAILS", binding::LIGHT_TREE_TRAILS, BindingKind::StorageBuffer),
+    ("BINDING_TEXTURES", binding::TEXTURES, BindingKind::Textures),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).

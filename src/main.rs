@@ -207,6 +207,16 @@ fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<(
             m.emission.to_array()
         )?;
     }
+    let texel_bytes: usize = scene.textures.iter().flat_map(|t| &t.levels).map(|l| l.texels.len() * 4).sum();
+    writeln!(
+        out,
+        "textures: {} ({:.1} MiB of texels with mips)",
+        scene.textures.len(),
+        texel_bytes as f64 / (1 << 20) as f64
+    )?;
+    for t in scene.textures.iter().take(LISTED) {
+        writeln!(out, "  {}×{} {:?} {}", t.width(), t.height(), t.encoding, t.name)?;
+    }
     writeln!(out, "bounds: min {:?} max {:?}", lo.to_array(), hi.to_array())?;
     if scene.origin != glam::DVec3::ZERO {
         writeln!(

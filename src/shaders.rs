@@ -34,6 +34,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("closest_hit.rchit.glsl", include_str!("../shaders/closest_hit.rchit.glsl")),
     ("lib/display.glsl", include_str!("../shaders/lib/display.glsl")),
     ("lib/hit.glsl", include_str!("../shaders/lib/hit.glsl")),
+    ("lib/textures.glsl", include_str!("../shaders/lib/textures.glsl")),
     ("lib/trace_bench.glsl", include_str!("../shaders/lib/trace_bench.glsl")),
     ("trace_bench.rgen.glsl", include_str!("../shaders/trace_bench.rgen.glsl")),
     ("trace_bench.comp.glsl", include_str!("../shaders/trace_bench.comp.glsl")),
@@ -239,6 +240,7 @@ mod tests {
         let small = sources.compile("integrator.comp.glsl", Stage::Compute, &minimal).unwrap();
         for feature in [
             "FEATURE_MIRROR",
+            "FEATURE_DIELECTRIC",
             "FEATURE_METAL_ROUGH",
             "FEATURE_VERTEX_NORMALS",
             "FEATURE_ENV_MAP",
@@ -246,6 +248,7 @@ mod tests {
             "FEATURE_POINT_LIGHTS",
             "FEATURE_SPOT_LIGHTS",
             "FEATURE_DIRECTIONAL_LIGHTS",
+            "FEATURE_TEXTURES",
         ] {
             let mut with = minimal.clone();
             with.push((feature.to_string(), "1".to_string()));

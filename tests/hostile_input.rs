@@ -336,7 +336,9 @@ fn corpus(dir: &Path) -> Vec<Case> {
         Case::new("TOML nested 100k deep", "s.toml", &["recursion"])
             .file("s.toml", format!("a = {}{}\n", "[".repeat(100_000), "]".repeat(100_000))),
     );
-    cases.push(Case::new("glTF nested 100k deep", "t.gltf", &["nothing to render"]).file(
+    // (Unknown extensions are kept as JSON values, which serde_json reads only to its
+    // recursion limit: a clean error, not a stack overflow.)
+    cases.push(Case::new("glTF nested 100k deep", "t.gltf", &["recursion limit"]).file(
         "t.gltf",
         format!(
             "{{\"asset\":{{\"version\":\"2.0\"}},\"extensions\":{{\"X\":{}{}}}}}",

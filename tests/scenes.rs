@@ -222,3 +222,76 @@ fn one_mesh_per_file_empty_scenes_refused_and_far_scenes_rebased() {
     assert_eq!(near.origin, glam::DVec3::ZERO);
     assert_eq!(near.meshes[0].positions[0].x, 3.0);
 }
+
+/// OBJ `illum 7` is a smooth dielectric: `Ni` inside (1.5 when absent), `Ks` and `Tf` tint
+/// reflection and transmission (1 when absent); other illumination models stay opaque.
+#[test]
+fn obj_illum_7_is_glass_with_documented_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    write(
+        dir.path(),
+        "g.mtl",
+        "newmtl full\nKs 0.3 0.4 0.5\nTf 0.1 0.2 0.3\nNi 2.5\nillum 7\nnewmtl bare\nillum 7\nnewmtl opaque\nNi 1.7\nillum 2\n",
+    );
+    write(
+        dir.path(),
+        "g.obj",
+        "mtllib g.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nusemtl full\nf 1 2 3\nusemtl bare\nf 1 3 2\nusemtl opaque\nf 2 3 1\n",
+    );
+    let scene = Scene::load(&dir.path().join("g.obj")).unwrap();
+    let by_name = |n: &str| scene.materials.iter().find(|m| m.name == n).unwrap();
+    let full = by_name("full");
+    assert_eq!((full.kind, full.ior), (MaterialKind::Dielectric, 2.5));
+    assert!(close(full.specular, Vec3::new(0.3, 0.4, 0.5)) && close(full.transmittance, Vec3::new(0.1, 0.2, 0.3)));
+    let bare = by_name("bare");
+    assert_eq!(
+        (bare.kind, bare.ior, bare.specular, bare.transmittance),
+        (MaterialKind::Dielectric, 1.5, Vec3::ONE, Vec3::ONE)
+    );
+    assert!(bare.is_delta());
+    assert_eq!(by_name("opaque").kind, MaterialKind::Lambert);
+    assert!(ShaderFeatures::of(&scene).dielectric);
+}
+
+/// glTF KHR_materials_transmission: all of it on a non-metal is a dielectric tinted by the
+/// base colour in transmission; a share of it stays metal/rough with that transmission; ior
+/// below 1 and transmission outside [0, 1] are refused with the material named.
+#[test]
+fn gltf_transmission_and_ior() {
+    let dir = tempfile::tempdir().unwrap();
+    let gltf = |materials: &str| {
+        format!(
+            r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+          "extensionsUsed":["KHR_materials_transmission","KHR_materials_ior"],
+          "materials":[{materials}],
+          "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"material":0}}]}}],
+          "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,0,1]}}],
+          "bufferViews":[{{"buffer":0,"byteLength":36}}],
+          "buffers":[{{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAAAAAAIA/"}}]}}"#
+        )
+    };
+    let clear = r#"{"name":"clear","pbrMetallicRoughness":{"baseColorFactor":[0.9,0.8,0.7,1],"metallicFactor":0},
+        "extensions":{"KHR_materials_transmission":{"transmissionFactor":1},"KHR_materials_ior":{"ior":1.33}}}"#;
+    let scene = Scene::load(&write(dir.path(), "clear.gltf", &gltf(clear))).unwrap();
+    let m = &scene.materials[0];
+    assert_eq!((m.kind, m.ior, m.specular), (MaterialKind::Dielectric, 1.33, Vec3::ONE));
+    assert!(close(m.transmittance, Vec3::new(0.9, 0.8, 0.7)));
+    let partial = r#"{"name":"partial","pbrMetallicRoughness":{"metallicFactor":0.5,"roughnessFactor":0.3},
+        "extensions":{"KHR_materials_transmission":{"transmissionFactor":0.4}}}"#;
+    let scene = Scene::load(&write(dir.path(), "partial.gltf", &gltf(partial))).unwrap();
+    let m = &scene.materials[0];
+    assert_eq!((m.kind, m.transmission, m.ior), (MaterialKind::MetalRough, 0.4, 1.5));
+    assert!(!m.is_delta() && ShaderFeatures::of(&scene).dielectric);
+    assert!(scene.stats.warnings.iter().any(|w| w.contains("smooth glass")), "{:?}", scene.stats.warnings);
+    for (bad, says) in [
+        (r#"{"name":"thin","extensions":{"KHR_materials_ior":{"ior":0.5}}}"#, "ior must be finite and >= 1"),
+        (
+            r#"{"name":"over","extensions":{"KHR_materials_transmission":{"transmissionFactor":1.5}}}"#,
+            "transmissionFactor",
+        ),
+    ] {
+        let path = write(dir.path(), "bad.gltf", &gltf(bad));
+        let e = Scene::load(&path).unwrap_err().to_string();
+        assert!(e.contains("bad.gltf") && e.contains(says) && e.contains("material 0"), "{e}");
+    }
+}

@@ -39,18 +39,30 @@ fn vclose(a: Vec3, b: Vec3, tol: f32) -> bool {
     (a - b).abs().max_element() <= tol
 }
 
-/// Two emissive triangles, three point lights, a glTF metal/rough quad and an environment map.
+/// Two emissive triangles, three point lights, an OBJ glass triangle, glTF metal/rough and
+/// transmissive metal/rough triangles, and an environment map.
 fn twin_scene(dir: &Path) -> Scene {
     let mut obj = neelab::scene::ObjWriter::default();
     obj.object("light_a", "lamp_a");
     obj.triangle([[-1.0, 2.0, -1.0], [1.0, 2.2, -1.0], [0.2, 2.0, 1.0]]);
     obj.object("light_b", "lamp_b");
     obj.triangle([[2.0, 0.0, 0.0], [2.0, 0.5, 0.0], [2.0, 0.0, 0.5]]);
+    obj.object("glass", "glass");
+    obj.triangle([[-3.0, 0.0, 0.0], [-3.0, 0.5, 0.0], [-3.0, 0.0, 0.5]]);
     write(dir, "lights.obj", &obj.finish("", "lights.mtl"));
-    write(dir, "lights.mtl", "newmtl lamp_a\nKd 0 0 0\nKe 5 4 3\nnewmtl lamp_b\nKd 0 0 0\nKe 50 50 50\n");
-    let quad = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0]}],"nodes":[{"mesh":0,"translation":[0,-3,0]}],
-      "materials":[{"pbrMetallicRoughness":{"baseColorFactor":[0.9,0.6,0.3,1],"metallicFactor":0.3,"roughnessFactor":0.6}}],
-      "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]}],
+    write(
+        dir,
+        "lights.mtl",
+        "newmtl lamp_a\nKd 0 0 0\nKe 5 4 3\nnewmtl lamp_b\nKd 0 0 0\nKe 50 50 50\n\
+         newmtl glass\nKs 0.9 0.8 0.7\nTf 0.5 0.6 0.7\nNi 1.7\nillum 7\n",
+    );
+    let quad = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],
+      "nodes":[{"mesh":0,"translation":[0,-3,0]},{"mesh":1,"translation":[0,-5,0]}],
+      "materials":[{"pbrMetallicRoughness":{"baseColorFactor":[0.9,0.6,0.3,1],"metallicFactor":0.3,"roughnessFactor":0.6}},
+        {"pbrMetallicRoughness":{"baseColorFactor":[0.8,0.9,0.5,1],"metallicFactor":0.2,"roughnessFactor":0.4},
+         "extensions":{"KHR_materials_transmission":{"transmissionFactor":0.6},"KHR_materials_ior":{"ior":1.4}}}],
+      "extensionsUsed":["KHR_materials_transmission","KHR_materials_ior"],
+      "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]},{"primitives":[{"attributes":{"POSITION":0},"material":1}]}],
       "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,0,1]}],
       "bufferViews":[{"buffer":0,"byteLength":36}],
       "buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAAAAAAIA/"}]}"#;
@@ -193,30 +205,46 @@ fn device_samples_pass_chi_square() {
     .assert_passes("GPU environment");
 }
 
+/// Metal/rough, glass and transmissive metal/rough, each seen from the front and the back.
 #[test]
 fn bsdf_sampling_matches_its_cpu_twin() {
+    use neelab::materials::MaterialKind;
     let dir = tempfile::tempdir().unwrap();
     let mut f = fixture(dir.path());
-    let metal = f.scene.materials.iter().position(|m| m.kind == neelab::materials::MaterialKind::MetalRough).unwrap();
-    let bsdf = f.scene.materials[metal].bsdf();
-    let out = f.renderer.run_shader_twin("BSDF", metal as u32, COUNT).unwrap();
-    let mut compared = 0;
-    for (i, o) in out.iter().enumerate() {
-        let (u, u3) = inputs(i as u32);
-        match bsdf.sample(twin_wo(), [u[0], u[1], u3]) {
-            Some(s) => {
-                assert!(vclose(Vec3::new(o[0], o[1], o[2]), s.wi, 2e-4), "bsdf {i}: {o:?} vs {s:?}");
-                assert!(close(o[3], s.pdf_solid_angle, 1e-3) && close(o[7], s.pdf_solid_angle, 1e-3), "bsdf pdf {i}");
-                assert!(
-                    vclose(Vec3::new(o[4], o[5], o[6]), s.weight, 1e-3 * s.weight.max_element().max(1.0)),
-                    "bsdf weight {i}"
-                );
-                compared += 1;
+    let materials: Vec<usize> = (0..f.scene.materials.len())
+        .filter(|&k| matches!(f.scene.materials[k].kind, MaterialKind::MetalRough | MaterialKind::Dielectric))
+        .collect();
+    assert_eq!(materials.len(), 3, "{:?}", f.scene.materials);
+    assert!(f.scene.materials.iter().any(|m| m.transmission == 0.6 && m.ior == 1.4));
+    for k in materials {
+        for from_front in [true, false] {
+            let what = format!("{} ({})", f.scene.materials[k].name, if from_front { "front" } else { "back" });
+            let bsdf = f.scene.materials[k].bsdf(from_front);
+            // The parameter: the material index, bit 31 set for the back side.
+            let out = f.renderer.run_shader_twin("BSDF", k as u32 | (u32::from(!from_front) << 31), COUNT).unwrap();
+            let (mut compared, mut transmitted) = (0, 0);
+            for (i, o) in out.iter().enumerate() {
+                let (u, u3) = inputs(i as u32);
+                match bsdf.sample(twin_wo(), [u[0], u[1], u3]) {
+                    Some(s) => {
+                        assert!(vclose(Vec3::new(o[0], o[1], o[2]), s.wi, 2e-4), "{what} {i}: {o:?} vs {s:?}");
+                        let pdf = if s.is_delta { s.pdf_solid_angle } else { bsdf.pdf_solid_angle(twin_wo(), s.wi) };
+                        assert!(close(o[3], s.pdf_solid_angle, 1e-3) && close(o[7], pdf, 1e-3), "{what} pdf {i}");
+                        assert!(
+                            vclose(Vec3::new(o[4], o[5], o[6]), s.weight, 1e-3 * s.weight.max_element().max(1.0)),
+                            "{what} weight {i}"
+                        );
+                        compared += 1;
+                        transmitted += usize::from(s.wi.z < 0.0);
+                    }
+                    None => assert_eq!(o[3], -1.0, "{what}: CPU absorbed sample {i}, GPU did not: {o:?}"),
+                }
             }
-            None => assert_eq!(o[3], -1.0, "CPU absorbed sample {i}, GPU did not: {o:?}"),
+            assert!(compared > COUNT as usize * 9 / 10, "{what}");
+            let transmissive = f.scene.materials[k].is_delta() || f.scene.materials[k].transmission > 0.0;
+            assert_eq!(transmitted > 0, transmissive, "{what}: {transmitted} transmitted");
         }
     }
-    assert!(compared > COUNT as usize * 9 / 10);
 }
 
 #[test]

@@ -1,12 +1,52 @@
 // BSDFs in the local shading frame (normal = +z, wo.z > 0). Twin of src/materials/bsdf.rs.
-// bsdf_eval returns f·cos θi; bsdf_sample returns the weight f·cos θi / pdf.
+// bsdf_eval returns f·cos θi; bsdf_sample returns the weight f·cos θi / pdf. Transmission
+// sends wi below the surface (wi.z < 0) with the radiance factor 1/η² in its weight.
 
 struct BsdfSample {
     vec3 wi;
     vec3 weight;
     float pdf_solid_angle; // for a delta lobe: the lobe's discrete probability
     bool is_delta;
+    float eta_scale;       // η² of a transmission (Russian roulette undoes the 1/η²), else 1
 };
+
+// Unpolarised Fresnel reflectance for light arriving at cos_i on the side of index 1 with
+// index eta beyond; cos_t is the refracted cosine (false: total internal reflection).
+float fresnel_dielectric(float cos_i, float eta, out float cos_t) {
+    cos_i = clamp(cos_i, 0.0, 1.0);
+    float sin2_t = (1.0 - cos_i * cos_i) / (eta * eta);
+    cos_t = 0.0;
+    if (sin2_t >= 1.0) return 1.0;
+    cos_t = sqrt(1.0 - sin2_t);
+    float r_s = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    float r_p = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    return 0.5 * (r_s * r_s + r_p * r_p);
+}
+
+// Reflection with probability F, refraction with 1 − F (see the Rust twin).
+BsdfSample sample_smooth_dielectric(vec3 wo, float eta, vec3 reflectance, vec3 transmittance, float u,
+                                    float lobe_probability) {
+    float cos_t;
+    float f = fresnel_dielectric(wo.z, eta, cos_t);
+    BsdfSample s;
+    s.is_delta = true;
+    if (f < 1.0 && u >= f) {
+        s.wi = vec3(-wo.x / eta, -wo.y / eta, -cos_t);
+        s.weight = transmittance / (eta * eta);
+        s.pdf_solid_angle = lobe_probability * (1.0 - f);
+        s.eta_scale = eta * eta;
+    } else {
+        s.wi = vec3(-wo.x, -wo.y, wo.z);
+        s.weight = reflectance;
+        s.pdf_solid_angle = lobe_probability * f;
+        s.eta_scale = 1.0;
+    }
+    return s;
+}
+
+float transmission_lobe_probability(GpuMaterial m) {
+    return (1.0 - clamp(m.metallic, 0.0, 1.0)) * clamp(m.transmission, 0.0, 1.0);
+}
 
 vec3 fresnel_schlick(vec3 f0, float cos_theta) {
     float m = clamp(1.0 - cos_theta, 0.0, 1.0);
@@ -64,11 +104,12 @@ vec3 bsdf_eval(GpuMaterial m, vec3 wo, vec3 wi) {
         float f_dielectric = fresnel_schlick(vec3(0.04), vdoth).x;
         vec3 dielectric = m.base_color * INV_PI * (1.0 - f_dielectric) + vec3(f_dielectric * spec);
         vec3 metal = f_metal * spec;
-        return (dielectric * (1.0 - m.metallic) + metal * m.metallic) * wi.z;
+        float opaque = (1.0 - m.metallic) * (1.0 - m.transmission);
+        return (dielectric * opaque + metal * m.metallic) * wi.z;
     }
 #endif
     if (m.kind == MATERIAL_LAMBERT) return m.base_color * INV_PI * wi.z;
-    return vec3(0.0); // mirror: delta, only bsdf_sample produces it
+    return vec3(0.0); // mirror, glass: delta, only bsdf_sample produces them
 }
 
 float bsdf_pdf_solid_angle(GpuMaterial m, vec3 wo, vec3 wi) {
@@ -76,20 +117,30 @@ float bsdf_pdf_solid_angle(GpuMaterial m, vec3 wo, vec3 wi) {
 #ifdef FEATURE_METAL_ROUGH
     if (m.kind == MATERIAL_METAL_ROUGH) {
         float ps = specular_lobe_probability(m.metallic);
-        return ps * pdf_ggx_vndf_reflect_solid_angle(wo, wi, m.alpha) + (1.0 - ps) * pdf_cosine_hemisphere_solid_angle(wi);
+        return (1.0 - transmission_lobe_probability(m))
+             * (ps * pdf_ggx_vndf_reflect_solid_angle(wo, wi, m.alpha) + (1.0 - ps) * pdf_cosine_hemisphere_solid_angle(wi));
     }
 #endif
     if (m.kind == MATERIAL_LAMBERT) return pdf_cosine_hemisphere_solid_angle(wi);
     return 0.0;
 }
 
-// False when the sample is absorbed (reflected below the surface).
-bool bsdf_sample(GpuMaterial m, vec3 wo, vec3 u, out BsdfSample s) {
+// False when the sample is absorbed (reflected below the surface). `from_front`: wo is on the
+// front side of the surface (transmission sees index ior beyond it, else 1/ior).
+bool bsdf_sample(GpuMaterial m, vec3 wo, bool from_front, vec3 u, out BsdfSample s) {
     s.wi = vec3(0.0, 0.0, 1.0);
     s.weight = vec3(0.0);
     s.pdf_solid_angle = 0.0;
     s.is_delta = false;
+    s.eta_scale = 1.0;
     if (wo.z <= 0.0) return false;
+#ifdef FEATURE_DIELECTRIC
+    float eta = from_front ? m.ior : 1.0 / m.ior;
+    if (m.kind == MATERIAL_DIELECTRIC) {
+        s = sample_smooth_dielectric(wo, eta, m.specular, m.transmittance, u.x, 1.0);
+        return true;
+    }
+#endif
 #ifdef FEATURE_MIRROR
     if (m.kind == MATERIAL_MIRROR) {
         s.wi = vec3(-wo.x, -wo.y, wo.z);
@@ -101,6 +152,16 @@ bool bsdf_sample(GpuMaterial m, vec3 wo, vec3 u, out BsdfSample s) {
 #endif
 #ifdef FEATURE_METAL_ROUGH
     if (m.kind == MATERIAL_METAL_ROUGH) {
+#ifdef FEATURE_DIELECTRIC
+        // u.x picks the lobe: [0, pt) the smooth dielectric, the rest metal/rough (each
+        // rescaled to [0, 1) for its own choice).
+        float pt = transmission_lobe_probability(m);
+        if (u.x < pt) {
+            s = sample_smooth_dielectric(wo, eta, vec3(1.0), m.base_color, u.x / pt, pt);
+            return true;
+        }
+        if (pt > 0.0) u.x = min((u.x - pt) / (1.0 - pt), 1.0 - 0.5 * 1.1920929e-7);
+#endif
         float ps = specular_lobe_probability(m.metallic);
         vec3 wi;
         if (u.x < ps) {

@@ -42,10 +42,13 @@ PathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics, ma
     mat3 normal_to_world = transpose(mat3(world_to_object));
     vec3 geo_normal = normalize(normal_to_world * cross(p1 - p0, p2 - p0));
     vec3 shading_normal = geo_normal;
+    // The object-space normal the tangent frame is built around (normal maps).
+    vec3 shading_normal_object = normalize(cross(p1 - p0, p2 - p0));
 #ifdef FEATURE_VERTEX_NORMALS
     if (inst.normals != 0ul) {
         NormalBuffer normals = NormalBuffer(inst.normals);
         vec3 n = b.x * normals.v[tri.x] + b.y * normals.v[tri.y] + b.z * normals.v[tri.z];
+        if (dot(n, n) > 1e-12) shading_normal_object = normalize(n);
         vec3 n_world = normal_to_world * n;
         // Opposing vertex normals can cancel: fall back to the geometric normal.
         if (dot(n_world, n_world) > 1e-12) shading_normal = normalize(n_world);
@@ -66,5 +69,34 @@ PathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics, ma
     payload.primitive = uint(primitive);
     payload.instance = uint(custom_index);
     payload.light = inst.light_ids != 0ul ? LightIdBuffer(inst.light_ids).v[primitive] : NO_LIGHT;
+    payload.uv = vec2(0.0);
+    payload.uv_area_ratio = 0.0;
+    payload.tangent = vec3(0.0);
+    payload.bitangent = vec3(0.0);
+#ifdef FEATURE_TEXTURES
+    if (inst.uvs != 0ul) {
+        UvBuffer uvs = UvBuffer(inst.uvs);
+        vec2 t0 = uvs.v[tri.x], t1 = uvs.v[tri.y], t2 = uvs.v[tri.z];
+        payload.uv = b.x * t0 + b.y * t1 + b.z * t2;
+        // Both areas doubled: their ratio is the texture's density per world area (in uv²).
+        vec2 d1 = t1 - t0, d2 = t2 - t0;
+        float uv_area = abs(d1.x * d2.y - d1.y * d2.x);
+        mat3 linear = mat3(m);
+        float world_area = length(cross(linear * (p1 - p0), linear * (p2 - p0)));
+        payload.uv_area_ratio = uv_area / max(world_area, 1e-30);
+#ifdef FEATURE_NORMAL_MAPS
+        if (inst.tangents != 0ul) {
+            TangentBuffer tangents = TangentBuffer(inst.tangents);
+            vec4 t = b.x * tangents.v[tri.x] + b.y * tangents.v[tri.y] + b.z * tangents.v[tri.z];
+            // The bitangent in object space (glTF: cross(normal, tangent) · w), then both as
+            // tangent vectors through the instance transform: mirroring keeps the frame right.
+            vec3 n_object = shading_normal_object;
+            float w = tangents.v[tri.x].w;
+            payload.tangent = linear * t.xyz;
+            payload.bitangent = linear * (cross(n_object, t.xyz) * w);
+        }
+#endif
+    }
+#endif
     return payload;
 }

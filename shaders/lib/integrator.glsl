@@ -32,6 +32,24 @@ vec3 camera_ray_direction(vec2 pixel_position) {
     return normalize(d);
 }
 
+// The ray cone's spread: the angle one pixel subtends at the camera (README "Textures").
+float camera_cone_spread() { return 2.0 * frame.tan_half_vfov / float(frame.height); }
+
+// The material at `hit` with its textures applied (at the ray-cone LOD for `cone_width`, the
+// cone's width at the hit) and, with a normal map, the mapped shading normal written into
+// hit.shading_normal.
+GpuMaterial surface_material(inout PathPayload hit, vec3 direction, float cone_width) {
+    GpuMaterial m = materials[hit.material];
+#ifdef FEATURE_TEXTURES
+    float lod_base = texture_lod_base(cone_width, direction, hit.geo_normal, hit.uv_area_ratio);
+    m = resolve_material(m, hit.uv, lod_base);
+#ifdef FEATURE_NORMAL_MAPS
+    hit.shading_normal = normal_mapped(m, hit.shading_normal, hit.tangent, hit.bitangent, hit.uv, lod_base);
+#endif
+#endif
+    return m;
+}
+
 // The geometric normal on the side `wo` arrives from, and the shading normal on that side
 // (the geometric one where the shading normal faces away from wo: it cannot shade this side).
 void oriented_normals(PathPayload hit, vec3 wo, out vec3 ng, out vec3 ns) {
@@ -202,6 +220,11 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
     bool restir_at_first_hit = false;
     float prev_bsdf_pdf = 0.0;
     bool prev_delta = true;
+    // Product of the η² that transmissions took off the throughput (pbrt-v4's etaScale):
+    // Russian roulette judges throughput × eta_scale, so entering glass does not cut paths.
+    float eta_scale = 1.0;
+    // The ray cone's width at the current ray's origin (0 at the pinhole).
+    float cone_width = 0.0;
     for (uint bounce = 0u;; ++bounce) {
         PathPayload hit;
         trace_closest(origin, direction, RAY_TMAX, hit);
@@ -239,15 +262,20 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             break;
         }
 
-        GpuMaterial material = materials[hit.material];
+        cone_width += camera_cone_spread() * distance(origin, hit.position);
+        GpuMaterial material = surface_material(hit, direction, cone_width);
         vec3 wo = -direction;
         bool front = dot(hit.geo_normal, wo) > 0.0;
         vec3 ng, ns;
         oriented_normals(hit, wo, ng, ns);
+#ifdef FEATURE_DIELECTRIC
+        // A ray reaching the back of a surface crossed the medium behind it: Beer–Lambert.
+        if (!front && max3(material.absorption) > 0.0)
+            throughput *= exp(-material.absorption * distance(origin, hit.position));
+#endif
         probe_vertex(bounce, true, hit.position, hit.material, throughput);
         if (bounce == 0u && first_sample) {
-            vec3 albedo = material.kind == MATERIAL_MIRROR ? material.specular : material.base_color;
-            aov_first_hit(pixel_index, true, albedo, ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
+            aov_first_hit(pixel_index, true, material_albedo(material), ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
         }
 
         // --- emitter hit: emission found by this ray (front side only) ---
@@ -287,7 +315,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
 
         // --- emitter sampling (NEE) ---
 #ifdef USE_NEE
-        if (material.kind != MATERIAL_MIRROR) {
+        if (!material_is_delta(material)) {
 #ifdef RESTIR
             if (bounce == 0u) {
                 radiance += restir_shade(pixel_index, rays);
@@ -302,30 +330,34 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         float u_lobe = sampler_1d(path_sampler, SAMPLER_SLOT_LOBE);
         vec2 u_dir = sampler_2d(path_sampler, SAMPLER_SLOT_DIRECTION);
         BsdfSample bs;
-        if (!bsdf_sample(material, wo_local, vec3(u_lobe, u_dir), bs)) break;
+        if (!bsdf_sample(material, wo_local, front, vec3(u_lobe, u_dir), bs)) break;
         vec3 wi = frame_to_world(shading, bs.wi);
-        // Shading normals can send rays below the geometric surface: absorb them.
-        if (dot(wi, ng) <= 0.0) break;
+        // A reflection must leave above the geometric surface and a transmission below it;
+        // shading normals can break that: such samples are absorbed.
+        bool transmitted = bs.wi.z < 0.0;
+        if (transmitted ? dot(wi, ng) >= 0.0 : dot(wi, ng) <= 0.0) break;
         throughput *= bs.weight;
+        eta_scale *= bs.eta_scale;
         prev_position = hit.position;
         prev_normal = ng;
         prev_bsdf_pdf = bs.pdf_solid_angle;
         prev_delta = bs.is_delta;
 
         // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
-        // component is below 1 can be cut, and it survives with exactly that probability, so
-        // survivors are never amplified above 1 and full-energy paths (albedo 1) go on. The
-        // random number is drawn either way: every path uses the same dimensions. ---
+        // component (× eta_scale) is below 1 can be cut, and it survives with exactly that
+        // probability, so survivors are never amplified above 1 and full-energy paths (albedo
+        // 1) go on. The random number is drawn either way: every path uses the same
+        // dimensions. ---
         if (bounce + 1u >= frame.rr_start_bounce) {
             float u_rr = sampler_1d(path_sampler, SAMPLER_SLOT_ROULETTE);
-            float q = max3(throughput);
+            float q = max3(throughput) * eta_scale;
             if (q < 1.0) {
                 if (u_rr >= q) break;
                 throughput /= q;
             }
         }
 
-        origin = offset_ray_origin(hit.position, hit.position_error, ng);
+        origin = offset_ray_origin(hit.position, hit.position_error, transmitted ? -ng : ng);
         direction = wi;
     }
     return radiance;

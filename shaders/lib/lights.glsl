@@ -273,6 +273,17 @@ vec3 triangle_point_error(GpuLight l) {
     return vec3(gamma_bound(7.0) * max(m.x, max(m.y, m.z)) + l.vertex_error);
 }
 
+// Emitted radiance of triangle light l at its point `y`: the emission factor, times the
+// material's emissive texture there (at LOD 0, as the BSDF-hit side sees it).
+vec3 triangle_light_radiance(GpuLight l, vec3 y) {
+#ifdef FEATURE_EMISSIVE_TEXTURES
+    GpuMaterial m = materials[MaterialIdBuffer(instances[l.instance].material_ids).v[l.primitive]];
+    if (m.emissive_texture != NO_TEXTURE)
+        return l.emission * emission_texture_at(m, triangle_uv_at(l.instance, l.primitive, l.p0, l.p1, l.p2, y));
+#endif
+    return l.emission;
+}
+
 bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
     s.is_delta = false;
     s.radiance = l.emission;
@@ -291,6 +302,7 @@ bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
             s.point = x + s.wi * s.distance;
             // A ray-plane intersection: a generous bound on its rounding.
             s.point_error = gamma_bound(16.0) * (abs(x) + abs(s.point)) + triangle_point_error(l);
+            s.radiance = triangle_light_radiance(l, s.point);
             // One-sided emission: the back of the light gives nothing.
             return s.distance > 0.0 && dot(l.normal, -s.wi) > 0.0;
         }
@@ -300,6 +312,7 @@ bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
     vec3 y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf_area);
     s.point = y;
     s.point_error = triangle_point_error(l);
+    s.radiance = triangle_light_radiance(l, y);
     vec3 d = y - x;
     float dist2 = dot(d, d);
     if (!(dist2 > 0.0)) return false;

@@ -42,7 +42,20 @@ GpuReservoir restir_empty() {
     r._reserved1 = 0u;
     r.position_error = vec3(0.0);
     r._reserved2 = 0u;
+    r.base_color = vec3(0.0);
+    r.alpha = 1.0;
+    r.metallic = 0.0;
+    r._reserved3 = uvec3(0u);
     return r;
+}
+
+// The BSDF of reservoir r's surface: its material with the textured parameters it stored.
+GpuMaterial restir_material(GpuReservoir r) {
+    GpuMaterial m = materials[r.material];
+    m.base_color = r.base_color;
+    m.alpha = r.alpha;
+    m.metallic = r.metallic;
+    return m;
 }
 
 // The unshadowed NEE integrand at reservoir r's surface for light sample y (RGB, in the
@@ -62,7 +75,7 @@ vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float
         if (!(d2 > 0.0)) return vec3(0.0);
         dist = sqrt(d2);
         wi = d / dist;
-        radiance = l.emission;
+        radiance = l.kind == LIGHT_TRIANGLE ? triangle_light_radiance(l, y) : l.emission;
         if (l.kind == LIGHT_TRIANGLE) {
             float cos_light = dot(l.normal, -wi);
             if (cos_light <= 0.0) return vec3(0.0); // one-sided: the back gives nothing
@@ -80,7 +93,7 @@ vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float
     }
     if (dot(wi, r.normal) <= 0.0) return vec3(0.0);
     Frame shading = frame_from_normal(r.shading_normal);
-    vec3 f = bsdf_eval(materials[r.material], frame_to_local(shading, r.wo), frame_to_local(shading, wi));
+    vec3 f = bsdf_eval(restir_material(r), frame_to_local(shading, r.wo), frame_to_local(shading, wi));
     return f * radiance * g;
 }
 
@@ -210,10 +223,16 @@ void restir_initial(uvec2 pixel) {
     uint rays = 1u;
     PathPayload hit;
     trace_closest(frame.camera_origin, direction, RAY_TMAX, hit);
-    if (hit.hit != 0u && frame.max_bounces > 0u && frame.light_count > 0u && materials[hit.material].kind != MATERIAL_MIRROR) {
+    GpuMaterial material = materials[hit.hit != 0u ? hit.material : 0u];
+    // The integrator's shading of this hit: textures at its ray-cone LOD, normal map.
+    if (hit.hit != 0u) material = surface_material(hit, direction, camera_cone_spread() * distance(frame.camera_origin, hit.position));
+    if (hit.hit != 0u && frame.max_bounces > 0u && frame.light_count > 0u && !material_is_delta(material)) {
         vec3 wo = -direction;
         vec3 ng, ns;
         oriented_normals(hit, wo, ng, ns);
+        r.base_color = material.base_color;
+        r.alpha = material.alpha;
+        r.metallic = material.metallic;
         r.position = hit.position;
         r.position_error = hit.position_error;
         r.material = hit.material;

@@ -66,7 +66,7 @@ uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
 #if defined(TRACE_MIS_MIX)
         // The integrator's path lengths: throughput by albedo, its roulette rule.
         GpuMaterial m = materials[hit.material];
-        throughput *= m.kind == MATERIAL_MIRROR ? m.specular : m.base_color;
+        throughput *= material_albedo(m);
         if (bounce + 1u >= frame.rr_start_bounce) {
             float u_rr = rng_next(rng);
             float q = max(throughput.x, max(throughput.y, throughput.z));

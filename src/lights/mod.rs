@@ -201,7 +201,23 @@ impl LightList {
                 let normal = (normal_matrix * (b - a).cross(c - a)).normalize();
                 let area = 0.5 * (v1 - v0).cross(v2 - v0).length();
                 ids[t] = lights.len() as u32;
-                powers.push(area as f64 * luminance(emission) as f64 * PI);
+                // An emissive texture scales the emission point by point: power integrates
+                // it over the triangle's footprint (the shaders evaluate it at LOD 0 alike).
+                let material = &scene.materials[mesh.material_ids[t] as usize];
+                let mean = match (&material.emissive_texture, &mesh.uvs) {
+                    (Some(r), Some(uvs)) => mean_over_triangle(
+                        &scene.textures[r.texture as usize],
+                        &r.transform,
+                        tri.map(|i| uvs[i as usize]),
+                    ),
+                    (Some(r), None) => {
+                        // No texture coordinates: every point reads uv (0, 0), as on the device.
+                        let t = &scene.textures[r.texture as usize];
+                        t.eval_level0(r.transform.apply(glam::Vec2::ZERO)).truncate()
+                    }
+                    (None, _) => Vec3::ONE,
+                };
+                powers.push(area as f64 * luminance(emission * mean) as f64 * PI);
                 lights.push(Light::Triangle {
                     v0,
                     v1,
@@ -285,6 +301,37 @@ impl LightList {
         }
         out
     }
+}
+
+/// The mean of a texture (linear RGB, at LOD 0 with its own filter and wrap, through its UV
+/// transform) over a triangle with texture coordinates `uv`: the average of its values at
+/// the centroids of the k² congruent sub-triangles of a regular barycentric grid, k chosen
+/// for at least two points per texel along each side of the footprint (4 ≤ k ≤ 256).
+pub fn mean_over_triangle(
+    texture: &crate::scene::texture::Texture,
+    transform: &crate::scene::texture::UvTransform,
+    uv: [glam::Vec2; 3],
+) -> Vec3 {
+    let [a, b, c] = uv.map(|t| transform.apply(t));
+    let size = glam::Vec2::new(texture.width() as f32, texture.height() as f32);
+    let longest = [(b - a), (c - b), (a - c)].iter().map(|e| (*e * size).length()).fold(0.0f32, f32::max);
+    let k = ((2.0 * longest).ceil() as usize).clamp(4, 256);
+    let at = |u: f64, v: f64| {
+        let p = a + (b - a) * u as f32 + (c - a) * v as f32;
+        texture.eval_level0(p).truncate().as_dvec3()
+    };
+    let mut sum = glam::DVec3::ZERO;
+    let kf = k as f64;
+    for i in 0..k {
+        for j in 0..k - i {
+            let (i, j) = (i as f64, j as f64);
+            sum += at((i + 1.0 / 3.0) / kf, (j + 1.0 / 3.0) / kf);
+            if i + j + 1.0 < kf {
+                sum += at((i + 2.0 / 3.0) / kf, (j + 2.0 / 3.0) / kf);
+            }
+        }
+    }
+    (sum / (kf * kf)).as_vec3()
 }
 
 #[cfg(test)]

@@ -75,7 +75,7 @@ aovs! {
     RestirM => "restir_m", PerEvent, 3, "ReSTIR: mean candidate count M of the reservoir shaded at the first hit.";
     ShadowVisible => "shadow_visible", PerEvent, 3, "Fraction of shadow rays that were unoccluded.";
     ShadowClass => "shadow_class", ClassFractions, 4, "Occluded shadow rays: R = hit the shading point's own triangle (self-intersection), G = hit the light's own triangle (t_max overshoot), B = hit within ε of the light point, A = a real occluder.";
-    Albedo => "albedo", FirstSample, 3, "First hit: Lambert/base colour, or mirror reflectance.";
+    Albedo => "albedo", FirstSample, 3, "First hit: Lambert/base colour, mirror reflectance, or glass transmittance.";
     Normal => "normal", FirstSample, 3, "First hit: shading normal (world space, facing the camera).";
     Depth => "depth", FirstSample, 3, "First hit: distance from the camera (0 = no hit).";
     Position => "position", FirstSample, 3, "First hit: world position.";

@@ -2,18 +2,116 @@
 //! environment texels. Built once per scene; settings changes never rebuild it.
 use crate::gpu_types::{GpuInstance, GpuLight, GpuMaterial};
 use crate::lights::{EnvironmentDistribution, LightList};
+use crate::scene::texture::{Encoding, Texture, Wrap};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
-    build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device, TlasInstance, VkError,
+    build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device, ImageLevel,
+    SampledImage, Sampler, SamplerInfo, TlasInstance, VkError,
 };
+use ash::vk::{Format, SamplerAddressMode};
 use glam::{Mat4, Vec3};
+use std::collections::HashMap;
 use std::sync::Arc;
 
 struct MeshBuffers {
     positions: Buffer,
     indices: Buffer,
     normals: Option<Buffer>,
+    uvs: Option<Buffer>,
+    tangents: Option<Buffer>,
     material_ids: Buffer,
+}
+
+/// The scene's textures on the device (a 1×1 white one when it has none: Vulkan needs a
+/// descriptor in every array slot), each with its sampler.
+pub struct GpuTextures {
+    pub images: Vec<SampledImage>,
+    pub samplers: Vec<Sampler>,
+    /// Per image, its index in `samplers`.
+    pub sampler_of: Vec<usize>,
+}
+
+impl GpuTextures {
+    fn upload(device: &Arc<Device>, textures: &[Texture]) -> Result<GpuTextures, VkError> {
+        let white;
+        let textures = if textures.is_empty() {
+            white = [Texture::from_rgba8("white", 1, 1, vec![[255; 4]], Encoding::Linear, Default::default())];
+            &white[..]
+        } else {
+            textures
+        };
+        let mut samplers = Vec::new();
+        let mut by_info: HashMap<SamplerInfo, usize> = HashMap::new();
+        let (mut images, mut sampler_of) = (Vec::new(), Vec::new());
+        let address = |w: Wrap| match w {
+            Wrap::Repeat => SamplerAddressMode::REPEAT,
+            Wrap::ClampToEdge => SamplerAddressMode::CLAMP_TO_EDGE,
+            Wrap::MirroredRepeat => SamplerAddressMode::MIRRORED_REPEAT,
+        };
+        for t in textures {
+            // sRGB textures go up decoded to linear half floats: the device then filters in
+            // linear light as R8G8B8A8_SRGB would, without its decoder's error (lavapipe's is
+            // up to 2 % near black; half floats keep 2^-11 relative everywhere).
+            let decoded: Vec<Vec<[u16; 4]>> = match t.encoding {
+                Encoding::Srgb => {
+                    t.levels.iter().map(|l| l.texels.iter().map(|&c| srgb_texel_to_half(c)).collect()).collect()
+                }
+                Encoding::Linear => Vec::new(),
+            };
+            let (format, levels): (Format, Vec<ImageLevel>) = match t.encoding {
+                Encoding::Srgb => (
+                    Format::R16G16B16A16_SFLOAT,
+                    t.levels
+                        .iter()
+                        .zip(&decoded)
+                        .map(|(l, d)| ImageLevel { width: l.width, height: l.height, texels: bytemuck::cast_slice(d) })
+                        .collect(),
+                ),
+                Encoding::Linear => (
+                    Format::R8G8B8A8_UNORM,
+                    t.levels
+                        .iter()
+                        .map(|l| ImageLevel {
+                            width: l.width,
+                            height: l.height,
+                            texels: bytemuck::cast_slice(&l.texels),
+                        })
+                        .collect(),
+                ),
+            };
+            images.push(SampledImage::upload(device, format, &levels, &t.name)?);
+            let info = SamplerInfo {
+                nearest: t.sampler.nearest,
+                mip_nearest: t.sampler.mip_nearest,
+                level0_only: t.levels.len() == 1,
+                address_u: address(t.sampler.wrap_u),
+                address_v: address(t.sampler.wrap_v),
+            };
+            let k = match by_info.get(&info) {
+                Some(&k) => k,
+                None => {
+                    samplers.push(Sampler::new(device, info)?);
+                    by_info.insert(info, samplers.len() - 1);
+                    samplers.len() - 1
+                }
+            };
+            sampler_of.push(k);
+        }
+        Ok(GpuTextures { images, samplers, sampler_of })
+    }
+
+    /// (image, sampler) per texture slot, in order.
+    pub fn bindings(&self) -> Vec<(&SampledImage, &Sampler)> {
+        self.images.iter().zip(&self.sampler_of).map(|(i, &s)| (i, &self.samplers[s])).collect()
+    }
+
+    pub fn len(&self) -> u32 {
+        self.images.len() as u32
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.images.is_empty()
+    }
 }
 
 /// Fields drop in order: the TLAS before the BLASes it references, those before their inputs.
@@ -29,6 +127,7 @@ pub struct GpuScene {
     pub light_tree_nodes: Buffer,
     pub light_tree_trails: Buffer,
     pub environment_cdf: Buffer,
+    pub textures: GpuTextures,
     _light_ids: Vec<Option<Buffer>>,
 }
 
@@ -51,6 +150,18 @@ impl GpuScene {
                     .normals
                     .as_ref()
                     .map(|n| Buffer::from_slice(device, n, BufferUsage::STORAGE_BUFFER, &format!("{} normals", m.name)))
+                    .transpose()?,
+                uvs: m
+                    .uvs
+                    .as_ref()
+                    .map(|t| Buffer::from_slice(device, t, BufferUsage::STORAGE_BUFFER, &format!("{} uvs", m.name)))
+                    .transpose()?,
+                tangents: m
+                    .tangents
+                    .as_ref()
+                    .map(|t| {
+                        Buffer::from_slice(device, t, BufferUsage::STORAGE_BUFFER, &format!("{} tangents", m.name))
+                    })
                     .transpose()?,
                 material_ids: Buffer::from_slice(
                     device,
@@ -105,6 +216,8 @@ impl GpuScene {
                     normals: b.normals.as_ref().map_or(0, |n| n.address()),
                     material_ids: b.material_ids.address(),
                     light_ids: ids.as_ref().map_or(0, |b| b.address()),
+                    uvs: b.uvs.as_ref().map_or(0, |t| t.address()),
+                    tangents: b.tangents.as_ref().map_or(0, |t| t.address()),
                     triangle_count: scene.meshes[inst.mesh].indices.len() as u32,
                     _reserved: 0,
                 }
@@ -135,7 +248,9 @@ impl GpuScene {
             _ => vec![0.0, 1.0],
         };
         let environment_cdf = Buffer::from_slice(device, &env_cdf, BufferUsage::STORAGE_BUFFER, "environment CDF")?;
+        let textures = GpuTextures::upload(device, &scene.textures)?;
         Ok(GpuScene {
+            textures,
             tlas,
             _blases: blases,
             _meshes: meshes,
@@ -160,6 +275,8 @@ impl GpuScene {
                 m.positions.size()
                     + m.indices.size()
                     + m.normals.as_ref().map_or(0, |n| n.size())
+                    + m.uvs.as_ref().map_or(0, |n| n.size())
+                    + m.tangents.as_ref().map_or(0, |n| n.size())
                     + m.material_ids.size()
             })
             .sum::<u64>()
@@ -186,4 +303,67 @@ pub struct SceneMemory {
     pub geometry_bytes: u64,
     /// The light list and its alias table.
     pub light_bytes: u64,
+}
+
+/// An sRGB texel as linear RGBA half floats (alpha is linear already).
+fn srgb_texel_to_half(c: [u8; 4]) -> [u16; 4] {
+    use crate::scene::texture::srgb_to_linear;
+    let v = |x: u8| x as f32 / 255.0;
+    [
+        f32_to_f16(srgb_to_linear(v(c[0]))),
+        f32_to_f16(srgb_to_linear(v(c[1]))),
+        f32_to_f16(srgb_to_linear(v(c[2]))),
+        f32_to_f16(v(c[3])),
+    ]
+}
+
+/// IEEE binary16 of `x` in [0, 1], rounded to nearest even.
+fn f32_to_f16(x: f32) -> u16 {
+    debug_assert!((0.0..=1.0).contains(&x));
+    if x <= 0.0 {
+        return 0;
+    }
+    let bits = x.to_bits();
+    let exp = ((bits >> 23) & 0xff) as i32 - 127;
+    if exp < -14 {
+        // Subnormal: units of 2^-24 (1024 of them is the smallest normal, 0x0400).
+        return (x * 16_777_216.0).round() as u16;
+    }
+    let mut half_exp = (exp + 15) as u32;
+    let mant = bits & 0x7f_ffff;
+    let mut mant10 = mant >> 13;
+    let rest = mant & 0x1fff;
+    if rest > 0x1000 || (rest == 0x1000 && mant10 & 1 == 1) {
+        mant10 += 1;
+        if mant10 == 0x400 {
+            mant10 = 0;
+            half_exp += 1;
+        }
+    }
+    ((half_exp << 10) | mant10) as u16
+}
+
+#[cfg(test)]
+mod tests {
+    use super::f32_to_f16;
+
+    #[test]
+    fn half_floats_round_to_nearest() {
+        assert_eq!(f32_to_f16(1.0), 0x3c00);
+        assert_eq!(f32_to_f16(0.5), 0x3800);
+        assert_eq!(f32_to_f16(2f32.powi(-14)), 0x0400, "smallest normal");
+        assert_eq!(f32_to_f16(2f32.powi(-24)), 0x0001, "smallest subnormal");
+        // ½ + 2^-12 lies halfway between ½ and ½ + 2^-11: ties to even (½); ½ + 3·2^-12
+        // lies halfway between two odd/even neighbours and goes up to the even one.
+        assert_eq!(f32_to_f16(0.5 + 2f32.powi(-12)), 0x3800);
+        assert_eq!(f32_to_f16(0.5 + 3.0 * 2f32.powi(-12)), 0x3802);
+        // Every value decodes back within half an ulp (2^-11 relative).
+        for k in 1..=1000 {
+            let x = k as f32 / 1000.0;
+            let h = f32_to_f16(x);
+            let (e, m) = ((h >> 10) as i32, (h & 0x3ff) as f32);
+            let back = if e == 0 { m * 2f32.powi(-24) } else { (1.0 + m / 1024.0) * 2f32.powi(e - 15) };
+            assert!((back - x).abs() <= x * 2f32.powi(-11) * 1.0001, "{x} → {h:#x} → {back}");
+        }
+    }
 }

@@ -200,7 +200,12 @@ impl Renderer {
         let light_list = LightList::build(scene);
         let gpu = GpuScene::upload(device, scene, &light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
-        let layout = DescriptorLayout::new(device, &bindings, std::mem::size_of::<GpuPassConstants>() as u32)?;
+        let layout = DescriptorLayout::with_textures(
+            device,
+            &bindings,
+            std::mem::size_of::<GpuPassConstants>() as u32,
+            gpu.textures.len(),
+        )?;
         let shared = Arc::new(SharedScene {
             gpu,
             layout,
@@ -347,6 +352,7 @@ impl Renderer {
         d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
         d.write_buffer(binding::PROBE_VERTICES, &self.probe_vertices)?;
         d.write_buffer(binding::PROBE_LIGHT_STATS, &self.probe_light_stats)?;
+        d.write_textures(binding::TEXTURES, &scene.textures.bindings())?;
         Ok(())
     }
 

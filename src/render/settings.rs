@@ -192,6 +192,8 @@ impl Backend {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, serde::Serialize)]
 pub struct ShaderFeatures {
     pub mirror: bool,
+    /// Smooth dielectric lobes: glass, transmissive metal/rough, volume absorption.
+    pub dielectric: bool,
     pub metal_rough: bool,
     pub vertex_normals: bool,
     pub environment_map: bool,
@@ -201,6 +203,12 @@ pub struct ShaderFeatures {
     pub point_lights: bool,
     pub spot_lights: bool,
     pub directional_lights: bool,
+    /// Any texture on a material in use (uvs, texture lookups, ray cones).
+    pub textures: bool,
+    /// A normal map on a mesh with tangents.
+    pub normal_maps: bool,
+    /// An emissive texture on an emissive material (NEE evaluates it at its light points).
+    pub emissive_textures: bool,
 }
 
 impl ShaderFeatures {
@@ -208,6 +216,7 @@ impl ShaderFeatures {
     pub fn everything() -> ShaderFeatures {
         ShaderFeatures {
             mirror: true,
+            dielectric: true,
             metal_rough: true,
             vertex_normals: true,
             environment_map: true,
@@ -216,6 +225,9 @@ impl ShaderFeatures {
             point_lights: true,
             spot_lights: true,
             directional_lights: true,
+            textures: true,
+            normal_maps: true,
+            emissive_textures: true,
         }
     }
 
@@ -223,14 +235,20 @@ impl ShaderFeatures {
     pub fn of(scene: &Scene) -> ShaderFeatures {
         use crate::materials::MaterialKind;
         use crate::scene::Environment;
-        let used = |kind: MaterialKind| {
+        let used_where = |test: &dyn Fn(&crate::materials::Material) -> bool| {
             scene
                 .instances
                 .iter()
-                .any(|i| scene.meshes[i.mesh].material_ids.iter().any(|&m| scene.materials[m as usize].kind == kind))
+                .any(|i| scene.meshes[i.mesh].material_ids.iter().any(|&m| test(&scene.materials[m as usize])))
         };
+        let used = |kind: MaterialKind| used_where(&|m| m.kind == kind);
         ShaderFeatures {
             mirror: used(MaterialKind::Mirror),
+            dielectric: used_where(&|m| {
+                m.kind == MaterialKind::Dielectric
+                    || (m.kind == MaterialKind::MetalRough && m.transmission > 0.0)
+                    || m.absorption.max_element() > 0.0
+            }),
             metal_rough: used(MaterialKind::MetalRough),
             vertex_normals: scene.instances.iter().any(|i| scene.meshes[i.mesh].normals.is_some()),
             environment_map: matches!(scene.environment, Environment::Map { .. }),
@@ -242,13 +260,26 @@ impl ShaderFeatures {
             point_lights: !scene.point_lights.is_empty(),
             spot_lights: !scene.spot_lights.is_empty(),
             directional_lights: !scene.directional_lights.is_empty(),
+            textures: used_where(&|m| {
+                m.base_color_texture.is_some()
+                    || m.metal_rough_texture.is_some()
+                    || m.normal_texture.is_some()
+                    || m.emissive_texture.is_some()
+            }),
+            normal_maps: scene.instances.iter().any(|i| {
+                let mesh = &scene.meshes[i.mesh];
+                mesh.tangents.is_some()
+                    && mesh.material_ids.iter().any(|&m| scene.materials[m as usize].normal_texture.is_some())
+            }),
+            emissive_textures: used_where(&|m| m.is_emissive() && m.emissive_texture.is_some()),
         }
     }
 
     /// (define, enabled) for every feature.
-    pub fn all(&self) -> [(&'static str, bool); 9] {
+    pub fn all(&self) -> [(&'static str, bool); 13] {
         [
             ("FEATURE_MIRROR", self.mirror),
+            ("FEATURE_DIELECTRIC", self.dielectric),
             ("FEATURE_METAL_ROUGH", self.metal_rough),
             ("FEATURE_VERTEX_NORMALS", self.vertex_normals),
             ("FEATURE_ENV_MAP", self.environment_map),
@@ -257,6 +288,10 @@ impl ShaderFeatures {
             ("FEATURE_POINT_LIGHTS", self.point_lights),
             ("FEATURE_SPOT_LIGHTS", self.spot_lights),
             ("FEATURE_DIRECTIONAL_LIGHTS", self.directional_lights),
+            ("FEATURE_TEXTURES", self.textures),
+            // Normal maps and emissive textures are read through the texture code.
+            ("FEATURE_NORMAL_MAPS", self.textures && self.normal_maps),
+            ("FEATURE_EMISSIVE_TEXTURES", self.textures && self.emissive_textures),
         ]
     }
 

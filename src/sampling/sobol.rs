@@ -14,6 +14,7 @@
 //! - different dimensions are independently randomised (padding), as are different pixels,
 //!   so pixel estimates stay independent and every single sample is uniformly distributed:
 //!   estimates stay unbiased and the statistical tests valid.
+//!
 //! Draws a routine makes beyond its budget (the rejection sampler's retries) come from the
 //! path's independent stream.
 use super::rng::pcg_hash;

@@ -3,12 +3,14 @@
 //!
 //! Light units: KHR_lights_punctual gives candela (point, spot) and lux (directional); neelab
 //! is radiometric, so the numbers are read as W/sr and W/m² (no 683 lm/W factor).
-//! Textures are not supported: factors only (a warning names what was ignored).
+//! Textures (base colour, metallic-roughness, normal, emissive; PNG/JPEG from files, data URIs
+//! or GLB buffer views; samplers; KHR_texture_transform) are read through `GltfTextures`.
 use super::gltf_validate;
 use super::input::{read_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES};
+use super::texture::{Encoding, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES};
 use super::{Camera, DirectionalLight, Instance, Mesh, PointLight, Scene, SceneError, SpotLight};
-use crate::materials::{Material, MaterialKind};
-use glam::{DMat4, DVec3, Vec3, Vec4Swizzles};
+use crate::materials::{Material, MaterialKind, DEFAULT_IOR};
+use glam::{DMat4, DVec3, Vec2, Vec3, Vec4, Vec4Swizzles};
 use std::collections::HashMap;
 use std::path::Path;
 
@@ -47,8 +49,10 @@ fn convert(
     buffers: &[Vec<u8>],
 ) -> Result<(), SceneError> {
     let first_material = scene.materials.len() as u32;
+    let mut textures = GltfTextures { path, buffers, cache: HashMap::new() };
     for m in document.materials() {
-        scene.materials.push(convert_material(&m, &mut scene.stats.warnings, path));
+        let material = convert_material(&m, &mut textures, scene, path)?;
+        scene.materials.push(material);
     }
     let mut default_material = None;
 
@@ -175,26 +179,228 @@ fn label(node: &gltf::Node) -> String {
     node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("#{} '{n}'", node.index()))
 }
 
-fn convert_material(m: &gltf::Material, warnings: &mut Vec<String>, path: &Path) -> Material {
+/// The images of one glTF file, decoded on first use into `Scene::textures`: one texture per
+/// (image, encoding, sampler), so an image used as both colour and data is decoded twice.
+struct GltfTextures<'a> {
+    path: &'a Path,
+    buffers: &'a [Vec<u8>],
+    cache: HashMap<(usize, Encoding, SamplerDesc), u32>,
+}
+
+impl GltfTextures<'_> {
+    /// The texture a material slot refers to, with its KHR_texture_transform. `None` (and a
+    /// warning) when it reads a TEXCOORD set other than 0, which neelab does not load.
+    #[allow(clippy::too_many_arguments)]
+    fn get(
+        &mut self,
+        scene: &mut Scene,
+        texture: gltf::texture::Texture,
+        tex_coord: u32,
+        transform: Option<(UvTransform, Option<u32>)>,
+        encoding: Encoding,
+        material: &str,
+        slot: &str,
+    ) -> Result<Option<TextureRef>, SceneError> {
+        let (transform, tex_coord) = match transform {
+            Some((t, set)) => (t, set.unwrap_or(tex_coord)),
+            None => (UvTransform::default(), tex_coord),
+        };
+        if tex_coord != 0 {
+            scene.stats.warnings.push(format!(
+                "{}: material '{material}': {slot} reads TEXCOORD_{tex_coord}; only TEXCOORD_0 is loaded, so it is ignored",
+                self.path.display()
+            ));
+            return Ok(None);
+        }
+        let sampler = sampler_desc(&texture.sampler());
+        let image = texture.source();
+        let key = (image.index(), encoding, sampler);
+        if let Some(&index) = self.cache.get(&key) {
+            return Ok(Some(TextureRef { texture: index, transform }));
+        }
+        let what = format!("image {} ({slot} of material '{material}')", image.index());
+        let fail = |m: String| SceneError::new(self.path, format!("{what}: {m}"));
+        let (bytes, name): (Vec<u8>, String) = match image.source() {
+            gltf::image::Source::View { view, .. } => {
+                let data = &self.buffers[view.buffer().index()];
+                // In range: check_accessors checked every view against its buffer.
+                let bytes = data[view.offset()..view.offset() + view.length()].to_vec();
+                (bytes, format!("{what} of {}", self.path.display()))
+            }
+            gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+                let Some((_, payload)) = uri.split_once(";base64,") else {
+                    return Err(fail("a data URI that is not base64".into()));
+                };
+                let bytes = gltf_validate::decode_base64(payload).map_err(|m| fail(format!("data URI: {m}")))?;
+                (bytes, format!("{what} of {}", self.path.display()))
+            }
+            gltf::image::Source::Uri { uri, .. } => {
+                let file = self.path.parent().unwrap_or(Path::new(".")).join(gltf_validate::percent_decode(uri));
+                let role = format!("texture, {what} of {}", self.path.display());
+                let bytes = read_bounded(&file, &role, MAX_TEXTURE_FILE_BYTES)?;
+                (bytes, file.display().to_string())
+            }
+        };
+        let texture = Texture::decode(&bytes, &name, encoding, sampler).map_err(|m| {
+            if name.starts_with(&what) {
+                fail(m)
+            } else {
+                SceneError::new(Path::new(&name), format!("texture ({what} of {}): {m}", self.path.display()))
+            }
+        })?;
+        scene.textures.push(texture);
+        let index = (scene.textures.len() - 1) as u32;
+        self.cache.insert(key, index);
+        Ok(Some(TextureRef { texture: index, transform }))
+    }
+}
+
+/// A glTF sampler as neelab samples it: magFilter NEAREST → nearest texels; a minFilter
+/// without mipmaps (NEAREST, LINEAR) → level 0 only; *_MIPMAP_NEAREST → no blend between
+/// levels. Absent filters are linear with trilinear mipmapping.
+fn sampler_desc(s: &gltf::texture::Sampler) -> SamplerDesc {
+    use gltf::texture::{MagFilter, MinFilter, WrappingMode};
+    let wrap = |w: WrappingMode| match w {
+        WrappingMode::ClampToEdge => Wrap::ClampToEdge,
+        WrappingMode::MirroredRepeat => Wrap::MirroredRepeat,
+        WrappingMode::Repeat => Wrap::Repeat,
+    };
+    let min = s.min_filter();
+    SamplerDesc {
+        nearest: s.mag_filter() == Some(MagFilter::Nearest),
+        mipmapped: !matches!(min, Some(MinFilter::Nearest | MinFilter::Linear)),
+        mip_nearest: matches!(min, Some(MinFilter::NearestMipmapNearest | MinFilter::LinearMipmapNearest)),
+        wrap_u: wrap(s.wrap_s()),
+        wrap_v: wrap(s.wrap_t()),
+    }
+}
+
+/// KHR_texture_transform of a texture slot as (transform, texCoord override).
+fn transform_of(t: Option<gltf::texture::TextureTransform>) -> Option<(UvTransform, Option<u32>)> {
+    t.map(|t| {
+        let transform =
+            UvTransform { offset: Vec2::from(t.offset()), rotation: t.rotation(), scale: Vec2::from(t.scale()) };
+        (transform, t.tex_coord())
+    })
+}
+
+/// KHR_texture_transform of the normal texture, which the gltf crate exposes only as JSON.
+fn normal_transform_of(n: &gltf::material::NormalTexture) -> Result<Option<(UvTransform, Option<u32>)>, String> {
+    let Some(value) = n.extension_value("KHR_texture_transform") else { return Ok(None) };
+    let t: gltf::json::extensions::texture::TextureTransform =
+        serde_json::from_value(value.clone()).map_err(|e| format!("normalTexture's KHR_texture_transform: {e}"))?;
+    let transform =
+        UvTransform { offset: Vec2::from(t.offset.0), rotation: t.rotation.0, scale: Vec2::from(t.scale.0) };
+    Ok(Some((transform, t.tex_coord)))
+}
+
+fn convert_material(
+    m: &gltf::Material,
+    textures: &mut GltfTextures,
+    scene: &mut Scene,
+    path: &Path,
+) -> Result<Material, SceneError> {
     let pbr = m.pbr_metallic_roughness();
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
-    if pbr.base_color_texture().is_some()
-        || pbr.metallic_roughness_texture().is_some()
-        || m.emissive_texture().is_some()
-    {
-        warnings.push(format!("{}: material '{name}': textures are not supported (factors only)", path.display()));
+    let base_color_texture = match pbr.base_color_texture() {
+        Some(i) => textures.get(
+            scene,
+            i.texture(),
+            i.tex_coord(),
+            transform_of(i.texture_transform()),
+            Encoding::Srgb,
+            &name,
+            "baseColorTexture",
+        )?,
+        None => None,
+    };
+    let metal_rough_texture = match pbr.metallic_roughness_texture() {
+        Some(i) => textures.get(
+            scene,
+            i.texture(),
+            i.tex_coord(),
+            transform_of(i.texture_transform()),
+            Encoding::Linear,
+            &name,
+            "metallicRoughnessTexture",
+        )?,
+        None => None,
+    };
+    let emissive_texture = match m.emissive_texture() {
+        Some(i) => textures.get(
+            scene,
+            i.texture(),
+            i.tex_coord(),
+            transform_of(i.texture_transform()),
+            Encoding::Srgb,
+            &name,
+            "emissiveTexture",
+        )?,
+        None => None,
+    };
+    let (normal_texture, normal_scale) = match m.normal_texture() {
+        Some(n) => {
+            let transform =
+                normal_transform_of(&n).map_err(|e| SceneError::new(path, format!("material '{name}': {e}")))?;
+            let t =
+                textures.get(scene, n.texture(), n.tex_coord(), transform, Encoding::Linear, &name, "normalTexture")?;
+            (t, n.scale())
+        }
+        None => (None, 1.0),
+    };
+    let warnings = &mut scene.stats.warnings;
+    if m.occlusion_texture().is_some() {
+        warnings.push(format!(
+            "{}: material '{name}': occlusionTexture is ignored (a path tracer computes occlusion)",
+            path.display()
+        ));
     }
     let base = Vec3::from_slice(&pbr.base_color_factor()[..3]);
     let emission = Vec3::from_array(m.emissive_factor()) * m.emissive_strength().unwrap_or(1.0);
-    Material {
+    let transmission = m.transmission().map_or(0.0, |t| t.transmission_factor());
+    let ior = m.ior().unwrap_or(DEFAULT_IOR);
+    let metallic = pbr.metallic_factor();
+    let mut material = Material {
         name,
         kind: MaterialKind::MetalRough,
         base_color: base,
         emission,
-        specular: Vec3::ZERO,
         roughness: pbr.roughness_factor(),
-        metallic: pbr.metallic_factor(),
+        metallic,
+        transmission,
+        ior,
+        base_color_texture,
+        metal_rough_texture,
+        normal_texture,
+        normal_scale,
+        emissive_texture,
+        ..Material::lambert("", Vec3::ZERO)
+    };
+    if transmission >= 1.0 && metallic <= 0.0 {
+        // All of it is the smooth dielectric: glTF tints transmission by the base colour and
+        // leaves reflection untinted.
+        material = Material {
+            emission,
+            base_color_texture,
+            normal_texture,
+            normal_scale,
+            emissive_texture,
+            ..Material::dielectric(material.name, ior, Vec3::ONE, base)
+        };
+    } else if transmission > 0.0 && pbr.roughness_factor() > 0.0 {
+        warnings.push(format!(
+            "{}: material '{}': KHR_materials_transmission is rendered as smooth glass (roughness {} blurs only its reflection)",
+            path.display(),
+            material.name,
+            pbr.roughness_factor()
+        ));
     }
+    if let Some(v) = m.volume() {
+        // Beer–Lambert: attenuationColor is what white light becomes after attenuationDistance.
+        let d = v.attenuation_distance();
+        material.absorption = Vec3::from_array(v.attenuation_color()).map(|c| -c.max(1e-30).ln() / d);
+    }
+    Ok(material)
 }
 
 fn convert_mesh(
@@ -211,9 +417,15 @@ fn convert_mesh(
         name: mesh_name.clone(),
         positions: Vec::new(),
         normals: Some(Vec::new()),
+        uvs: None,
+        tangents: None,
         indices: Vec::new(),
         material_ids: Vec::new(),
     };
+    // Texture coordinates and tangents per vertex; primitives without them get zeros, and the
+    // mesh has none if no primitive has any.
+    let (mut uvs, mut any_uvs) = (Vec::new(), false);
+    let (mut tangents, mut any_tangents) = (Vec::new(), false);
     for prim in mesh.primitives() {
         let mode = prim.mode();
         if !matches!(mode, Mode::Triangles | Mode::TriangleStrip | Mode::TriangleFan) {
@@ -276,13 +488,9 @@ fn convert_mesh(
             None => *default_material.get_or_insert_with(|| {
                 // The glTF default material: white, metallic 1, roughness 1.
                 scene.materials.push(Material {
-                    name: "gltf-default".into(),
                     kind: MaterialKind::MetalRough,
-                    base_color: Vec3::ONE,
-                    emission: Vec3::ZERO,
-                    specular: Vec3::ZERO,
-                    roughness: 1.0,
                     metallic: 1.0,
+                    ..Material::lambert("gltf-default", Vec3::ONE)
                 });
                 (scene.materials.len() - 1) as u32
             }),
@@ -314,9 +522,43 @@ fn convert_mesh(
             }
             _ => {}
         }
+        let n = positions.len();
+        match reader.read_tex_coords(0) {
+            Some(t) => {
+                let t: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
+                if t.len() != n || t.iter().any(|v| !v.is_finite()) {
+                    return Err(SceneError::new(path, format!("{}: TEXCOORD_0 is malformed or not finite", where_())));
+                }
+                uvs.extend(t);
+                any_uvs = true;
+            }
+            None if prim.get(&gltf::Semantic::TexCoords(0)).is_some() => {
+                return Err(SceneError::new(path, format!("{}: TEXCOORD_0 cannot be read", where_())));
+            }
+            None => uvs.extend(std::iter::repeat_n(Vec2::ZERO, n)),
+        }
+        match reader.read_tangents() {
+            Some(t) => {
+                let t: Vec<Vec4> = t.map(Vec4::from).collect();
+                if t.len() != n || t.iter().any(|v| !v.is_finite()) {
+                    return Err(SceneError::new(path, format!("{}: TANGENT is malformed or not finite", where_())));
+                }
+                // w is ±1 by the spec; its sign is what is used.
+                tangents.extend(
+                    t.into_iter().map(|v| v.xyz().normalize_or_zero().extend(if v.w < 0.0 { -1.0 } else { 1.0 })),
+                );
+                any_tangents = true;
+            }
+            None if prim.get(&gltf::Semantic::Tangents).is_some() => {
+                return Err(SceneError::new(path, format!("{}: TANGENT cannot be read", where_())));
+            }
+            None => tangents.extend(std::iter::repeat_n(Vec4::ZERO, n)),
+        }
         out.positions.extend(positions);
         out.material_ids.extend(std::iter::repeat_n(material, tris.len()));
         out.indices.extend(tris.into_iter().map(|t| t.map(|i| i + base)));
     }
+    out.uvs = any_uvs.then_some(uvs);
+    out.tangents = any_tangents.then_some(tangents);
     Ok(out)
 }

@@ -125,7 +125,7 @@ pub fn load_buffers(root: &json::Root, path: &Path, blob: Option<&[u8]>) -> Resu
 }
 
 /// RFC 4648 base64 (padding optional, no whitespace), as data URIs carry it.
-fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
+pub(super) fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
     let value = |c: u8| -> Option<u32> {
         Some(match c {
             b'A'..=b'Z' => c - b'A',
@@ -154,7 +154,7 @@ fn decode_base64(text: &str) -> Result<Vec<u8>, String> {
 }
 
 /// `%XX` escapes of a relative URI, as file names carry them.
-fn percent_decode(uri: &str) -> String {
+pub(super) fn percent_decode(uri: &str) -> String {
     let b = uri.as_bytes();
     let mut out = Vec::with_capacity(b.len());
     let mut i = 0;
@@ -189,15 +189,37 @@ pub fn check_accessors(root: &json::Root) -> Result<(), String> {
             let at = || format!("mesh {m}, primitive {p}");
             use json::mesh::Semantic;
             for (semantic, index) in &prim.attributes {
-                let name = match semantic {
-                    Checked::Valid(Semantic::Positions) => "POSITION",
-                    Checked::Valid(Semantic::Normals) => "NORMAL",
+                let (name, allowed, requirement): (&str, &[(ComponentType, Type)], &str) = match semantic {
+                    Checked::Valid(Semantic::Positions) => {
+                        ("POSITION", &[(ComponentType::F32, Type::Vec3)], "Vec3 of F32")
+                    }
+                    Checked::Valid(Semantic::Normals) => ("NORMAL", &[(ComponentType::F32, Type::Vec3)], "Vec3 of F32"),
+                    Checked::Valid(Semantic::Tangents) => {
+                        ("TANGENT", &[(ComponentType::F32, Type::Vec4)], "Vec4 of F32")
+                    }
+                    Checked::Valid(Semantic::TexCoords(0)) => (
+                        "TEXCOORD_0",
+                        &[
+                            (ComponentType::F32, Type::Vec2),
+                            (ComponentType::U8, Type::Vec2),
+                            (ComponentType::U16, Type::Vec2),
+                        ],
+                        "Vec2 of F32, or of U8 or U16 normalized",
+                    ),
                     _ => continue,
                 };
                 let (component, kind, has_view) = kind_of(index.value())?;
-                if component != ComponentType::F32 || kind != Type::Vec3 {
+                if !allowed.contains(&(component, kind)) {
                     return Err(format!(
-                        "{}: {name} (accessor {}) is {kind:?} of {component:?}; glTF requires Vec3 of F32",
+                        "{}: {name} (accessor {}) is {kind:?} of {component:?}; glTF requires {requirement}",
+                        at(),
+                        index.value()
+                    ));
+                }
+                let normalized = root.accessors[index.value()].normalized;
+                if name == "TEXCOORD_0" && component != ComponentType::F32 && !normalized {
+                    return Err(format!(
+                        "{}: TEXCOORD_0 (accessor {}) is {component:?} but not normalized; glTF requires normalized integers",
                         at(),
                         index.value()
                     ));
@@ -386,6 +408,25 @@ pub fn check_values(root: &json::Root) -> Result<(), String> {
             }
             if m.emissive_factor.0.iter().any(|f| !(f * s).is_finite()) {
                 return Err(format!("{label}: emissiveFactor × emissiveStrength overflows f32"));
+            }
+        }
+        let ext = m.extensions.as_ref();
+        if let Some(t) = ext.and_then(|e| e.transmission.as_ref()) {
+            unit(format!("{label}: KHR_materials_transmission transmissionFactor"), &[t.transmission_factor.0])?;
+        }
+        if let Some(ior) = ext.and_then(|e| e.ior.as_ref()).map(|i| i.ior.0) {
+            // The extension allows [1, ∞) (and 0, an old spelling of "no refraction", which
+            // nothing here would honour: refused like any other value below 1).
+            if !(ior.is_finite() && ior >= 1.0) {
+                return Err(format!("{label}: KHR_materials_ior ior must be finite and >= 1, got {ior}"));
+            }
+        }
+        if let Some(v) = ext.and_then(|e| e.volume.as_ref()) {
+            unit(format!("{label}: KHR_materials_volume attenuationColor"), &v.attenuation_color.0)?;
+            let d = v.attenuation_distance.0;
+            // +∞ (the default) means no absorption; otherwise finite and > 0.
+            if !(d > 0.0) || d.is_nan() {
+                return Err(format!("{label}: KHR_materials_volume attenuationDistance must be > 0, got {d}"));
             }
         }
     }

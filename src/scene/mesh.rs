@@ -1,4 +1,4 @@
-use glam::Vec3;
+use glam::{Vec2, Vec3, Vec4};
 
 /// A triangle mesh in its own object space, with per-triangle material ids.
 #[derive(Debug, Clone, PartialEq)]
@@ -7,6 +7,12 @@ pub struct Mesh {
     pub positions: Vec<Vec3>,
     /// Per-vertex shading normals; `None` = flat shading.
     pub normals: Option<Vec<Vec3>>,
+    /// Per-vertex texture coordinates (glTF TEXCOORD_0, OBJ `vt`; v down the image, as glTF
+    /// has it — OBJ's v is flipped at load); `None` = no texture can be applied.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Per-vertex tangent frames for normal maps: xyz the tangent (along +u), w = ±1 the
+    /// bitangent's sign (glTF TANGENT, or MikkTSpace at load); `None` = no normal map.
+    pub tangents: Option<Vec<Vec4>>,
     pub indices: Vec<[u32; 3]>,
     /// Index into `Scene::materials`, one per triangle.
     pub material_ids: Vec<u32>,
@@ -88,7 +94,15 @@ mod tests {
         let positions: Vec<Vec3> = (0..30).map(|i| Vec3::new((i * 7 % 30) as f32, (i % 3) as f32, 0.0)).collect();
         let indices: Vec<[u32; 3]> = (0..10).map(|t| [3 * t, 3 * t + 1, 3 * t + 2]).collect();
         let material_ids: Vec<u32> = (0..10).collect();
-        let mut m = Mesh { name: "m".into(), positions, normals: None, indices: indices.clone(), material_ids };
+        let mut m = Mesh {
+            name: "m".into(),
+            positions,
+            normals: None,
+            uvs: None,
+            tangents: None,
+            indices: indices.clone(),
+            material_ids,
+        };
         m.sort_triangles_spatially();
         let mut pairs: Vec<([u32; 3], u32)> = m.indices.iter().copied().zip(m.material_ids.iter().copied()).collect();
         pairs.sort();

@@ -12,6 +12,8 @@ mod mesh;
 mod obj;
 mod obj_writer;
 mod scene_file;
+pub mod tangents;
+pub mod texture;
 
 pub use camera::Camera;
 pub use environment::{load_environment_exr, EnvironmentMap};
@@ -110,6 +112,8 @@ pub struct Scene {
     pub meshes: Vec<Mesh>,
     pub instances: Vec<Instance>,
     pub materials: Vec<Material>,
+    /// Textures the materials refer to (`TextureRef::texture` indexes this).
+    pub textures: Vec<texture::Texture>,
     /// The camera of the file; `None` = frame the scene bounds automatically.
     pub camera: Option<Camera>,
     /// Every perspective camera of the model files (name, camera), in the order they were
@@ -138,6 +142,7 @@ impl Scene {
             meshes: Vec::new(),
             instances: Vec::new(),
             materials: Vec::new(),
+            textures: Vec::new(),
             camera: None,
             cameras: Vec::new(),
             render: RenderConfig::default(),
@@ -222,8 +227,17 @@ impl Scene {
 
     /// Checks and completes a freshly loaded scene: drops degenerate triangles, empty meshes.
     fn finish(&mut self, path: &Path) -> Result<(), SceneError> {
-        for mesh in &mut self.meshes {
+        for (m, mesh) in self.meshes.iter_mut().enumerate() {
             self.stats.dropped_degenerate_triangles += mesh.drop_degenerate_triangles();
+            // Normal maps need tangent frames: MikkTSpace where the file gave none.
+            let normal_mapped = mesh.material_ids.iter().any(|&k| self.materials[k as usize].normal_texture.is_some());
+            if normal_mapped && mesh.tangents.is_none() && !tangents::generate(mesh) {
+                self.stats.warnings.push(format!(
+                    "{}: mesh {m} '{}' has a normal map but no texture coordinates to build tangents from: the map is ignored",
+                    path.display(),
+                    mesh.name
+                ));
+            }
             if mesh.indices.len() >= mesh::SPATIAL_SORT_MIN_TRIANGLES {
                 mesh.sort_triangles_spatially();
             }

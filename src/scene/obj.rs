@@ -9,12 +9,22 @@
 //! errors name the line too.
 //!
 //! Material conventions: `Kd` = Lambert albedo (0.8 grey when absent), `Ke` = emitted radiance
-//! (front side), `illum` 3 or 5 = perfect mirror with reflectance `Ks`. `Ks`/`Ns` of other
-//! illumination models are read but not rendered (a warning says so).
-use super::input::{read_text_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES, MAX_MTL_BYTES};
+//! (front side), `illum` 3 or 5 = perfect mirror with reflectance `Ks`, `illum` 7 = smooth
+//! dielectric (glass) of index `Ni` (1.5 when absent) behind the front face and 1 in front,
+//! `Ks` tinting its reflection and `Tf` its transmission (each 1 when absent). `Ks`/`Ns` of
+//! other illumination models are read but not rendered (a warning says so).
+//!
+//! Textures: `map_Kd` multiplies `Kd` (sRGB), `map_Ke` multiplies `Ke` (sRGB), and `norm`,
+//! `map_bump` and `bump` are tangent-space normal maps (linear; Blender's exporter writes normal
+//! maps as `map_Bump`), `-bm` scaling their x and y. Options `-o u v` and `-s u v` become the
+//! UV transform, `-clamp on` clamps instead of repeating; other options are skipped. `vt`
+//! coordinates have v up the image (OBJ), so v is flipped at load to glTF's v-down convention.
+//! Other texture statements (`map_Ks`, `map_d`, `disp`, …) are ignored with a warning.
+use super::input::{read_bounded, read_text_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES, MAX_MTL_BYTES};
+use super::texture::{Encoding, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES};
 use super::{Instance, Scene, SceneError};
-use crate::materials::Material;
-use glam::{DVec3, Mat4, Vec3};
+use crate::materials::{Material, DEFAULT_IOR};
+use glam::{DVec3, Mat4, Vec2, Vec3};
 use std::cell::RefCell;
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -84,8 +94,10 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
 
     let first_material = scene.materials.len() as u32;
     let parsed = parsed.into_inner();
+    let mut cache = HashMap::new();
     for m in &parsed {
-        scene.materials.push(m.to_material(&mut scene.stats.warnings));
+        let material = m.to_material(scene, &mut cache)?;
+        scene.materials.push(material);
     }
     let mut default_material = None;
 
@@ -105,11 +117,15 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     // thousand `o` objects is one acceleration structure, not a thousand instances.
     let any_normals =
         models.iter().any(|m| !m.mesh.normals.is_empty() && m.mesh.normals.len() == m.mesh.positions.len());
+    let any_uvs =
+        models.iter().any(|m| !m.mesh.texcoords.is_empty() && m.mesh.texcoords.len() / 2 == m.mesh.positions.len() / 3);
     let name = path.file_stem().map_or_else(|| "obj".to_string(), |s| s.to_string_lossy().into_owned());
     let mut out = super::Mesh {
         name,
         positions: Vec::new(),
         normals: any_normals.then(Vec::new),
+        uvs: any_uvs.then(Vec::new),
+        tangents: None,
         indices: Vec::new(),
         material_ids: Vec::new(),
     };
@@ -133,6 +149,14 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
                 // No normals in this object: zero normals, which the closest-hit shader
                 // replaces by the geometric normal (flat shading).
                 all.extend(std::iter::repeat_n(Vec3::ZERO, mesh.positions.len() / 3));
+            }
+        }
+        if let Some(all) = out.uvs.as_mut() {
+            if mesh.texcoords.len() / 2 == mesh.positions.len() / 3 {
+                // OBJ's v runs up the image, glTF's (and the shaders') down.
+                all.extend(mesh.texcoords.chunks_exact(2).map(|t| Vec2::new(t[0] as f32, (1.0 - t[1]) as f32)));
+            } else {
+                all.extend(std::iter::repeat_n(Vec2::ZERO, mesh.positions.len() / 3));
             }
         }
         let material = match mesh.material_id {
@@ -162,8 +186,8 @@ struct CanonicalObj {
 }
 
 /// Checks every line of an OBJ and rewrites it canonically (see the module comment). Errors
-/// are "line N: problem". Statements that do not affect the image (`o`, `g`, `s`, `vt`,
-/// `vp`, curves) are checked where they carry numbers and left out; `p` and `l` are counted.
+/// are "line N: problem". Statements that do not affect the image (`o`, `g`, `s`, `vp`,
+/// curves) are checked where they carry numbers and left out; `p` and `l` are counted.
 fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
     let mut out = String::with_capacity(text.len());
     let (mut n_v, mut n_vt, mut n_vn) = (0u64, 0u64, 0u64);
@@ -190,7 +214,8 @@ fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
                 n_vn += 1;
             }
             "vt" => {
-                numbers(words, line_no, "texture coordinate", &[1, 2, 3])?;
+                let t = numbers(words, line_no, "texture coordinate", &[1, 2, 3])?;
+                let _ = writeln!(out, "vt {} {}", t[0], t.get(1).copied().unwrap_or(0.0));
                 n_vt += 1;
             }
             "vp" => {
@@ -203,6 +228,7 @@ fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
                 }
                 out.push('f');
                 let mut has_normals = None;
+                let mut has_uvs = None;
                 for v in verts {
                     let parts: Vec<&str> = v.split('/').collect();
                     if parts.len() > 3 || parts[0].is_empty() {
@@ -223,14 +249,19 @@ fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
                     if *has_normals.get_or_insert(n.is_some()) != n.is_some() {
                         return Err(format!("line {line_no}: some vertices of the face have normals and some do not"));
                     }
-                    match n {
-                        Some(n) => {
-                            let _ = write!(out, " {}//{}", resolved[0].unwrap_or(0), n);
-                        }
-                        None => {
-                            let _ = write!(out, " {}", resolved[0].unwrap_or(0));
-                        }
+                    let t = resolved[1];
+                    if *has_uvs.get_or_insert(t.is_some()) != t.is_some() {
+                        return Err(format!(
+                            "line {line_no}: some vertices of the face have texture coordinates and some do not"
+                        ));
                     }
+                    let p = resolved[0].unwrap_or(0);
+                    let _ = match (t, n) {
+                        (Some(t), Some(n)) => write!(out, " {p}/{t}/{n}"),
+                        (Some(t), None) => write!(out, " {p}/{t}"),
+                        (None, Some(n)) => write!(out, " {p}//{n}"),
+                        (None, None) => write!(out, " {p}"),
+                    };
                 }
                 out.push('\n');
             }
@@ -296,18 +327,160 @@ struct MtlMaterial {
     kd: Option<Vec3>,
     ks: Option<Vec3>,
     ke: Option<Vec3>,
+    tf: Option<Vec3>,
+    ni: Option<f32>,
     illum: Option<u32>,
-    /// Texture statements met (`map_Kd`, `bump`, …), for the warning.
+    map_kd: Option<MtlTexture>,
+    map_ke: Option<MtlTexture>,
+    norm: Option<MtlTexture>,
+    /// Texture statements met that are not rendered (`map_Ks`, `disp`, …), for the warning.
     textures: Vec<String>,
 }
 
+/// A texture statement of an MTL file: the file (relative to the MTL's folder) and options.
+#[derive(Debug, Clone, PartialEq)]
+struct MtlTexture {
+    file: String,
+    /// `-o` and `-s`, in OBJ's v-up space.
+    offset: Vec2,
+    scale: Vec2,
+    clamp: bool,
+    /// `-bm` (normal maps).
+    bump_multiplier: f32,
+    line: usize,
+}
+
+impl MtlTexture {
+    /// Parses `[-option args…]… file`. Options with the argument counts of the MTL spec.
+    fn parse(args: &[&str], line_no: usize, keyword: &str) -> Result<MtlTexture, String> {
+        let mut t = MtlTexture {
+            file: String::new(),
+            offset: Vec2::ZERO,
+            scale: Vec2::ONE,
+            clamp: false,
+            bump_multiplier: 1.0,
+            line: line_no,
+        };
+        let mut i = 0;
+        let number = |w: Option<&&str>, what: &str| -> Result<f32, String> {
+            let w = w.ok_or_else(|| format!("line {line_no}: {keyword} {what} needs a number"))?;
+            w.parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("line {line_no}: {keyword} {what}: malformed number '{w}'"))
+        };
+        while i < args.len() && args[i].starts_with('-') {
+            let option = args[i];
+            // How many numbers follow: up to three for -o/-s/-t (u [v [w]]).
+            let vector = |i: &mut usize| -> Result<[f32; 3], String> {
+                let mut v = [0.0f32, 0.0, 0.0];
+                let mut k = 0;
+                while k < 3 && *i + 1 < args.len() - 1 && args[*i + 1].parse::<f32>().is_ok() {
+                    v[k] = number(args.get(*i + 1), option)?;
+                    *i += 1;
+                    k += 1;
+                }
+                if k == 0 {
+                    return Err(format!("line {line_no}: {keyword} {option} needs numbers"));
+                }
+                if k == 1 {
+                    v[1] = if option == "-s" { v[0] } else { 0.0 };
+                }
+                Ok(v)
+            };
+            match option {
+                "-o" => {
+                    let v = vector(&mut i)?;
+                    t.offset = Vec2::new(v[0], v[1]);
+                }
+                "-s" => {
+                    let v = vector(&mut i)?;
+                    t.scale = Vec2::new(v[0], v[1]);
+                }
+                "-t" => {
+                    vector(&mut i)?;
+                }
+                "-bm" => {
+                    t.bump_multiplier = number(args.get(i + 1), option)?;
+                    i += 1;
+                }
+                "-clamp" => {
+                    t.clamp = args.get(i + 1).is_some_and(|w| *w == "on");
+                    i += 1;
+                }
+                "-mm" => i += 2,
+                "-blendu" | "-blendv" | "-cc" | "-boost" | "-texres" | "-imfchan" | "-type" => i += 1,
+                _ => return Err(format!("line {line_no}: {keyword}: unknown option '{option}'")),
+            }
+            i += 1;
+        }
+        if i >= args.len() {
+            return Err(format!("line {line_no}: {keyword} without a file name"));
+        }
+        // The rest is the file name (it may contain spaces).
+        t.file = args[i..].join(" ");
+        Ok(t)
+    }
+
+    /// The UV transform in neelab's v-down space: OBJ maps v_obj' = o + s·v_obj with
+    /// v_obj = 1 − v, so v' (down) = 1 − (o_v + s_v (1 − v)) = s_v·v + (1 − s_v − o_v).
+    fn transform(&self) -> UvTransform {
+        UvTransform {
+            offset: Vec2::new(self.offset.x, 1.0 - self.scale.y - self.offset.y),
+            rotation: 0.0,
+            scale: self.scale,
+        }
+    }
+}
+
 impl MtlMaterial {
-    fn to_material(&self, warnings: &mut Vec<String>) -> Material {
+    /// The material, its textures loaded into `scene.textures` (`cache`: one texture per file,
+    /// encoding and wrap mode).
+    fn to_material(
+        &self,
+        scene: &mut Scene,
+        cache: &mut HashMap<(PathBuf, Encoding, bool), u32>,
+    ) -> Result<Material, SceneError> {
+        let mut texture =
+            |t: &Option<MtlTexture>, encoding: Encoding, scene: &mut Scene| -> Result<Option<TextureRef>, SceneError> {
+                let Some(t) = t else { return Ok(None) };
+                let dir = self.source.parent().unwrap_or(Path::new("."));
+                let file = dir.join(&t.file);
+                let key = (file.clone(), encoding, t.clamp);
+                let index = match cache.get(&key) {
+                    Some(&i) => i,
+                    None => {
+                        let role =
+                            format!("texture (line {} of {}, material '{}')", t.line, self.source.display(), self.name);
+                        let bytes = read_bounded(&file, &role, MAX_TEXTURE_FILE_BYTES)?;
+                        let wrap = if t.clamp { Wrap::ClampToEdge } else { Wrap::Repeat };
+                        let sampler = SamplerDesc { wrap_u: wrap, wrap_v: wrap, ..SamplerDesc::default() };
+                        let texture = Texture::decode(&bytes, &file.display().to_string(), encoding, sampler)
+                            .map_err(|m| SceneError::new(&file, format!("{role}: {m}")))?;
+                        scene.textures.push(texture);
+                        let i = (scene.textures.len() - 1) as u32;
+                        cache.insert(key, i);
+                        i
+                    }
+                };
+                Ok(Some(TextureRef { texture: index, transform: t.transform() }))
+            };
+        let base_color_texture = texture(&self.map_kd, Encoding::Srgb, scene)?;
+        let emissive_texture = texture(&self.map_ke, Encoding::Srgb, scene)?;
+        let normal_texture = texture(&self.norm, Encoding::Linear, scene)?;
+        let warnings = &mut scene.stats.warnings;
         let kd = self.kd.unwrap_or(Vec3::splat(DEFAULT_OBJ_ALBEDO));
         let ks = self.ks.unwrap_or(Vec3::ZERO);
         let illum = self.illum.unwrap_or(2);
         let mut material = if illum == 3 || illum == 5 {
             Material::mirror(self.name.clone(), ks)
+        } else if illum == 7 {
+            Material::dielectric(
+                self.name.clone(),
+                self.ni.unwrap_or(DEFAULT_IOR),
+                self.ks.unwrap_or(Vec3::ONE),
+                self.tf.unwrap_or(Vec3::ONE),
+            )
         } else {
             if ks.max_element() > 0.0 {
                 warnings.push(format!(
@@ -320,14 +493,22 @@ impl MtlMaterial {
         };
         if !self.textures.is_empty() {
             warnings.push(format!(
-                "{}: material '{}': textures are not supported ({} ignored)",
+                "{}: material '{}': {} not rendered (ignored)",
                 self.source.display(),
                 self.name,
                 self.textures.join(", ")
             ));
         }
         material.emission = self.ke.unwrap_or(Vec3::ZERO);
-        material
+        if self.map_ke.is_some() && self.ke.is_none() {
+            // A map_Ke without Ke: the map is the emission (Ke 1), as exporters mean it.
+            material.emission = Vec3::ONE;
+        }
+        material.base_color_texture = base_color_texture;
+        material.emissive_texture = emissive_texture;
+        material.normal_texture = normal_texture;
+        material.normal_scale = self.norm.as_ref().map_or(1.0, |n| n.bump_multiplier);
+        Ok(material)
     }
 }
 
@@ -355,7 +536,12 @@ fn parse_mtl(text: &str) -> Result<Vec<MtlMaterial>, String> {
                 kd: None,
                 ks: None,
                 ke: None,
+                tf: None,
+                ni: None,
                 illum: None,
+                map_kd: None,
+                map_ke: None,
+                norm: None,
                 textures: Vec::new(),
             });
             continue;
@@ -388,6 +574,7 @@ fn parse_mtl(text: &str) -> Result<Vec<MtlMaterial>, String> {
                     "Kd" => current.kd = Some(c),
                     "Ks" => current.ks = Some(c),
                     "Ke" => current.ke = Some(c),
+                    "Tf" => current.tf = Some(c),
                     _ => {}
                 }
             }
@@ -399,6 +586,7 @@ fn parse_mtl(text: &str) -> Result<Vec<MtlMaterial>, String> {
                 if v == 0.0 {
                     return Err(format!("line {line_no}: Ni must be > 0, got 0"));
                 }
+                current.ni = Some(v);
             }
             "d" | "Tr" => {
                 scalar(0.0, 1.0)?;
@@ -416,7 +604,12 @@ fn parse_mtl(text: &str) -> Result<Vec<MtlMaterial>, String> {
                 if args.is_empty() {
                     return Err(format!("line {line_no}: {keyword} without a file name"));
                 }
-                current.textures.push(keyword.to_string());
+                match keyword.to_ascii_lowercase().as_str() {
+                    "map_kd" => current.map_kd = Some(MtlTexture::parse(&args, line_no, keyword)?),
+                    "map_ke" => current.map_ke = Some(MtlTexture::parse(&args, line_no, keyword)?),
+                    "norm" | "map_bump" | "bump" => current.norm = Some(MtlTexture::parse(&args, line_no, keyword)?),
+                    _ => current.textures.push(keyword.to_string()),
+                }
             }
         }
     }
@@ -476,12 +669,38 @@ mod tests {
 
     #[test]
     fn mtl_parsing_checks_every_value() {
-        let m = parse_mtl("newmtl a\n  Kd 0.5 # grey\nKe 10 20 30\nillum 5\nKs 0.9\nmap_Kd tex.png\n").unwrap();
+        let m = parse_mtl(
+            "newmtl a\n  Kd 0.5 # grey\nKe 10 20 30\nillum 5\nKs 0.9\nmap_Kd -o 0.5 0.25 -s 2 2 -clamp on my tex.png\n\
+             map_Bump -bm 0.5 n.png\nmap_Ks s.png\n",
+        )
+        .unwrap();
         assert_eq!(m[0].kd, Some(Vec3::splat(0.5)));
         assert_eq!(m[0].ke, Some(Vec3::new(10.0, 20.0, 30.0)));
         assert_eq!(m[0].ks, Some(Vec3::splat(0.9)));
         assert_eq!(m[0].illum, Some(5));
-        assert_eq!(m[0].textures, ["map_Kd"]);
+        let kd = m[0].map_kd.as_ref().unwrap();
+        assert_eq!(
+            (kd.file.as_str(), kd.offset, kd.scale, kd.clamp),
+            ("my tex.png", Vec2::new(0.5, 0.25), Vec2::splat(2.0), true)
+        );
+        // -o/-s act in OBJ's v-up space: v' = 1 − (o + s (1 − v)) in neelab's v-down space.
+        let t = kd.transform();
+        for v in [0.0f32, 0.3, 1.0] {
+            let expected = 1.0 - (0.25 + 2.0 * (1.0 - v));
+            assert!((t.apply(Vec2::new(0.1, v)).y - expected).abs() < 1e-6);
+        }
+        assert_eq!(m[0].norm.as_ref().map(|n| (n.file.as_str(), n.bump_multiplier)), Some(("n.png", 0.5)));
+        assert_eq!(m[0].textures, ["map_Ks"]);
+        for (text, want) in [
+            // The last word is always the file: `-o 1` leaves -o without numbers.
+            ("newmtl a\nmap_Kd -o 1\n", "line 2: map_Kd -o needs numbers"),
+            ("newmtl a\nmap_Kd -clamp on\n", "line 2: map_Kd without a file name"),
+            ("newmtl a\nmap_Kd -zz 1 t.png\n", "unknown option '-zz'"),
+            ("newmtl a\nnorm -bm x n.png\n", "malformed number 'x'"),
+        ] {
+            let e = parse_mtl(text).unwrap_err();
+            assert!(e.contains(want), "{text:?}: {e}");
+        }
         for (text, want) in [
             ("newmtl a\nKd nan 0 0\n", "line 2: Kd must be in [0, 1], got nan"),
             ("newmtl a\nKe inf 0 0\n", "line 2: Ke must be finite and >= 0, got inf"),

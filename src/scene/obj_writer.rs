@@ -115,6 +115,30 @@ impl ObjWriter {
         }
     }
 
+    /// An icosphere with vertex normals (the sphere's own, `vn` per vertex): smooth shading.
+    pub fn smooth_icosphere(&mut self, center: P3, radius: f64, subdivisions: u32) {
+        let f = |x: f64| if self.precise { format!("{x:?}") } else { fmt(x) };
+        for tri in icosphere(center, radius, subdivisions) {
+            for v in &tri {
+                let n = [(v[0] - center[0]) / radius, (v[1] - center[1]) / radius, (v[2] - center[2]) / radius];
+                let _ = writeln!(
+                    self.text,
+                    "v {} {} {}\nvn {} {} {}",
+                    f(v[0]),
+                    f(v[1]),
+                    f(v[2]),
+                    f(n[0]),
+                    f(n[1]),
+                    f(n[2])
+                );
+            }
+            // Vertex k has normal k: one `vn` was written per `v`.
+            let n = self.vertex_count;
+            let _ = writeln!(self.text, "f {a}//{a} {b}//{b} {c}//{c}", a = n + 1, b = n + 2, c = n + 3);
+            self.vertex_count += 3;
+        }
+    }
+
     /// The OBJ text, with a header comment and `mtllib` line.
     pub fn finish(self, header: &str, mtllib: &str) -> String {
         format!("{header}mtllib {mtllib}\n{}", self.text)

@@ -241,6 +241,7 @@ fn missing_requirements(instance: &ash::Instance, pd: vk::PhysicalDevice, presen
             (f12.scalar_block_layout, "scalarBlockLayout"),
             (f12.descriptor_indexing, "descriptorIndexing"),
             (f12.runtime_descriptor_array, "runtimeDescriptorArray"),
+            (f12.shader_sampled_image_array_non_uniform_indexing, "shaderSampledImageArrayNonUniformIndexing"),
             (int64, "shaderInt64"),
             (fas.acceleration_structure, "accelerationStructure"),
             (frt.ray_tracing_pipeline, "rayTracingPipeline"),
@@ -521,7 +522,9 @@ impl Device {
             .buffer_device_address(true)
             .scalar_block_layout(true)
             .descriptor_indexing(true)
-            .runtime_descriptor_array(true);
+            .runtime_descriptor_array(true)
+            // Texture arrays indexed by material (shaders/lib/textures.glsl).
+            .shader_sampled_image_array_non_uniform_indexing(true);
         let mut fas = vk::PhysicalDeviceAccelerationStructureFeaturesKHR::default().acceleration_structure(true);
         let mut frt = vk::PhysicalDeviceRayTracingPipelineFeaturesKHR::default().ray_tracing_pipeline(true);
         let device_info = vk::DeviceCreateInfo::default()

@@ -1,5 +1,5 @@
 //! Descriptor layouts and sets, and ray-tracing pipelines with their shader binding tables.
-use super::{AccelerationStructure, Buffer, Device, VkError};
+use super::{AccelerationStructure, Buffer, Device, SampledImage, Sampler, VkError};
 use crate::gpu_types::BindingKind;
 use ash::vk;
 use gpu_allocator::MemoryLocation;
@@ -13,12 +13,15 @@ pub struct DescriptorLayout {
     pub(crate) push_constant_size: u32,
     pub(crate) stages: vk::ShaderStageFlags,
     bindings: Vec<(u32, BindingKind)>,
+    /// Length of the `BindingKind::Textures` array (at least 1).
+    texture_count: u32,
 }
 
 fn descriptor_type(kind: BindingKind) -> vk::DescriptorType {
     match kind {
         BindingKind::AccelerationStructure => vk::DescriptorType::ACCELERATION_STRUCTURE_KHR,
         BindingKind::StorageBuffer => vk::DescriptorType::STORAGE_BUFFER,
+        BindingKind::Textures => vk::DescriptorType::COMBINED_IMAGE_SAMPLER,
     }
 }
 
@@ -41,6 +44,7 @@ impl PipelineKind {
                 vk::ShaderStageFlags::RAYGEN_KHR
                     | vk::ShaderStageFlags::MISS_KHR
                     | vk::ShaderStageFlags::CLOSEST_HIT_KHR
+                    | vk::ShaderStageFlags::ANY_HIT_KHR
                     | vk::ShaderStageFlags::COMPUTE
             }
             PipelineKind::Graphics => vk::ShaderStageFlags::VERTEX | vk::ShaderStageFlags::FRAGMENT,
@@ -60,6 +64,17 @@ impl DescriptorLayout {
         Self::for_pipeline(device, PipelineKind::RayTracing, bindings, push_constant_size)
     }
 
+    /// As [`DescriptorLayout::new`], with `texture_count` (≥ 1) combined image samplers in
+    /// the `BindingKind::Textures` binding, indexed non-uniformly by the shaders.
+    pub fn with_textures(
+        device: &Arc<Device>,
+        bindings: &[(u32, BindingKind)],
+        push_constant_size: u32,
+        texture_count: u32,
+    ) -> Result<Arc<DescriptorLayout>, VkError> {
+        Self::create(device, PipelineKind::RayTracing, bindings, push_constant_size, texture_count.max(1))
+    }
+
     /// As [`DescriptorLayout::new`], for pipelines of `kind`.
     pub fn for_pipeline(
         device: &Arc<Device>,
@@ -67,14 +82,25 @@ impl DescriptorLayout {
         bindings: &[(u32, BindingKind)],
         push_constant_size: u32,
     ) -> Result<Arc<DescriptorLayout>, VkError> {
+        Self::create(device, kind, bindings, push_constant_size, 1)
+    }
+
+    fn create(
+        device: &Arc<Device>,
+        kind: PipelineKind,
+        bindings: &[(u32, BindingKind)],
+        push_constant_size: u32,
+        texture_count: u32,
+    ) -> Result<Arc<DescriptorLayout>, VkError> {
         let stages = kind.stages();
+        let count = |kind: BindingKind| if kind == BindingKind::Textures { texture_count } else { 1 };
         let vk_bindings: Vec<vk::DescriptorSetLayoutBinding> = bindings
             .iter()
             .map(|&(b, kind)| {
                 vk::DescriptorSetLayoutBinding::default()
                     .binding(b)
                     .descriptor_type(descriptor_type(kind))
-                    .descriptor_count(1)
+                    .descriptor_count(count(kind))
                     .stage_flags(stages)
             })
             .collect();
@@ -104,6 +130,7 @@ impl DescriptorLayout {
                 push_constant_size,
                 stages,
                 bindings: bindings.to_vec(),
+                texture_count,
             }))
         }
     }
@@ -133,9 +160,10 @@ impl DescriptorSet {
         let mut sizes: Vec<vk::DescriptorPoolSize> = Vec::new();
         for &(_, kind) in &layout.bindings {
             let ty = descriptor_type(kind);
+            let n = if kind == BindingKind::Textures { layout.texture_count } else { 1 };
             match sizes.iter_mut().find(|s| s.ty == ty) {
-                Some(s) => s.descriptor_count += 1,
-                None => sizes.push(vk::DescriptorPoolSize { ty, descriptor_count: 1 }),
+                Some(s) => s.descriptor_count += n,
+                None => sizes.push(vk::DescriptorPoolSize { ty, descriptor_count: n }),
             }
         }
         // SAFETY: valid create/allocate infos; the pool outlives the set (both freed in Drop).
@@ -178,6 +206,38 @@ impl DescriptorSet {
             .buffer_info(&info);
         // SAFETY: the set is not in use by pending GPU work (submissions wait), the binding
         // exists with this type, and `buffer` is a live storage buffer.
+        unsafe { self.device.raw.update_descriptor_sets(&[write], &[]) };
+        Ok(())
+    }
+
+    /// Fills texture-array `binding` with `textures` (image, sampler), exactly as many as the
+    /// layout's texture count. The caller keeps them alive as long as it traces with this set.
+    pub fn write_textures(&mut self, binding: u32, textures: &[(&SampledImage, &Sampler)]) -> Result<(), VkError> {
+        self.check(binding, BindingKind::Textures)?;
+        if textures.len() != self.layout.texture_count as usize {
+            return Err(VkError::Usage(format!(
+                "{} textures for a layout of {}",
+                textures.len(),
+                self.layout.texture_count
+            )));
+        }
+        let infos: Vec<vk::DescriptorImageInfo> = textures
+            .iter()
+            .map(|(image, sampler)| {
+                vk::DescriptorImageInfo::default()
+                    .image_view(image.view)
+                    .sampler(sampler.raw)
+                    .image_layout(vk::ImageLayout::SHADER_READ_ONLY_OPTIMAL)
+            })
+            .collect();
+        let write = vk::WriteDescriptorSet::default()
+            .dst_set(self.raw)
+            .dst_binding(binding)
+            .dst_array_element(0)
+            .descriptor_type(vk::DescriptorType::COMBINED_IMAGE_SAMPLER)
+            .image_info(&infos);
+        // SAFETY: as in `write_buffer`; every view is of a live image in
+        // SHADER_READ_ONLY_OPTIMAL layout, every sampler live, and the count fits the binding.
         unsafe { self.device.raw.update_descriptor_sets(&[write], &[]) };
         Ok(())
     }

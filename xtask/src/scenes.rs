@@ -130,6 +130,58 @@ fn mirror() -> Vec<(String, Content)> {
     ]
 }
 
+/// A clear glass sphere (smooth, η 1.5) and a tinted glass block in the default box's room
+/// (walls and light, without its boxes): caustics,
+/// the hard case for NEE (shadow rays cannot pass glass, so the focused light on the floor
+/// arrives only through BSDF sampling).
+fn glass() -> Vec<(String, Content)> {
+    let mut room = ObjWriter::default();
+    room.object("floor", "white");
+    room.quad([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [-1.0, 0.0, 1.0]], [0.0, 1.0, 0.0]);
+    room.object("ceiling", "white");
+    room.quad([[-1.0, 2.0, -1.0], [1.0, 2.0, -1.0], [1.0, 2.0, 1.0], [-1.0, 2.0, 1.0]], [0.0, -1.0, 0.0]);
+    room.object("back_wall", "white");
+    room.quad([[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 2.0, -1.0], [-1.0, 2.0, -1.0]], [0.0, 0.0, 1.0]);
+    room.object("left_wall", "red");
+    room.quad([[-1.0, 0.0, -1.0], [-1.0, 0.0, 1.0], [-1.0, 2.0, 1.0], [-1.0, 2.0, -1.0]], [1.0, 0.0, 0.0]);
+    room.object("right_wall", "green");
+    room.quad([[1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [1.0, 2.0, 1.0], [1.0, 2.0, -1.0]], [-1.0, 0.0, 0.0]);
+    light_quad(&mut room, "light", "light", [0.0, 1.98, 0.0], 0.25, 0.25, [0.0, -1.0, 0.0]);
+    let mut sphere = ObjWriter::default();
+    sphere.object("sphere", "clear_glass");
+    sphere.smooth_icosphere([0.4, 0.41, 0.3], 0.4, 4);
+    let mut block = ObjWriter::default();
+    block.object("block", "tinted_glass");
+    // A closed box (a glass volume must be closed) 1 cm above the floor: a face coplanar
+    // with the floor would make which surface a ray meets first a matter of rounding.
+    let (s, c) = 20f64.to_radians().sin_cos();
+    let at = |x: f64, y: f64, z: f64| -> P3 { [-0.45 + c * x + s * z, y, -0.35 - s * x + c * z] };
+    let (h, y0, y1) = (0.225, 0.01, 0.81);
+    let corners = |f: &dyn Fn(f64, f64) -> P3| [f(-h, -h), f(h, -h), f(h, h), f(-h, h)];
+    block.quad(corners(&|x, z| at(x, y1, z)), [0.0, 1.0, 0.0]);
+    block.quad(corners(&|x, z| at(x, y0, z)), [0.0, -1.0, 0.0]);
+    let rot = |x: f64, z: f64| -> P3 { [c * x + s * z, 0.0, -s * x + c * z] };
+    block.quad(corners(&|x, y| at(x, y0 + (y + h) / (2.0 * h) * (y1 - y0), h)), rot(0.0, 1.0));
+    block.quad(corners(&|x, y| at(x, y0 + (y + h) / (2.0 * h) * (y1 - y0), -h)), rot(0.0, -1.0));
+    block.quad(corners(&|z, y| at(h, y0 + (y + h) / (2.0 * h) * (y1 - y0), z)), rot(1.0, 0.0));
+    block.quad(corners(&|z, y| at(-h, y0 + (y + h) / (2.0 * h) * (y1 - y0), z)), rot(-1.0, 0.0));
+    let mtl = format!(
+        "{HEADER}newmtl white\nKd 0.73 0.73 0.73\nnewmtl red\nKd 0.63 0.065 0.05\nnewmtl green\nKd 0.14 0.45 0.091\n\
+         newmtl light\nKd 0.78 0.78 0.78\nKe 15 11 6\n\
+         newmtl clear_glass\nNi 1.5\nillum 7\nnewmtl tinted_glass\nKs 1 1 1\nTf 0.6 0.85 0.95\nNi 1.5\nillum 7\n"
+    );
+    vec![
+        text("scenes/glass/room.obj", room.finish(HEADER, "glass.mtl")),
+        text("scenes/glass/sphere.obj", sphere.finish(HEADER, "glass.mtl")),
+        text("scenes/glass/block.obj", block.finish(HEADER, "glass.mtl")),
+        text("scenes/glass/glass.mtl", mtl),
+        text(
+            "scenes/glass/glass.toml",
+            toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["room.obj", "sphere.obj", "block.obj"], ""),
+        ),
+    ]
+}
+
 /// glTF metal/rough spheres (GGX) in the default box: glossy reflections of the light.
 fn glossy() -> Vec<(String, Content)> {
     let spheres: [(P3, f64, [f32; 3], f32, f32); 3] = [
@@ -427,6 +479,7 @@ pub fn golden_scenes() -> Result<Vec<(String, Content)>> {
     let mut all = punctual();
     all.extend(sun()?);
     all.extend(mirror());
+    all.extend(glass());
     all.extend(glossy());
     all.extend(many_lights());
     all.extend(grazing());

@@ -50,6 +50,17 @@ pub fn fit_slope(points: &[(f64, f64)]) -> Option<f64> {
     (sxx > 0.0).then(|| sxy / sxx)
 }
 
+/// relMSE at time `x` for the equal-time comparison: interpolated (`interpolate_log`), or —
+/// where `x` comes before the curve's first snapshot, which happens when one configuration
+/// finishes before another has taken its first sample (a tiny scene on a busy machine) —
+/// the first snapshot's value carried back along slope −1, the rate of an unbiased estimator.
+pub fn value_at_equal_time(points: &[(f64, f64)], x: f64) -> Option<f64> {
+    match points.first() {
+        Some(&(x0, y0)) if x < x0 && x > 0.0 && y0 > 0.0 => Some(y0 * x0 / x),
+        _ => interpolate_log(points, x),
+    }
+}
+
 /// y at x, linear in log-log between the two points around it (points sorted by x); None
 /// outside their range.
 pub fn interpolate_log(points: &[(f64, f64)], x: f64) -> Option<f64> {
@@ -169,6 +180,9 @@ mod tests {
         assert_eq!(time_to(&biased, 1e-3, Some(k), true), TimeTo::Never);
         assert!((interpolate_log(&unbiased, 0.03).unwrap() - 0.02 / 0.03).abs() < 1e-9);
         assert_eq!(interpolate_log(&unbiased, 100.0), None);
+        // Before the first snapshot (0.01 s): carried back along slope −1.
+        assert!((value_at_equal_time(&unbiased, 0.005).unwrap() - 0.02 / 0.005).abs() < 1e-9);
+        assert_eq!(value_at_equal_time(&unbiased, 0.03), interpolate_log(&unbiased, 0.03));
         assert_eq!(fit_slope(&[(1.0, 1.0)]), None);
     }
 

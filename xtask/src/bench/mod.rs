@@ -15,7 +15,7 @@
 mod analysis;
 mod plot;
 
-use analysis::{fit_slope, interpolate_log, tail_slope, time_to, verdict, Point, TimeTo, Verdict};
+use analysis::{fit_slope, tail_slope, time_to, value_at_equal_time, verdict, Point, TimeTo, Verdict};
 use anyhow::{bail, Context, Result};
 use neelab::lights::LightSamplerKind;
 use neelab::output::{read_exr_channels, write_exr_layers, Image};
@@ -106,6 +106,7 @@ pub const SCENES: &[&str] = &[
     "cornell",
     "glossy",
     "mirror",
+    "glass",
     "sun",
     "grazing",
     "many_lights_1k",
@@ -420,7 +421,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
         .iter()
         .zip(&curves)
         .find(|(r, _)| r.0.integrator == Integrator::Bsdf && r.0.sampler == SamplerKind::Independent)
-        .and_then(|(_, c)| interpolate_log(c, equal_time));
+        .and_then(|(_, c)| value_at_equal_time(c, equal_time));
     let mut rows = Vec::new();
     let mut json_runs = Vec::new();
     let mut outcomes: Vec<(Config, Option<f64>, Verdict)> = Vec::new();
@@ -431,7 +432,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
         let last = points.last().expect("a series has points");
         let verdict = verdict(last, tail_slope(curve));
         let biased = verdict != Verdict::Converging;
-        let at_equal = interpolate_log(curve, equal_time);
+        let at_equal = value_at_equal_time(curve, equal_time);
         let efficiency = match (at_equal, bsdf_at) {
             (Some(e), Some(b)) if e > 0.0 => Some(b / e),
             _ => None,
