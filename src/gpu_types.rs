@@ -221,9 +221,11 @@ gpu_struct! {
         /// multiplies this before squaring).
         pub roughness: f32,
         pub metal_rough_uv_u: [f32; 3],
-        pub _reserved1: u32,
+        /// glTF alphaMode MASK: the cutoff (< 0: opaque).
+        pub alpha_cutoff: f32,
         pub metal_rough_uv_v: [f32; 3],
-        pub _reserved2: u32,
+        /// baseColorFactor's alpha.
+        pub base_alpha: f32,
         pub normal_uv_u: [f32; 3],
         pub _reserved3: u32,
         pub normal_uv_v: [f32; 3],

@@ -29,13 +29,13 @@ fn layer(layers: &[AovLayer], aov: Aov) -> &AovLayer {
 fn assert_sum(layers: &[AovLayer], total: Aov, parts: &[Aov], what: &str) {
     let t = layer(layers, total);
     for (i, p) in t.pixels.iter().enumerate() {
-        for c in 0..3 {
+        for (c, &total) in p.iter().enumerate().take(3) {
             let sum: f32 = parts.iter().map(|a| layer(layers, *a).pixels[i][c]).sum();
-            let scale = p[c]
+            let scale = total
                 .abs()
                 .max(parts.iter().map(|a| layer(layers, *a).pixels[i][c].abs()).fold(0.0, f32::max))
                 .max(1e-3);
-            assert!((p[c] - sum).abs() <= 1e-4 * scale, "{what}: pixel {i} channel {c}: {} vs Σ {sum}", p[c]);
+            assert!((total - sum).abs() <= 1e-4 * scale, "{what}: pixel {i} channel {c}: {total} vs Σ {sum}");
         }
     }
 }

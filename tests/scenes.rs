@@ -295,3 +295,65 @@ fn gltf_transmission_and_ior() {
         assert!(e.contains("bad.gltf") && e.contains(says) && e.contains("material 0"), "{e}");
     }
 }
+
+/// Instancing: a glTF mesh used by three nodes is one mesh, one BLAS and three TLAS
+/// instances — the same BLAS memory as one node's — and each instance renders where its node
+/// puts it (three emissive squares side by side, exactly Le, black between them).
+#[test]
+fn gltf_nodes_instance_one_blas() {
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let dir = tempfile::tempdir().unwrap();
+    // A unit square in z = 0 facing +z.
+    let positions: [f32; 18] =
+        [-0.5, -0.5, 0.0, 0.5, -0.5, 0.0, 0.5, 0.5, 0.0, -0.5, -0.5, 0.0, 0.5, 0.5, 0.0, -0.5, 0.5, 0.0];
+    let bin: Vec<u8> = positions.iter().flat_map(|f| f.to_le_bytes()).collect();
+    std::fs::write(dir.path().join("sq.bin"), &bin).unwrap();
+    let gltf = |xs: &[f32]| {
+        let nodes: Vec<String> = xs.iter().map(|x| format!("{{\"mesh\":0,\"translation\":[{x},0,0]}}")).collect();
+        let roots: Vec<String> = (0..xs.len()).map(|i| i.to_string()).collect();
+        format!(
+            r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[{}]}}],"nodes":[{}],
+              "materials":[{{"emissiveFactor":[1,0.5,0.25],"pbrMetallicRoughness":{{"baseColorFactor":[0,0,0,1]}}}}],
+              "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0}},"material":0}}]}}],
+              "accessors":[{{"bufferView":0,"componentType":5126,"count":6,"type":"VEC3","min":[-0.5,-0.5,0],"max":[0.5,0.5,0]}}],
+              "bufferViews":[{{"buffer":0,"byteLength":72}}],"buffers":[{{"byteLength":72,"uri":"sq.bin"}}]}}"#,
+            roots.join(","),
+            nodes.join(",")
+        )
+    };
+    write(dir.path(), "three.gltf", &gltf(&[-1.5, 0.0, 1.5]));
+    write(dir.path(), "one.gltf", &gltf(&[0.0]));
+    // 3 wide, 1 high: the camera at z = 2 sees x ∈ [−2.25, 2.25] over 36 pixels.
+    let toml = |name: &str| {
+        write(
+            dir.path(),
+            &format!("{name}.toml"),
+            &format!(
+                "[camera]\nfrom = [0, 0, 2]\nto = [0, 0, 0]\nvfov = {}\n[[mesh]]\npath = \"{name}.gltf\"\n",
+                2.0 * (0.75f64 / 2.0).atan().to_degrees()
+            ),
+        )
+    };
+    let three = Scene::load(&toml("three")).unwrap();
+    let one = Scene::load(&toml("one")).unwrap();
+    assert_eq!((three.meshes.len(), three.instances.len()), (1, 3));
+    let device = device();
+    let settings = RenderSettings { width: 36, height: 12, spp: 4, max_bounces: 0, ..RenderSettings::default() };
+    let memory =
+        |s: &Scene| Renderer::new(&device, s, settings.clone(), ShaderSources::default()).unwrap().scene_memory();
+    assert_eq!(memory(&three).blas_bytes, memory(&one).blas_bytes, "one BLAS for three instances");
+    let (image, _) = render(&three, settings);
+    // Pixel columns: x = −2.25 + 4.5 (c + ½)/36; squares span [x0 − ½, x0 + ½].
+    for c in 0..36u32 {
+        let x = -2.25 + 4.5 * (c as f32 + 0.5) / 36.0;
+        let inside = [-1.5f32, 0.0, 1.5].iter().any(|x0| (x - x0).abs() < 0.5 - 0.07);
+        let outside = [-1.5f32, 0.0, 1.5].iter().all(|x0| (x - x0).abs() > 0.5 + 0.07);
+        let p = image.pixels[(6 * 36 + c) as usize];
+        if inside {
+            assert_eq!(p, [1.0, 0.5, 0.25], "column {c} (x = {x}) is on a square");
+        } else if outside {
+            assert_eq!(p, [0.0; 3], "column {c} (x = {x}) is between squares");
+        }
+    }
+}

@@ -275,11 +275,17 @@ vec3 triangle_point_error(GpuLight l) {
 
 // Emitted radiance of triangle light l at its point `y`: the emission factor, times the
 // material's emissive texture there (at LOD 0, as the BSDF-hit side sees it).
+// A hole of an alpha-masked light emits nothing (BSDF rays pass through it).
 vec3 triangle_light_radiance(GpuLight l, vec3 y) {
-#ifdef FEATURE_EMISSIVE_TEXTURES
+#if defined(FEATURE_EMISSIVE_TEXTURES) || defined(FEATURE_ALPHA_MASK)
     GpuMaterial m = materials[MaterialIdBuffer(instances[l.instance].material_ids).v[l.primitive]];
-    if (m.emissive_texture != NO_TEXTURE)
-        return l.emission * emission_texture_at(m, triangle_uv_at(l.instance, l.primitive, l.p0, l.p1, l.p2, y));
+    if (m.emissive_texture != NO_TEXTURE || m.alpha_cutoff >= 0.0) {
+        vec2 uv = triangle_uv_at(l.instance, l.primitive, l.p0, l.p1, l.p2, y);
+#ifdef FEATURE_ALPHA_MASK
+        if (!alpha_solid_at(m, uv)) return vec3(0.0);
+#endif
+        return l.emission * emission_texture_at(m, uv);
+    }
 #endif
     return l.emission;
 }

@@ -70,6 +70,33 @@ vec3 normal_mapped(GpuMaterial m, vec3 n, vec3 tangent, vec3 bitangent, vec2 uv,
     return dot(mapped, mapped) > 1e-12 ? normalize(mapped) : n;
 }
 
+// Whether material m is solid at uv: not alpha-masked, or base alpha × the base-colour
+// texture's alpha at LOD 0 (holes stay where they are at any distance: a coarse mip's mean
+// alpha would grow or shrink them) reaches the cutoff.
+bool alpha_solid_at(GpuMaterial m, vec2 uv) {
+    if (m.alpha_cutoff < 0.0) return true;
+    float alpha = m.base_alpha;
+    if (m.base_color_texture != NO_TEXTURE)
+        alpha *= texture_at(m.base_color_texture, m.base_color_uv_u, m.base_color_uv_v, uv, LOD_ZERO).a;
+    return alpha >= m.alpha_cutoff;
+}
+
+// alpha_solid_at for a candidate hit (instance custom index, primitive, barycentrics): what
+// the any-hit shader and the ray-query loops ask before accepting a hit.
+bool alpha_solid(uint custom_index, uint primitive, vec2 barycentrics) {
+    GpuInstance inst = instances[custom_index];
+    GpuMaterial m = materials[MaterialIdBuffer(inst.material_ids).v[primitive]];
+    if (m.alpha_cutoff < 0.0) return true;
+    vec2 uv = vec2(0.0);
+    if (inst.uvs != 0ul) {
+        uvec3 tri = IndexBuffer(inst.indices).v[primitive];
+        UvBuffer uvs = UvBuffer(inst.uvs);
+        uv = (1.0 - barycentrics.x - barycentrics.y) * uvs.v[tri.x] + barycentrics.x * uvs.v[tri.y]
+           + barycentrics.y * uvs.v[tri.z];
+    }
+    return alpha_solid_at(m, uv);
+}
+
 // Texture coordinates of the point `p` on triangle `primitive` of instance `instance`, whose
 // world vertices are p0, p1, p2 (a triangle light: its sampled point).
 vec2 triangle_uv_at(uint instance, uint primitive, vec3 p0, vec3 p1, vec3 p2, vec3 p) {

@@ -5,9 +5,16 @@ layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 
+// Alpha-masked geometry is not opaque: its hits go through the any-hit shader.
+#ifdef FEATURE_ALPHA_MASK
+#define TRACE_OPACITY gl_RayFlagsNoneEXT
+#else
+#define TRACE_OPACITY gl_RayFlagsOpaqueEXT
+#endif
+
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
 bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {
-    traceRayEXT(tlas, gl_RayFlagsOpaqueEXT, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, tmax, PAYLOAD_PATH);
+    traceRayEXT(tlas, TRACE_OPACITY, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, tmax, PAYLOAD_PATH);
     hit = payload;
     return hit.hit != 0u;
 }
@@ -15,7 +22,7 @@ bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
 // Whether nothing lies along the ray before tmax (terminates on the first hit).
 bool trace_unoccluded(vec3 origin, vec3 direction, float tmax) {
     shadow_visible = 0u;
-    traceRayEXT(tlas, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsSkipClosestHitShaderEXT | gl_RayFlagsOpaqueEXT,
+    traceRayEXT(tlas, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsSkipClosestHitShaderEXT | TRACE_OPACITY,
                 0xFF, 0, 0, MISS_SHADOW, origin, 0.0, direction, tmax, PAYLOAD_SHADOW);
     return shadow_visible != 0u;
 }

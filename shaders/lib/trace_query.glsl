@@ -4,11 +4,28 @@
 // lib/environment.glsl.
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 
+// Traversal: with alpha-masked geometry (not opaque), each candidate triangle is confirmed
+// only where it is solid — what the pipeline's any-hit shader does.
+#ifdef FEATURE_ALPHA_MASK
+#define TRACE_OPACITY gl_RayFlagsNoneEXT
+#define TRAVERSE(q)                                                                                          \
+    while (rayQueryProceedEXT(q)) {                                                                          \
+        if (rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT          \
+            && alpha_solid(uint(rayQueryGetIntersectionInstanceCustomIndexEXT(q, false)),                    \
+                           uint(rayQueryGetIntersectionPrimitiveIndexEXT(q, false)),                         \
+                           rayQueryGetIntersectionBarycentricsEXT(q, false)))                                \
+            rayQueryConfirmIntersectionEXT(q);                                                               \
+    }
+#else
+#define TRACE_OPACITY gl_RayFlagsOpaqueEXT
+#define TRAVERSE(q) while (rayQueryProceedEXT(q)) {}
+#endif
+
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
 bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {
     rayQueryEXT q;
-    rayQueryInitializeEXT(q, tlas, gl_RayFlagsOpaqueEXT, 0xFF, origin, 0.0, direction, tmax);
-    while (rayQueryProceedEXT(q)) {}
+    rayQueryInitializeEXT(q, tlas, TRACE_OPACITY, 0xFF, origin, 0.0, direction, tmax);
+    TRAVERSE(q)
     if (rayQueryGetIntersectionTypeEXT(q, true) == gl_RayQueryCommittedIntersectionNoneEXT) {
         hit.hit = 0u;
         hit.env_radiance = environment_radiance(direction);
@@ -25,8 +42,8 @@ bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
 // Whether nothing lies along the ray before tmax (terminates on the first hit).
 bool trace_unoccluded(vec3 origin, vec3 direction, float tmax) {
     rayQueryEXT q;
-    rayQueryInitializeEXT(q, tlas, gl_RayFlagsTerminateOnFirstHitEXT | gl_RayFlagsOpaqueEXT, 0xFF, origin, 0.0,
+    rayQueryInitializeEXT(q, tlas, gl_RayFlagsTerminateOnFirstHitEXT | TRACE_OPACITY, 0xFF, origin, 0.0,
                           direction, tmax);
-    while (rayQueryProceedEXT(q)) {}
+    TRAVERSE(q)
     return rayQueryGetIntersectionTypeEXT(q, true) == gl_RayQueryCommittedIntersectionNoneEXT;
 }

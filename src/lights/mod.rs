@@ -201,22 +201,12 @@ impl LightList {
                 let normal = (normal_matrix * (b - a).cross(c - a)).normalize();
                 let area = 0.5 * (v1 - v0).cross(v2 - v0).length();
                 ids[t] = lights.len() as u32;
-                // An emissive texture scales the emission point by point: power integrates
-                // it over the triangle's footprint (the shaders evaluate it at LOD 0 alike).
+                // An emissive texture (and an alpha mask's holes) scale the emission point by
+                // point: power integrates them over the triangle's footprint, evaluated at
+                // LOD 0 as the shaders do.
                 let material = &scene.materials[mesh.material_ids[t] as usize];
-                let mean = match (&material.emissive_texture, &mesh.uvs) {
-                    (Some(r), Some(uvs)) => mean_over_triangle(
-                        &scene.textures[r.texture as usize],
-                        &r.transform,
-                        tri.map(|i| uvs[i as usize]),
-                    ),
-                    (Some(r), None) => {
-                        // No texture coordinates: every point reads uv (0, 0), as on the device.
-                        let t = &scene.textures[r.texture as usize];
-                        t.eval_level0(r.transform.apply(glam::Vec2::ZERO)).truncate()
-                    }
-                    (None, _) => Vec3::ONE,
-                };
+                let mean =
+                    emission_scale_mean(scene, material, mesh.uvs.as_ref().map(|uvs| tri.map(|i| uvs[i as usize])));
                 powers.push(area as f64 * luminance(emission * mean) as f64 * PI);
                 lights.push(Light::Triangle {
                     v0,
@@ -303,22 +293,55 @@ impl LightList {
     }
 }
 
-/// The mean of a texture (linear RGB, at LOD 0 with its own filter and wrap, through its UV
-/// transform) over a triangle with texture coordinates `uv`: the average of its values at
-/// the centroids of the k² congruent sub-triangles of a regular barycentric grid, k chosen
-/// for at least two points per texel along each side of the footprint (4 ≤ k ≤ 256).
-pub fn mean_over_triangle(
-    texture: &crate::scene::texture::Texture,
-    transform: &crate::scene::texture::UvTransform,
-    uv: [glam::Vec2; 3],
-) -> Vec3 {
-    let [a, b, c] = uv.map(|t| transform.apply(t));
-    let size = glam::Vec2::new(texture.width() as f32, texture.height() as f32);
-    let longest = [(b - a), (c - b), (a - c)].iter().map(|e| (*e * size).length()).fold(0.0f32, f32::max);
-    let k = ((2.0 * longest).ceil() as usize).clamp(4, 256);
+/// The mean over a triangle (texture coordinates `uv`, `None`: the shaders' uv (0, 0)
+/// everywhere) of what multiplies `material`'s emission: its emissive texture, and 0 in the
+/// holes of an alpha mask — both at LOD 0 through their UV transforms, as the shaders read them.
+fn emission_scale_mean(scene: &Scene, material: &crate::materials::Material, uv: Option<[glam::Vec2; 3]>) -> Vec3 {
+    use crate::materials::AlphaMode;
+    let texture = |r: &crate::materials::TextureRef| (&scene.textures[r.texture as usize], r.transform);
+    let emissive = material.emissive_texture.as_ref().map(texture);
+    let mask = match material.alpha_mode {
+        AlphaMode::Mask { cutoff } => Some((material.base_color_texture.as_ref().map(texture), cutoff)),
+        AlphaMode::Opaque => None,
+    };
+    if emissive.is_none() && mask.is_none() {
+        return Vec3::ONE;
+    }
+    let value = |p: glam::Vec2| {
+        if let Some((alpha_texture, cutoff)) = &mask {
+            let a = material.base_alpha * alpha_texture.map_or(1.0, |(t, tr)| t.eval_level0(tr.apply(p)).w);
+            if a < *cutoff {
+                return Vec3::ZERO;
+            }
+        }
+        emissive.map_or(Vec3::ONE, |(t, tr)| t.eval_level0(tr.apply(p)).truncate())
+    };
+    match uv {
+        None => value(glam::Vec2::ZERO),
+        Some(uv) => {
+            let texels = |t: &crate::scene::texture::Texture, tr: &crate::scene::texture::UvTransform| {
+                let size = glam::Vec2::new(t.width() as f32, t.height() as f32);
+                let [a, b, c] = uv.map(|p| tr.apply(p) * size);
+                [(b - a), (c - b), (a - c)].iter().map(|e| e.length()).fold(0.0f32, f32::max)
+            };
+            let extent = emissive
+                .map_or(0.0, |(t, tr)| texels(t, &tr))
+                .max(mask.and_then(|(a, _)| a).map_or(0.0, |(t, tr)| texels(t, &tr)));
+            mean_over_triangle(uv, extent, value)
+        }
+    }
+}
+
+/// The mean of `f` (a function of texture coordinates) over a triangle with texture
+/// coordinates `uv`: the average of its values at the centroids of the k² congruent
+/// sub-triangles of a regular barycentric grid, k chosen for at least two points per texel
+/// along the footprint's longest side, `longest_texels` (4 ≤ k ≤ 256).
+pub fn mean_over_triangle(uv: [glam::Vec2; 3], longest_texels: f32, f: impl Fn(glam::Vec2) -> Vec3) -> Vec3 {
+    let [a, b, c] = uv;
+    let k = ((2.0 * longest_texels).ceil() as usize).clamp(4, 256);
     let at = |u: f64, v: f64| {
         let p = a + (b - a) * u as f32 + (c - a) * v as f32;
-        texture.eval_level0(p).truncate().as_dvec3()
+        f(p).as_dvec3()
     };
     let mut sum = glam::DVec3::ZERO;
     let kf = k as f64;

@@ -34,6 +34,17 @@ pub enum MaterialKind {
     Dielectric,
 }
 
+/// Where a material is solid (glTF alphaMode).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum AlphaMode {
+    Opaque,
+    /// Holes where `base_alpha` × the base-colour texture's alpha is below `cutoff`: rays,
+    /// shadow rays included, pass through them (glTF MASK; BLEND is read as MASK at 0.5).
+    Mask {
+        cutoff: f32,
+    },
+}
+
 #[derive(Debug, Clone, PartialEq)]
 pub struct Material {
     pub name: String,
@@ -66,6 +77,9 @@ pub struct Material {
     pub normal_scale: f32,
     /// Multiplies `emission` (glTF emissiveTexture, OBJ `map_Ke`; sRGB).
     pub emissive_texture: Option<TextureRef>,
+    pub alpha_mode: AlphaMode,
+    /// glTF baseColorFactor's alpha (what `AlphaMode::Mask` compares, with the texture's).
+    pub base_alpha: f32,
 }
 
 impl Material {
@@ -87,6 +101,8 @@ impl Material {
             normal_texture: None,
             normal_scale: 1.0,
             emissive_texture: None,
+            alpha_mode: AlphaMode::Opaque,
+            base_alpha: 1.0,
         }
     }
 
@@ -178,9 +194,12 @@ impl Material {
             base_color_uv_v: base_color_uv[1],
             roughness: self.roughness,
             metal_rough_uv_u: metal_rough_uv[0],
-            _reserved1: 0,
+            alpha_cutoff: match self.alpha_mode {
+                AlphaMode::Opaque => -1.0,
+                AlphaMode::Mask { cutoff } => cutoff,
+            },
             metal_rough_uv_v: metal_rough_uv[1],
-            _reserved2: 0,
+            base_alpha: self.base_alpha,
             normal_uv_u: normal_uv[0],
             _reserved3: 0,
             normal_uv_v: normal_uv[1],

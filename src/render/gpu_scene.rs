@@ -2,6 +2,7 @@
 //! environment texels. Built once per scene; settings changes never rebuild it.
 use crate::gpu_types::{GpuInstance, GpuLight, GpuMaterial};
 use crate::lights::{EnvironmentDistribution, LightList};
+use crate::materials::AlphaMode;
 use crate::scene::texture::{Encoding, Texture, Wrap};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
@@ -179,6 +180,7 @@ impl GpuScene {
                 vertex_count: m.positions.len() as u32,
                 indices: &b.indices,
                 triangle_count: m.indices.len() as u32,
+                opaque: !m.material_ids.iter().any(|&k| scene.materials[k as usize].alpha_mode != AlphaMode::Opaque),
             })
             .collect();
         let blases = build_blases(device, &geometries)?;

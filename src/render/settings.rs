@@ -209,6 +209,9 @@ pub struct ShaderFeatures {
     pub normal_maps: bool,
     /// An emissive texture on an emissive material (NEE evaluates it at its light points).
     pub emissive_textures: bool,
+    /// An alpha-masked material (glTF MASK/BLEND): the any-hit shader and the ray-query
+    /// candidate test.
+    pub alpha_mask: bool,
 }
 
 impl ShaderFeatures {
@@ -228,6 +231,7 @@ impl ShaderFeatures {
             textures: true,
             normal_maps: true,
             emissive_textures: true,
+            alpha_mask: true,
         }
     }
 
@@ -272,11 +276,12 @@ impl ShaderFeatures {
                     && mesh.material_ids.iter().any(|&m| scene.materials[m as usize].normal_texture.is_some())
             }),
             emissive_textures: used_where(&|m| m.is_emissive() && m.emissive_texture.is_some()),
+            alpha_mask: used_where(&|m| m.alpha_mode != crate::materials::AlphaMode::Opaque),
         }
     }
 
     /// (define, enabled) for every feature.
-    pub fn all(&self) -> [(&'static str, bool); 13] {
+    pub fn all(&self) -> [(&'static str, bool); 14] {
         [
             ("FEATURE_MIRROR", self.mirror),
             ("FEATURE_DIELECTRIC", self.dielectric),
@@ -292,6 +297,7 @@ impl ShaderFeatures {
             // Normal maps and emissive textures are read through the texture code.
             ("FEATURE_NORMAL_MAPS", self.textures && self.normal_maps),
             ("FEATURE_EMISSIVE_TEXTURES", self.textures && self.emissive_textures),
+            ("FEATURE_ALPHA_MASK", self.alpha_mask),
         ]
     }
 

@@ -18,7 +18,9 @@ pub struct VariantKey {
 }
 
 /// A compiled variant: a ray-tracing pipeline or a ray-query compute pipeline, launched the
-/// same way over a block of pixels.
+/// same way over a block of pixels. (A few hundred bytes of handles either way, held in an
+/// `Arc` per variant: boxing the larger one would buy nothing.)
+#[allow(clippy::large_enum_variant)]
 pub enum Kernel {
     Pipeline(RayTracingPipeline),
     Query(ComputePipeline),
@@ -120,10 +122,16 @@ pub(crate) fn compile_variant(
     let miss_path = sources.compile("miss_path.rmiss.glsl", Stage::Miss, defines)?;
     let miss_shadow = sources.compile("miss_shadow.rmiss.glsl", Stage::Miss, defines)?;
     let closest_hit = sources.compile("closest_hit.rchit.glsl", Stage::ClosestHit, defines)?;
+    // The any-hit shader exists only in variants of scenes with alpha-masked materials.
+    let any_hit = if defines.iter().any(|(name, _)| name == "FEATURE_ALPHA_MASK") {
+        Some(sources.compile("any_hit.rahit.glsl", Stage::AnyHit, defines)?)
+    } else {
+        None
+    };
     let misses: [&[u32]; 2] = [&miss_path, &miss_shadow];
     Ok(Kernel::Pipeline(RayTracingPipeline::new(
         layout,
-        &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit },
+        &RayTracingShaders { raygen: &raygen, misses: &misses, closest_hit: &closest_hit, any_hit: any_hit.as_deref() },
     )?))
 }
 

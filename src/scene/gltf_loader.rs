@@ -9,7 +9,7 @@ use super::gltf_validate;
 use super::input::{read_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES};
 use super::texture::{Encoding, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES};
 use super::{Camera, DirectionalLight, Instance, Mesh, PointLight, Scene, SceneError, SpotLight};
-use crate::materials::{Material, MaterialKind, DEFAULT_IOR};
+use crate::materials::{AlphaMode, Material, MaterialKind, DEFAULT_IOR};
 use glam::{DMat4, DVec3, Vec2, Vec3, Vec4, Vec4Swizzles};
 use std::collections::HashMap;
 use std::path::Path;
@@ -349,6 +349,17 @@ fn convert_material(
         None => (None, 1.0),
     };
     let warnings = &mut scene.stats.warnings;
+    let alpha_mode = match m.alpha_mode() {
+        gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+        gltf::material::AlphaMode::Mask => AlphaMode::Mask { cutoff: m.alpha_cutoff().unwrap_or(0.5) },
+        gltf::material::AlphaMode::Blend => {
+            warnings.push(format!(
+                "{}: material '{name}': alphaMode BLEND is rendered as MASK with cutoff 0.5 (no partial transparency)",
+                path.display()
+            ));
+            AlphaMode::Mask { cutoff: 0.5 }
+        }
+    };
     if m.occlusion_texture().is_some() {
         warnings.push(format!(
             "{}: material '{name}': occlusionTexture is ignored (a path tracer computes occlusion)",
@@ -374,6 +385,8 @@ fn convert_material(
         normal_texture,
         normal_scale,
         emissive_texture,
+        alpha_mode,
+        base_alpha: pbr.base_color_factor()[3],
         ..Material::lambert("", Vec3::ZERO)
     };
     if transmission >= 1.0 && metallic <= 0.0 {
@@ -385,6 +398,8 @@ fn convert_material(
             normal_texture,
             normal_scale,
             emissive_texture,
+            alpha_mode,
+            base_alpha: pbr.base_color_factor()[3],
             ..Material::dielectric(material.name, ior, Vec3::ONE, base)
         };
     } else if transmission > 0.0 && pbr.roughness_factor() > 0.0 {

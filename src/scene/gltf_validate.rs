@@ -401,6 +401,11 @@ pub fn check_values(root: &json::Root) -> Result<(), String> {
         unit(format!("{label}: metallicFactor"), &[pbr.metallic_factor.0])?;
         unit(format!("{label}: roughnessFactor"), &[pbr.roughness_factor.0])?;
         unit(format!("{label}: emissiveFactor"), &m.emissive_factor.0)?;
+        if let Some(c) = m.alpha_cutoff.map(|c| c.0) {
+            if !(c.is_finite() && c >= 0.0) {
+                return Err(format!("{label}: alphaCutoff must be finite and >= 0, got {c}"));
+            }
+        }
         let strength = m.extensions.as_ref().and_then(|e| e.emissive_strength.as_ref()).map(|s| s.emissive_strength.0);
         if let Some(s) = strength {
             if !(s.is_finite() && s >= 0.0) {

@@ -38,6 +38,9 @@ pub struct BlasGeometry<'a> {
     pub vertex_count: u32,
     pub indices: &'a Buffer,
     pub triangle_count: u32,
+    /// False for geometry with alpha-masked materials: its hits go through the any-hit
+    /// shader (or the ray-query loop's test).
+    pub opaque: bool,
 }
 
 /// One instance in the TLAS.
@@ -97,11 +100,85 @@ fn triangle_geometry(g: &BlasGeometry) -> vk::AccelerationStructureGeometryKHR<'
     vk::AccelerationStructureGeometryKHR::default()
         .geometry_type(vk::GeometryTypeKHR::TRIANGLES)
         .geometry(vk::AccelerationStructureGeometryDataKHR { triangles })
-        .flags(vk::GeometryFlagsKHR::OPAQUE)
+        .flags(if g.opaque { vk::GeometryFlagsKHR::OPAQUE } else { vk::GeometryFlagsKHR::empty() })
 }
 
-/// Builds one BLAS per geometry, all in one submission (fast trace, no compaction).
+/// Builds one BLAS per geometry, all in one submission (fast trace), then compacts them:
+/// each is copied into a structure of its compacted size (queried after the build), and the
+/// build-sized originals are freed.
 pub fn build_blases(device: &Arc<Device>, geometries: &[BlasGeometry]) -> Result<Vec<AccelerationStructure>, VkError> {
+    let built = build_blases_uncompacted(device, geometries)?;
+    compact(device, built)
+}
+
+/// Copies each structure into one of its compacted size (`ALLOW_COMPACTION` builds).
+fn compact(device: &Arc<Device>, built: Vec<AccelerationStructure>) -> Result<Vec<AccelerationStructure>, VkError> {
+    if built.is_empty() {
+        return Ok(built);
+    }
+    let count = built.len() as u32;
+    let info = vk::QueryPoolCreateInfo::default()
+        .query_type(vk::QueryType::ACCELERATION_STRUCTURE_COMPACTED_SIZE_KHR)
+        .query_count(count);
+    // SAFETY: valid create info on a live device; destroyed below on every path.
+    let pool = unsafe { device.raw.create_query_pool(&info, None) }?;
+    let result = (|| {
+        let handles: Vec<vk::AccelerationStructureKHR> = built.iter().map(|a| a.raw).collect();
+        device.submit_and_wait(|rec| {
+            // SAFETY: the pool has `count` queries, reset before they are written; every
+            // structure was built with ALLOW_COMPACTION by a submission that completed.
+            unsafe {
+                rec.device.raw.cmd_reset_query_pool(rec.cmd, pool, 0, count);
+                rec.device.accel.cmd_write_acceleration_structures_properties(
+                    rec.cmd,
+                    &handles,
+                    vk::QueryType::ACCELERATION_STRUCTURE_COMPACTED_SIZE_KHR,
+                    pool,
+                    0,
+                );
+            }
+        })?;
+        let mut sizes = vec![0u64; built.len()];
+        // SAFETY: the queries were written by the submission above, which completed; the
+        // output holds `count` u64 values.
+        unsafe {
+            device.raw.get_query_pool_results(
+                pool,
+                0,
+                &mut sizes,
+                vk::QueryResultFlags::TYPE_64 | vk::QueryResultFlags::WAIT,
+            )
+        }?;
+        let mut compacted = Vec::with_capacity(built.len());
+        for (a, &size) in built.iter().zip(&sizes) {
+            // A driver that reports no size (0) keeps the original.
+            let size = if size == 0 { a.size_bytes() } else { size };
+            compacted.push(create(device, vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL, size, "BLAS (compacted)")?);
+        }
+        device.submit_and_wait(|rec| {
+            for (src, dst) in built.iter().zip(&compacted) {
+                let copy = vk::CopyAccelerationStructureInfoKHR::default()
+                    .src(src.raw)
+                    .dst(dst.raw)
+                    .mode(vk::CopyAccelerationStructureModeKHR::COMPACT);
+                // SAFETY: both structures are alive until the submission completes; `dst` has
+                // at least the compacted size the device reported for `src`.
+                unsafe { rec.device.accel.cmd_copy_acceleration_structure(rec.cmd, &copy) };
+            }
+            rec.barrier_all();
+        })?;
+        Ok(compacted)
+    })();
+    // SAFETY: the submissions using the pool completed.
+    unsafe { device.raw.destroy_query_pool(pool, None) };
+    result
+}
+
+/// The BLASes as built, before compaction (for measuring what compaction saves).
+pub fn build_blases_uncompacted(
+    device: &Arc<Device>,
+    geometries: &[BlasGeometry],
+) -> Result<Vec<AccelerationStructure>, VkError> {
     let geoms: Vec<[vk::AccelerationStructureGeometryKHR; 1]> =
         geometries.iter().map(|g| [triangle_geometry(g)]).collect();
     let mut structures = Vec::new();
@@ -110,7 +187,10 @@ pub fn build_blases(device: &Arc<Device>, geometries: &[BlasGeometry]) -> Result
     for (g, geom) in geometries.iter().zip(&geoms) {
         let info = vk::AccelerationStructureBuildGeometryInfoKHR::default()
             .ty(vk::AccelerationStructureTypeKHR::BOTTOM_LEVEL)
-            .flags(vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE)
+            .flags(
+                vk::BuildAccelerationStructureFlagsKHR::PREFER_FAST_TRACE
+                    | vk::BuildAccelerationStructureFlagsKHR::ALLOW_COMPACTION,
+            )
             .mode(vk::BuildAccelerationStructureModeKHR::BUILD)
             .geometries(geom);
         let mut sizes = vk::AccelerationStructureBuildSizesInfoKHR::default();

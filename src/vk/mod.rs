@@ -17,7 +17,9 @@ mod pipeline;
 mod present;
 mod query;
 
-pub use accel::{build_blases, build_tlas, AccelerationStructure, BlasGeometry, TlasInstance};
+pub use accel::{
+    build_blases, build_blases_uncompacted, build_tlas, AccelerationStructure, BlasGeometry, TlasInstance,
+};
 pub use buffer::Buffer;
 pub use commands::Recorder;
 pub use device::{list_devices, Device, DeviceInfo, DeviceOptions, DeviceSummary, PresentTarget, ValidationLog};

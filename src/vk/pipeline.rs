@@ -313,6 +313,8 @@ pub struct RayTracingShaders<'a> {
     pub raygen: &'a [u32],
     pub misses: &'a [&'a [u32]],
     pub closest_hit: &'a [u32],
+    /// In the hit group with the closest-hit shader, for non-opaque geometry.
+    pub any_hit: Option<&'a [u32]>,
 }
 
 /// A ray-tracing pipeline and its shader binding table.
@@ -362,29 +364,6 @@ impl SbtLayout {
     }
 }
 
-#[cfg(test)]
-mod tests {
-    use super::SbtLayout;
-
-    #[test]
-    fn sbt_layouts_of_known_devices() {
-        // lavapipe: handle 32, handle alignment 16, base 32.
-        let l = SbtLayout::new(32, 16, 32, 2);
-        assert_eq!((l.handle_stride, l.raygen_size, l.miss_size, l.hit_size), (32, 32, 64, 32));
-        // NVIDIA: handle 32, handle alignment 32, base 64.
-        let n = SbtLayout::new(32, 32, 64, 2);
-        assert_eq!((n.handle_stride, n.raygen_size, n.miss_size, n.hit_size), (32, 64, 64, 64));
-        // AMD-like: handle 32, base 64, three misses.
-        let a = SbtLayout::new(32, 32, 64, 3);
-        assert_eq!((a.miss_size, a.total_size()), (128, 256));
-        // Every region starts at a multiple of the base alignment.
-        for s in [l, n, a] {
-            assert_eq!(s.raygen_size % s.base_alignment, 0);
-            assert_eq!((s.raygen_size + s.miss_size) % s.base_alignment, 0);
-        }
-    }
-}
-
 impl RayTracingPipeline {
     /// Builds the pipeline (recursion depth 1: shadow and bounce rays are traced from raygen)
     /// and its SBT, laid out from the device's handle size and alignments.
@@ -393,6 +372,9 @@ impl RayTracingPipeline {
         let mut codes: Vec<(&[u32], vk::ShaderStageFlags)> = vec![(shaders.raygen, vk::ShaderStageFlags::RAYGEN_KHR)];
         codes.extend(shaders.misses.iter().map(|m| (*m, vk::ShaderStageFlags::MISS_KHR)));
         codes.push((shaders.closest_hit, vk::ShaderStageFlags::CLOSEST_HIT_KHR));
+        if let Some(any_hit) = shaders.any_hit {
+            codes.push((any_hit, vk::ShaderStageFlags::ANY_HIT_KHR));
+        }
 
         let modules = ShaderModules::new(device, &codes)?;
         let stages = modules.stage_infos();
@@ -412,7 +394,7 @@ impl RayTracingPipeline {
                 .ty(vk::RayTracingShaderGroupTypeKHR::TRIANGLES_HIT_GROUP)
                 .general_shader(vk::SHADER_UNUSED_KHR)
                 .closest_hit_shader(1 + miss_count)
-                .any_hit_shader(vk::SHADER_UNUSED_KHR)
+                .any_hit_shader(if shaders.any_hit.is_some() { 2 + miss_count } else { vk::SHADER_UNUSED_KHR })
                 .intersection_shader(vk::SHADER_UNUSED_KHR),
         );
         let info = vk::RayTracingPipelineCreateInfoKHR::default()
@@ -499,5 +481,28 @@ impl Drop for RayTracingPipeline {
     fn drop(&mut self) {
         // SAFETY: traces with it were waited for.
         unsafe { self.device.raw.destroy_pipeline(self.raw, None) };
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::SbtLayout;
+
+    #[test]
+    fn sbt_layouts_of_known_devices() {
+        // lavapipe: handle 32, handle alignment 16, base 32.
+        let l = SbtLayout::new(32, 16, 32, 2);
+        assert_eq!((l.handle_stride, l.raygen_size, l.miss_size, l.hit_size), (32, 32, 64, 32));
+        // NVIDIA: handle 32, handle alignment 32, base 64.
+        let n = SbtLayout::new(32, 32, 64, 2);
+        assert_eq!((n.handle_stride, n.raygen_size, n.miss_size, n.hit_size), (32, 64, 64, 64));
+        // AMD-like: handle 32, base 64, three misses.
+        let a = SbtLayout::new(32, 32, 64, 3);
+        assert_eq!((a.miss_size, a.total_size()), (128, 256));
+        // Every region starts at a multiple of the base alignment.
+        for s in [l, n, a] {
+            assert_eq!(s.raygen_size % s.base_alignment, 0);
+            assert_eq!((s.raygen_size + s.miss_size) % s.base_alignment, 0);
+        }
     }
 }

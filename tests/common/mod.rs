@@ -7,6 +7,7 @@ use neelab::render::{RenderSettings, RenderTotals, Renderer};
 use neelab::scene::{ObjWriter, Scene};
 use neelab::shaders::ShaderSources;
 use neelab::vk::{Device, DeviceOptions};
+use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -146,4 +147,80 @@ pub fn glb(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     out.extend(b"BIN\0");
     out.extend(b);
     out
+}
+
+/// Writes an RGBA PNG of `w` × `h` texels (rows top to bottom).
+pub fn write_png(dir: &Path, name: &str, w: u32, h: u32, texels: &[[u8; 4]]) {
+    let img = image::RgbaImage::from_raw(w, h, texels.iter().flatten().copied().collect()).unwrap();
+    img.save(dir.join(name)).unwrap();
+}
+
+/// The quad [−1, 1]² at z = 0 facing +z, its uv (0, 0) at the top-left corner (−1, 1) and
+/// (1, 1) at the bottom-right, as a glTF with `material` (JSON), `textures`, `images` and
+/// `samplers`; `tangent` adds a TANGENT attribute. Seen by the TOML's camera from z = 2 with
+/// vfov 2·atan(½), the quad fills the image exactly: pixel (x, y) of an N² image sees
+/// uv ((x + ½)/N, (y + ½)/N) at its centre. Returns the TOML path.
+pub fn quad_scene(
+    dir: &Path,
+    material: serde_json::Value,
+    extra: serde_json::Value,
+    tangent: Option<[f32; 4]>,
+    toml_extra: &str,
+) -> PathBuf {
+    let positions: [[f32; 3]; 4] = [[-1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, -1.0, 0.0]];
+    let uvs: [[f32; 2]; 4] = [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]];
+    let normals = [[0.0f32, 0.0, 1.0]; 4];
+    let indices: [u16; 6] = [0, 3, 2, 0, 2, 1];
+    let mut bin: Vec<u8> = Vec::new();
+    bin.extend(positions.iter().flatten().flat_map(|f| f.to_le_bytes()));
+    bin.extend(uvs.iter().flatten().flat_map(|f| f.to_le_bytes()));
+    bin.extend(normals.iter().flatten().flat_map(|f| f.to_le_bytes()));
+    let tangent_offset = bin.len();
+    if let Some(t) = tangent {
+        for _ in 0..4 {
+            bin.extend(t.iter().flat_map(|f| f.to_le_bytes()));
+        }
+    }
+    let index_offset = bin.len();
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.join("quad.bin"), &bin).unwrap();
+    let mut attributes = json!({"POSITION": 0, "TEXCOORD_0": 1, "NORMAL": 2});
+    let mut accessors = vec![
+        json!({"bufferView": 0, "componentType": 5126, "count": 4, "type": "VEC3", "min": [-1, -1, 0], "max": [1, 1, 0]}),
+        json!({"bufferView": 1, "componentType": 5126, "count": 4, "type": "VEC2"}),
+        json!({"bufferView": 2, "componentType": 5126, "count": 4, "type": "VEC3"}),
+    ];
+    let mut views = vec![
+        json!({"buffer": 0, "byteOffset": 0, "byteLength": 48}),
+        json!({"buffer": 0, "byteOffset": 48, "byteLength": 32}),
+        json!({"buffer": 0, "byteOffset": 80, "byteLength": 48}),
+    ];
+    if tangent.is_some() {
+        attributes["TANGENT"] = json!(3);
+        accessors.push(json!({"bufferView": 3, "componentType": 5126, "count": 4, "type": "VEC4"}));
+        views.push(json!({"buffer": 0, "byteOffset": tangent_offset, "byteLength": 64}));
+    }
+    let index_accessor = accessors.len();
+    accessors.push(json!({"bufferView": views.len(), "componentType": 5123, "count": 6, "type": "SCALAR"}));
+    views.push(json!({"buffer": 0, "byteOffset": index_offset, "byteLength": 12}));
+    let mut gltf = json!({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+        "extensionsUsed": ["KHR_texture_transform"],
+        "materials": [material],
+        "meshes": [{"primitives": [{"attributes": attributes, "indices": index_accessor, "material": 0}]}],
+        "accessors": accessors, "bufferViews": views,
+        "buffers": [{"byteLength": bin.len(), "uri": "quad.bin"}]
+    });
+    for (k, v) in extra.as_object().unwrap() {
+        gltf[k] = v.clone();
+    }
+    write(dir, "quad.gltf", &gltf.to_string());
+    write(
+        dir,
+        "quad.toml",
+        &format!(
+            "[camera]\nfrom = [0, 0, 2]\nto = [0, 0, 0]\nup = [0, 1, 0]\nvfov = {}\n[[mesh]]\npath = \"quad.gltf\"\n{toml_extra}",
+            2.0 * 0.5f64.atan().to_degrees()
+        ),
+    )
 }

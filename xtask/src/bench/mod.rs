@@ -740,6 +740,44 @@ fn peak_rss() -> Option<u64> {
     Some(line.split_whitespace().nth(1)?.parse::<u64>().ok()? * 1024)
 }
 
+/// Instancing: one glTF mesh (an icosphere of 5120 triangles) placed by `count` nodes on a
+/// grid over a floor, lit by a sky: `count` × 5120 triangles traced through one BLAS.
+fn instanced_scene(dir: &Path, count: usize) -> Result<PathBuf> {
+    let tris = neelab::scene::icosphere([0.0, 0.0, 0.0], 0.4, 4);
+    let mut bin: Vec<u8> = Vec::with_capacity(tris.len() * 36);
+    for t in &tris {
+        for v in t {
+            bin.extend(v.iter().flat_map(|c| (*c as f32).to_le_bytes()));
+        }
+    }
+    std::fs::write(dir.join("instanced.bin"), &bin)?;
+    let side = (count as f64).sqrt().ceil() as usize;
+    let nodes: Vec<Value> = (0..count)
+        .map(|k| {
+            let (i, j) = ((k % side) as f64, (k / side) as f64);
+            json!({"mesh": 0, "translation": [i - side as f64 / 2.0, 0.4, -j]})
+        })
+        .collect();
+    let gltf = json!({
+        "asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": (0..count).collect::<Vec<_>>()}], "nodes": nodes,
+        "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.8, 0.5, 0.3, 1], "metallicFactor": 0.0, "roughnessFactor": 0.5}}],
+        "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "material": 0}]}],
+        "accessors": [{"bufferView": 0, "componentType": 5126, "count": tris.len() * 3, "type": "VEC3",
+                       "min": [-0.4, -0.4, -0.4], "max": [0.4, 0.4, 0.4]}],
+        "bufferViews": [{"buffer": 0, "byteLength": bin.len()}],
+        "buffers": [{"byteLength": bin.len(), "uri": "instanced.bin"}]
+    });
+    std::fs::write(dir.join("instanced.gltf"), gltf.to_string())?;
+    std::fs::write(
+        dir.join("instanced.toml"),
+        format!(
+            "[camera]\nfrom = [0.0, 6.0, 8.0]\nto = [0.0, 0.0, -{}]\nvfov = 60\n[[mesh]]\npath = \"instanced.gltf\"\n[environment]\ncolor = [1, 1, 1]\n",
+            side / 2
+        ),
+    )?;
+    Ok(dir.join("instanced.toml"))
+}
+
 /// A heightfield of about `triangles` triangles (a square grid), optionally with `emissive`
 /// small emissive triangles above it; written as OBJ into `dir`.
 fn scaling_scene(dir: &Path, triangles: usize, emissive: usize) -> Result<PathBuf> {
@@ -830,6 +868,30 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
             "peak_rss_bytes": peak_rss(),
         }));
     }
+    // Instancing: one BLAS, many TLAS instances.
+    let count = if quick { 200 } else { 2_000 };
+    let path = instanced_scene(&dir, count)?;
+    let start = Instant::now();
+    let scene = Scene::load(&path)?;
+    let load = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let r = Renderer::new(device, &scene, base.clone(), ShaderSources::default())?;
+    let setup = start.elapsed().as_secs_f64();
+    let memory = r.scene_memory();
+    drop(r);
+    let ms = ms_per_spp(device, &scene, base.clone())?;
+    let traced: usize = scene.instances.iter().map(|i| scene.meshes[i.mesh].indices.len()).sum();
+    eprintln!("  {traced} instanced triangles ({} meshes, {} instances): load {load:.2} s, upload + BVH {setup:.2} s, {ms:.1} ms/spp", scene.meshes.len(), scene.instances.len());
+    let instanced = json!({
+        "instances": scene.instances.len(),
+        "meshes": scene.meshes.len(),
+        "triangles_traced": traced,
+        "load_seconds": load,
+        "upload_and_build_seconds": setup,
+        "ms_per_spp": ms,
+        "memory": memory,
+        "peak_rss_bytes": peak_rss(),
+    });
     let mut lights = Vec::new();
     let counts: &[usize] = if quick { &[1, 100, 10_000] } else { &[1, 100, 10_000, 100_000] };
     for &n in counts {
@@ -845,7 +907,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
         eprintln!("  {} emissive triangles: {:?}", scene.emissive_triangle_count(), per_sampler);
     }
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(json!({ "triangles": triangles, "emissive": lights }))
+    Ok(json!({ "triangles": triangles, "instanced": instanced, "emissive": lights }))
 }
 
 pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
@@ -971,6 +1033,20 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
                 mb(&t["peak_rss_bytes"]),
             );
         }
+        let i = &s["instanced"];
+        let _ = writeln!(
+            md,
+            "\nInstancing: {} triangles traced through {} instances of {} mesh (one BLAS): load {:.2} s, upload + BVH {:.2} s, {:.2} ms/spp, BLAS {:.1} MB, TLAS {:.1} MB, peak RSS {:.1} MB.",
+            i["triangles_traced"],
+            i["instances"],
+            i["meshes"],
+            i["load_seconds"].as_f64().unwrap_or(0.0),
+            i["upload_and_build_seconds"].as_f64().unwrap_or(0.0),
+            i["ms_per_spp"].as_f64().unwrap_or(0.0),
+            i["memory"]["blas_bytes"].as_f64().unwrap_or(0.0) / 1e6,
+            i["memory"]["tlas_bytes"].as_f64().unwrap_or(0.0) / 1e6,
+            i["peak_rss_bytes"].as_f64().unwrap_or(0.0) / 1e6,
+        );
         let _ = writeln!(
             md,
             "\n| emissive triangles | uniform ms/spp | power ms/spp | light tables |\n|---:|---:|---:|---:|"
