@@ -252,6 +252,7 @@ mod tests {
             "FEATURE_SPOT_LIGHTS",
             "FEATURE_DIRECTIONAL_LIGHTS",
             "FEATURE_TEXTURES",
+            "FEATURE_ALPHA_MASK",
         ] {
             let mut with = minimal.clone();
             with.push((feature.to_string(), "1".to_string()));

@@ -215,3 +215,39 @@ fn a_masked_emitter_emits_only_where_it_is_solid() {
     let e = Scene::load(&dir.path().join("bad.gltf")).unwrap_err().to_string();
     assert!(e.contains("bad.gltf") && e.contains("alphaCutoff"), "{e}");
 }
+
+/// glTF doubleSided: a single-sided quad (the default) is invisible from behind — the camera
+/// sees the sky through it (every ray culls back faces alike, shadow rays included) — while
+/// from the front it is there; a double-sided one is seen from both sides. Exactly, on both
+/// backends. (tests/scenes.rs: under a mirroring transform the front stays the front.)
+#[test]
+fn single_sided_gltf_surfaces_vanish_from_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    for (double_sided, backend) in [(false, Backend::Pipeline), (false, Backend::Query), (true, Backend::Query)] {
+        let material = json!({"doubleSided": double_sided, "emissiveFactor": [0.2, 0.3, 0.4],
+                              "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}});
+        // The quad faces +z, the camera at z = 2 sees its front...
+        let front = quad_scene(dir.path(), material.clone(), json!({}), None, "[environment]\ncolor = [1, 0, 0]\n");
+        let scene = Scene::load(&front).unwrap();
+        assert_eq!(ShaderFeatures::of(&scene).single_sided, !double_sided);
+        let (image, _) = render(&scene, settings(8, 1, 0, backend));
+        assert!(image.pixels.iter().all(|p| *p == [0.2, 0.3, 0.4]), "{backend:?}: the front is seen");
+        // ... and from z = −2 its back: the sky through a single-sided quad, black (no
+        // emission on the back, and a black base colour) through a double-sided one.
+        let back = write(
+            dir.path(),
+            "back.toml",
+            &format!(
+                "[camera]\nfrom = [0, 0, -2]\nto = [0, 0, 0]\nvfov = {}\n[[mesh]]\npath = \"quad.gltf\"\n[environment]\ncolor = [1, 0, 0]\n",
+                2.0 * 0.4f64.atan().to_degrees()
+            ),
+        );
+        let (image, _) = render(&Scene::load(&back).unwrap(), settings(8, 1, 0, backend));
+        let expected = if double_sided { [0.0; 3] } else { [1.0, 0.0, 0.0] };
+        assert!(
+            image.pixels.iter().all(|p| *p == expected),
+            "{backend:?}, double-sided {double_sided}: {:?}",
+            image.pixels[0]
+        );
+    }
+}

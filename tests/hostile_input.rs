@@ -176,6 +176,30 @@ fn corpus(dir: &Path) -> Vec<Case> {
         // Panics in the parsing crates.
         mtl_case("mtl colour of two numbers", "Kd 0.5 0.5", &["line 2: Kd needs 1 or 3 numbers, found 2"]),
         mtl_case("mtl colour without numbers", "Ks", &["line 2: Ks needs 1 or 3 numbers, found 0"]),
+        // Textures and their attributes.
+        gltf_case("TEXCOORD_0 of VEC3", &["TEXCOORD_0 (accessor 0)", "Vec2"], |g| {
+            g["meshes"][0]["primitives"][0]["attributes"]["TEXCOORD_0"] = json!(0);
+        }),
+        gltf_case("texture image that is /dev/zero", &["texture", "not a regular file"], |g| {
+            g["images"] = json!([{"uri": "/dev/zero"}]);
+            g["textures"] = json!([{"source": 0}]);
+            g["materials"][0]["emissiveTexture"] = json!({"index": 0});
+        }),
+        gltf_case("texture image that is not an image", &["t.bin", "not a PNG or JPEG"], |g| {
+            g["images"] = json!([{"uri": "t.bin"}]);
+            g["textures"] = json!([{"source": 0}]);
+            g["materials"][0]["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
+        }),
+        gltf_case("texture index out of range", &["t.gltf"], |g| {
+            g["materials"][0]["emissiveTexture"] = json!({"index": 5});
+        }),
+        gltf_case("alphaCutoff of -1", &["alphaCutoff must be finite and >= 0"], |g| {
+            g["materials"][0]["alphaMode"] = json!("MASK");
+            g["materials"][0]["alphaCutoff"] = json!(-1.0);
+        }),
+        gltf_case("ior below 1", &["ior must be finite and >= 1"], |g| {
+            g["materials"][0]["extensions"] = json!({"KHR_materials_ior": {"ior": 0.5}});
+        }),
         gltf_case("indices of FLOAT", &["indices (accessor 1)", "U8, U16 or U32"], |g| {
             g["accessors"][1]["componentType"] = json!(5126)
         }),

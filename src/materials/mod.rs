@@ -80,6 +80,10 @@ pub struct Material {
     pub alpha_mode: AlphaMode,
     /// glTF baseColorFactor's alpha (what `AlphaMode::Mask` compares, with the texture's).
     pub base_alpha: f32,
+    /// False: back faces are invisible (glTF doubleSided false). OBJ materials, glass and
+    /// transmissive materials (volume boundaries, which KHR_materials_volume says doubleSided
+    /// does not affect) are double-sided.
+    pub double_sided: bool,
 }
 
 impl Material {
@@ -103,6 +107,7 @@ impl Material {
             emissive_texture: None,
             alpha_mode: AlphaMode::Opaque,
             base_alpha: 1.0,
+            double_sided: true,
         }
     }
 

@@ -193,6 +193,7 @@ impl GpuScene {
                 blas: &blases[inst.mesh],
                 transform: row_major_3x4(&inst.transform),
                 custom_index: i as u32,
+                cull_back_faces: scene.meshes[inst.mesh].is_single_sided(&scene.materials),
             })
             .collect();
         let tlas = build_tlas(device, &tlas_instances)?;

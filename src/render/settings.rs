@@ -212,6 +212,8 @@ pub struct ShaderFeatures {
     /// An alpha-masked material (glTF MASK/BLEND): the any-hit shader and the ray-query
     /// candidate test.
     pub alpha_mask: bool,
+    /// A single-sided mesh instance (glTF doubleSided false): rays cull back faces.
+    pub single_sided: bool,
 }
 
 impl ShaderFeatures {
@@ -232,6 +234,7 @@ impl ShaderFeatures {
             normal_maps: true,
             emissive_textures: true,
             alpha_mask: true,
+            single_sided: true,
         }
     }
 
@@ -277,11 +280,12 @@ impl ShaderFeatures {
             }),
             emissive_textures: used_where(&|m| m.is_emissive() && m.emissive_texture.is_some()),
             alpha_mask: used_where(&|m| m.alpha_mode != crate::materials::AlphaMode::Opaque),
+            single_sided: scene.instances.iter().any(|i| scene.meshes[i.mesh].is_single_sided(&scene.materials)),
         }
     }
 
     /// (define, enabled) for every feature.
-    pub fn all(&self) -> [(&'static str, bool); 14] {
+    pub fn all(&self) -> [(&'static str, bool); 15] {
         [
             ("FEATURE_MIRROR", self.mirror),
             ("FEATURE_DIELECTRIC", self.dielectric),
@@ -298,6 +302,7 @@ impl ShaderFeatures {
             ("FEATURE_NORMAL_MAPS", self.textures && self.normal_maps),
             ("FEATURE_EMISSIVE_TEXTURES", self.textures && self.emissive_textures),
             ("FEATURE_ALPHA_MASK", self.alpha_mask),
+            ("FEATURE_SINGLE_SIDED", self.single_sided),
         ]
     }
 

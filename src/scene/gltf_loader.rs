@@ -387,6 +387,7 @@ fn convert_material(
         emissive_texture,
         alpha_mode,
         base_alpha: pbr.base_color_factor()[3],
+        double_sided: m.double_sided() || transmission > 0.0,
         ..Material::lambert("", Vec3::ZERO)
     };
     if transmission >= 1.0 && metallic <= 0.0 {

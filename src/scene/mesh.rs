@@ -69,6 +69,13 @@ impl Mesh {
         self.material_ids = order.iter().map(|&(_, i)| self.material_ids[i]).collect();
     }
 
+    /// Whether every triangle's material is single-sided (glTF doubleSided false): then the
+    /// mesh's back faces are culled. A mesh mixing single- and double-sided materials stays
+    /// two-sided (culling is per TLAS instance; the loader warns).
+    pub fn is_single_sided(&self, materials: &[crate::materials::Material]) -> bool {
+        !self.material_ids.is_empty() && self.material_ids.iter().all(|&m| !materials[m as usize].double_sided)
+    }
+
     /// Removes degenerate triangles; returns how many were removed.
     pub fn drop_degenerate_triangles(&mut self) -> usize {
         let before = self.indices.len();

@@ -229,6 +229,14 @@ impl Scene {
     fn finish(&mut self, path: &Path) -> Result<(), SceneError> {
         for (m, mesh) in self.meshes.iter_mut().enumerate() {
             self.stats.dropped_degenerate_triangles += mesh.drop_degenerate_triangles();
+            let single = mesh.material_ids.iter().filter(|&&k| !self.materials[k as usize].double_sided).count();
+            if single > 0 && single < mesh.material_ids.len() {
+                self.stats.warnings.push(format!(
+                    "{}: mesh {m} '{}' mixes single- and double-sided materials: all of it is rendered double-sided",
+                    path.display(),
+                    mesh.name
+                ));
+            }
             // Normal maps need tangent frames: MikkTSpace where the file gave none.
             let normal_mapped = mesh.material_ids.iter().any(|&k| self.materials[k as usize].normal_texture.is_some());
             if normal_mapped && mesh.tangents.is_none() && !tangents::generate(mesh) {

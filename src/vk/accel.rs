@@ -50,6 +50,11 @@ pub struct TlasInstance<'a> {
     pub transform: [f32; 12],
     /// `gl_InstanceCustomIndexEXT` (24 bits).
     pub custom_index: u32,
+    /// Single-sided: rays with `gl_RayFlagsCullBackFacingTrianglesEXT` pass its back faces
+    /// (the counter-clockwise side in object space is the front, as glTF defines it, under
+    /// mirroring transforms too: Vulkan decides facing in object space). Otherwise culling
+    /// is disabled for it.
+    pub cull_back_faces: bool,
 }
 
 fn create(
@@ -230,7 +235,8 @@ pub fn build_blases_uncompacted(
     Ok(structures)
 }
 
-/// Builds the TLAS over `instances` (all opaque, no face culling: materials are two-sided).
+/// Builds the TLAS over `instances` (two-sided ones never culled, single-sided ones culled by
+/// rays that ask for it).
 pub fn build_tlas(device: &Arc<Device>, instances: &[TlasInstance]) -> Result<AccelerationStructure, VkError> {
     let raw_instances: Vec<vk::AccelerationStructureInstanceKHR> = instances
         .iter()
@@ -239,7 +245,11 @@ pub fn build_tlas(device: &Arc<Device>, instances: &[TlasInstance]) -> Result<Ac
             instance_custom_index_and_mask: vk::Packed24_8::new(i.custom_index, 0xFF),
             instance_shader_binding_table_record_offset_and_flags: vk::Packed24_8::new(
                 0,
-                vk::GeometryInstanceFlagsKHR::TRIANGLE_FACING_CULL_DISABLE.as_raw() as u8,
+                if i.cull_back_faces {
+                    0
+                } else {
+                    vk::GeometryInstanceFlagsKHR::TRIANGLE_FACING_CULL_DISABLE.as_raw() as u8
+                },
             ),
             acceleration_structure_reference: vk::AccelerationStructureReferenceKHR {
                 device_handle: i.blas.device_address(),

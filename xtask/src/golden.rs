@@ -85,6 +85,7 @@ pub fn cases() -> Vec<Case> {
         case("sun-bsdf", "sun/sun.toml", Integrator::Bsdf, false),
         case("mirror-mis", "mirror/mirror.toml", Integrator::Mis, true),
         case("glass-mis", "glass/glass.toml", Integrator::Mis, false),
+        case("textured-mis", "textured/textured.toml", Integrator::Mis, false),
         case("glossy-mis", "glossy/glossy.toml", Integrator::Mis, false),
         Case {
             mis_heuristic: MisHeuristic::Balance,

@@ -182,6 +182,136 @@ fn glass() -> Vec<(String, Content)> {
     ]
 }
 
+/// PNG bytes of an RGBA image `w` × `h` from `texel(x, y)` (rows top to bottom).
+fn png(w: u32, h: u32, texel: impl Fn(u32, u32) -> [u8; 4]) -> Vec<u8> {
+    use image::ImageEncoder as _;
+    let data: Vec<u8> = (0..h).flat_map(|y| (0..w).map(move |x| (x, y))).flat_map(|(x, y)| texel(x, y)).collect();
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new(&mut out)
+        .write_image(&data, w, h, image::ExtendedColorType::Rgba8)
+        .expect("encoding a PNG in memory");
+    out
+}
+
+/// Standard base64 (for a data URI).
+fn base64(bytes: &[u8]) -> String {
+    const A: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for c in bytes.chunks(3) {
+        let n = (c[0] as u32) << 16 | (*c.get(1).unwrap_or(&0) as u32) << 8 | *c.get(2).unwrap_or(&0) as u32;
+        for k in 0..4 {
+            out.push(if k <= c.len() { A[(n >> (18 - 6 * k) & 63) as usize] as char } else { '=' });
+        }
+    }
+    out
+}
+
+/// Textures in the default box's room: a checkered floor (`map_Kd`, tiled 4×), a
+/// normal-mapped back wall (`norm`: bumps), the light an emissive gradient (`map_Ke`: its
+/// power integrated over the texture), and a glTF fence whose base-colour texture's alpha
+/// masks holes (alphaMode MASK, its PNG in a data URI) casting a patterned shadow.
+fn textured() -> Vec<(String, Content)> {
+    // Positions, texture coordinates (OBJ: v up), one quad per object.
+    /// (object, material, corners, OBJ texture coordinates).
+    type Quad<'a> = (&'a str, &'a str, [[f64; 3]; 4], [[f64; 2]; 4]);
+    let quads: [Quad; 6] = [
+        (
+            "floor",
+            "checker",
+            [[-1.0, 0.0, 1.0], [1.0, 0.0, 1.0], [1.0, 0.0, -1.0], [-1.0, 0.0, -1.0]],
+            [[0.0, 0.0], [4.0, 0.0], [4.0, 4.0], [0.0, 4.0]],
+        ),
+        (
+            "back_wall",
+            "bumpy",
+            [[-1.0, 0.0, -1.0], [1.0, 0.0, -1.0], [1.0, 2.0, -1.0], [-1.0, 2.0, -1.0]],
+            [[0.0, 0.0], [2.0, 0.0], [2.0, 2.0], [0.0, 2.0]],
+        ),
+        ("ceiling", "white", [[-1.0, 2.0, -1.0], [1.0, 2.0, -1.0], [1.0, 2.0, 1.0], [-1.0, 2.0, 1.0]], [[0.0; 2]; 4]),
+        ("left_wall", "red", [[-1.0, 0.0, 1.0], [-1.0, 0.0, -1.0], [-1.0, 2.0, -1.0], [-1.0, 2.0, 1.0]], [[0.0; 2]; 4]),
+        ("right_wall", "green", [[1.0, 0.0, -1.0], [1.0, 0.0, 1.0], [1.0, 2.0, 1.0], [1.0, 2.0, -1.0]], [[0.0; 2]; 4]),
+        // Wound to face down (−y), u along +x.
+        (
+            "light",
+            "glow",
+            [[-0.35, 1.98, -0.2], [0.35, 1.98, -0.2], [0.35, 1.98, 0.2], [-0.35, 1.98, 0.2]],
+            [[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]],
+        ),
+    ];
+    let mut obj = format!("{HEADER}mtllib textured.mtl\n");
+    for (k, (name, material, p, t)) in quads.iter().enumerate() {
+        let _ = writeln!(obj, "o {name}\nusemtl {material}");
+        for (v, uv) in p.iter().zip(t) {
+            let _ = writeln!(obj, "v {} {} {}\nvt {} {}", v[0], v[1], v[2], uv[0], uv[1]);
+        }
+        let b = 4 * k + 1;
+        let _ = writeln!(obj, "f {b}/{b} {}/{} {}/{} {}/{}", b + 1, b + 1, b + 2, b + 2, b + 3, b + 3);
+    }
+    let mtl = format!(
+        "{HEADER}newmtl checker\nKd 1 1 1\nmap_Kd checker.png\nnewmtl bumpy\nKd 0.75 0.75 0.75\nnorm bumps.png\n\
+         newmtl white\nKd 0.73 0.73 0.73\nnewmtl red\nKd 0.63 0.065 0.05\nnewmtl green\nKd 0.14 0.45 0.091\n\
+         newmtl glow\nKd 0 0 0\nKe 16 16 16\nmap_Ke glow.png\n"
+    );
+    // 64² checker of 8-texel cells (cream and slate).
+    let checker = png(64, 64, |x, y| if (x / 8 + y / 8) % 2 == 0 { [232, 220, 196, 255] } else { [58, 68, 92, 255] });
+    // Bumps: the height h = sin(2πx/32)·sin(2πy/32), its normal (−∂h/∂x, ∂h/∂y, 1)·k in the
+    // map's frame (+Y up the image, so y down the image flips the sign).
+    let bumps = png(64, 64, |x, y| {
+        let w = std::f64::consts::TAU / 32.0;
+        let (fx, fy) = (x as f64 + 0.5, y as f64 + 0.5);
+        let dx = w * (w * fx).cos() * (w * fy).sin();
+        let dy = w * (w * fx).sin() * (w * fy).cos();
+        let k = 1.5;
+        let n = [-dx * k, dy * k, 1.0];
+        let l = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
+        let e = |c: f64| ((c / l * 0.5 + 0.5) * 255.0).round() as u8;
+        [e(n[0]), e(n[1]), e(n[2]), 255]
+    });
+    // The light: warm on one side, cool on the other, dark in the middle third.
+    let glow = png(16, 8, |x, _| match x {
+        0..=5 => [255, 190, 120, 255],
+        6..=9 => [40, 40, 40, 255],
+        _ => [150, 190, 255, 255],
+    });
+    // The fence: a 0.8 × 1.0 quad facing +z, holes where a grid of discs is (alpha 0).
+    let fence_png = png(32, 32, |x, y| {
+        let (cx, cy) = ((x % 8) as f64 - 3.5, (y % 8) as f64 - 3.5);
+        [90, 150, 80, if cx * cx + cy * cy < 7.0 { 0 } else { 255 }]
+    });
+    let positions: [f32; 12] = [-0.75, 0.01, -0.25, 0.05, 0.01, -0.25, 0.05, 1.01, -0.25, -0.75, 1.01, -0.25];
+    let uvs: [f32; 8] = [0.0, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 0.0];
+    let indices: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = positions.iter().flat_map(|f| f.to_le_bytes()).collect();
+    bin.extend(uvs.iter().flat_map(|f| f.to_le_bytes()));
+    bin.extend(indices.iter().flat_map(|i| i.to_le_bytes()));
+    let fence = format!(
+        r#"{{"asset":{{"version":"2.0","generator":"cargo xtask gen-assets (xtask/src/scenes.rs)"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+"materials":[{{"name":"fence","doubleSided":true,"alphaMode":"MASK","alphaCutoff":0.5,"pbrMetallicRoughness":{{"baseColorFactor":[1,1,1,1],"metallicFactor":0,"roughnessFactor":0.7,"baseColorTexture":{{"index":0}}}}}}],
+"textures":[{{"source":0,"sampler":0}}],"samplers":[{{"magFilter":9728,"minFilter":9986}}],
+"images":[{{"uri":"data:image/png;base64,{}"}}],
+"meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"indices":2,"material":0}}]}}],
+"accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-0.75,0.01,-0.25],"max":[0.05,1.01,-0.25]}},
+{{"bufferView":1,"componentType":5126,"count":4,"type":"VEC2"}},{{"bufferView":2,"componentType":5123,"count":6,"type":"SCALAR"}}],
+"bufferViews":[{{"buffer":0,"byteLength":48}},{{"buffer":0,"byteOffset":48,"byteLength":32}},{{"buffer":0,"byteOffset":80,"byteLength":12}}],
+"buffers":[{{"byteLength":92,"uri":"data:application/octet-stream;base64,{}"}}]}}
+"#,
+        base64(&fence_png),
+        base64(&bin)
+    );
+    vec![
+        text("scenes/textured/textured.obj", obj),
+        text("scenes/textured/textured.mtl", mtl),
+        ("scenes/textured/checker.png".into(), Content::Bytes(checker)),
+        ("scenes/textured/bumps.png".into(), Content::Bytes(bumps)),
+        ("scenes/textured/glow.png".into(), Content::Bytes(glow)),
+        text("scenes/textured/fence.gltf", fence),
+        text(
+            "scenes/textured/textured.toml",
+            toml(([0.0, 1.0, 3.9], [0.0, 1.0, 0.0], 38.0), &["textured.obj", "fence.gltf"], ""),
+        ),
+    ]
+}
+
 /// glTF metal/rough spheres (GGX) in the default box: glossy reflections of the light.
 fn glossy() -> Vec<(String, Content)> {
     let spheres: [(P3, f64, [f32; 3], f32, f32); 3] = [
@@ -480,6 +610,7 @@ pub fn golden_scenes() -> Result<Vec<(String, Content)>> {
     all.extend(sun()?);
     all.extend(mirror());
     all.extend(glass());
+    all.extend(textured());
     all.extend(glossy());
     all.extend(many_lights());
     all.extend(grazing());

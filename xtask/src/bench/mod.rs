@@ -107,6 +107,7 @@ pub const SCENES: &[&str] = &[
     "glossy",
     "mirror",
     "glass",
+    "textured",
     "sun",
     "grazing",
     "many_lights_1k",
