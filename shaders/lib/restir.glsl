@@ -223,10 +223,15 @@ void restir_initial(uvec2 pixel) {
     uint rays = 1u;
     PathPayload hit;
     trace_closest(frame.camera_origin, direction, RAY_TMAX, hit);
-    GpuMaterial material = materials[hit.hit != 0u ? hit.material : 0u];
-    // The integrator's shading of this hit: textures at its ray-cone LOD, normal map.
-    if (hit.hit != 0u) material = surface_material(hit, direction, camera_cone_spread() * distance(frame.camera_origin, hit.position));
-    if (hit.hit != 0u && frame.max_bounces > 0u && frame.light_count > 0u && !material_is_delta(material)) {
+    // The integrator's shading of this hit: textures at its ray-cone LOD, normal map (read
+    // only for a hit: a scene of sky alone has no material at all).
+    GpuMaterial material;
+    bool shaded = false;
+    if (hit.hit != 0u) {
+        material = surface_material(hit, direction, camera_cone_spread() * distance(frame.camera_origin, hit.position));
+        shaded = !material_is_delta(material);
+    }
+    if (shaded && frame.max_bounces > 0u && frame.light_count > 0u) {
         vec3 wo = -direction;
         vec3 ng, ns;
         oriented_normals(hit, wo, ng, ns);
