@@ -3,7 +3,7 @@
 // the CPU twin does (Rng(i, 0, seed): u = next_2d, u3 = next) and runs one routine of the
 // shader library, chosen by a TWIN_* define, writing 8 floats to accumulation[2i .. 2i+1].
 // `pass.first_sample` carries the routine's parameter (for TWIN_BSDF a material index, bit 31
-// set to see the material from its back side).
+// set to see the material from its back side; for TWIN_TEXTURE a texture index).
 // tests/shader_twins.rs compares the results with src/sampling, src/materials, src/lights.
 #include "common.glsl"
 #include "lib/rng.glsl"
@@ -86,6 +86,12 @@ void main() {
 #else
     a = vec4(dir, 0.0, 0.0);
 #endif
+#elif defined(TWIN_TEXTURE)
+    // Texture `pass.first_sample` at LOD 0 with its own sampler, at uv in [−1, 2)² (every
+    // wrap): the device twin of Texture::eval_level0, which light power integrates with.
+    vec2 uv = 3.0 * u - 1.0;
+    a = textureLod(textures[nonuniformEXT(pass.first_sample)], uv, 0.0);
+    b = vec4(uv, 0.0, 0.0);
 #elif defined(TWIN_MIS)
     // Weights of the two strategies for a light-sampled direction: must sum to 1.
     float p_light = 0.1 + 10.0 * u.x, p_bsdf = 0.1 + 10.0 * u.y;

@@ -64,3 +64,18 @@ fn a_planted_mis_pdf_bug_fails_the_block_test() {
     let right = render_with_variance(&scene, settings(Integrator::Mis, 128, 2));
     assert!(block_z_test(&right.estimate(), &reference.estimate(), BLOCK, ALPHA).passed());
 }
+
+/// The `textured` suite scene (checker floor, normal-mapped wall, emissive-textured light,
+/// alpha-masked fence): every texture path (NEE evaluating the light's texture at its points,
+/// shadow rays through the fence's holes, shading with mapped normals) agrees between pure
+/// BSDF sampling, which needs none of NEE's machinery, and `mis`, per block.
+#[test]
+fn textured_scene_bsdf_and_mis_agree() {
+    let scene = suite_scene("textured");
+    let f = ShaderFeatures::of(&scene);
+    assert!(f.textures && f.normal_maps && f.emissive_textures && f.alpha_mask);
+    let reference = render_with_variance(&scene, settings(Integrator::Mis, 128, 1));
+    let bsdf = render_with_variance(&scene, settings(Integrator::Bsdf, 512, 2));
+    let t = block_z_test(&bsdf.estimate(), &reference.estimate(), BLOCK, ALPHA);
+    assert!(t.passed(), "bsdf vs mis on the textured scene: max |z| {:.2} ≥ {:.2}", t.max_abs_z(), t.threshold);
+}

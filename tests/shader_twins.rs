@@ -58,14 +58,25 @@ fn twin_scene(dir: &Path) -> Scene {
     );
     let quad = r#"{"asset":{"version":"2.0"},"scene":0,"scenes":[{"nodes":[0,1]}],
       "nodes":[{"mesh":0,"translation":[0,-3,0]},{"mesh":1,"translation":[0,-5,0]}],
-      "materials":[{"pbrMetallicRoughness":{"baseColorFactor":[0.9,0.6,0.3,1],"metallicFactor":0.3,"roughnessFactor":0.6}},
-        {"pbrMetallicRoughness":{"baseColorFactor":[0.8,0.9,0.5,1],"metallicFactor":0.2,"roughnessFactor":0.4},
+      "materials":[{"pbrMetallicRoughness":{"baseColorFactor":[0.9,0.6,0.3,1],"metallicFactor":0.3,"roughnessFactor":0.6,
+          "baseColorTexture":{"index":0}}},
+        {"pbrMetallicRoughness":{"baseColorFactor":[0.8,0.9,0.5,1],"metallicFactor":0.2,"roughnessFactor":0.4,
+          "metallicRoughnessTexture":{"index":1}},
          "extensions":{"KHR_materials_transmission":{"transmissionFactor":0.6},"KHR_materials_ior":{"ior":1.4}}}],
+      "textures":[{"source":0},{"source":1,"sampler":0}],"images":[{"uri":"srgb.png"},{"uri":"data.png"}],
+      "samplers":[{"magFilter":9728,"minFilter":9728,"wrapS":33648,"wrapT":33071}],
       "extensionsUsed":["KHR_materials_transmission","KHR_materials_ior"],
       "meshes":[{"primitives":[{"attributes":{"POSITION":0},"material":0}]},{"primitives":[{"attributes":{"POSITION":0},"material":1}]}],
       "accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,0,1]}],
       "bufferViews":[{"buffer":0,"byteLength":36}],
       "buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAAAAAAIA/"}]}"#;
+    // A 5 × 3 sRGB texture (bilinear, repeat) and a 3 × 4 linear one (nearest; mirrored
+    // repeat in u, clamp in v): the texture twin's inputs.
+    let texels = |w: u32, h: u32, seed: u32| -> Vec<u8> {
+        (0..w * h * 4).map(|k| (neelab::sampling::rng::pcg_hash(k ^ seed) >> 24) as u8).collect()
+    };
+    image::RgbaImage::from_raw(5, 3, texels(5, 3, 7)).unwrap().save(dir.join("srgb.png")).unwrap();
+    image::RgbaImage::from_raw(3, 4, texels(3, 4, 9)).unwrap().save(dir.join("data.png")).unwrap();
     write(dir, "metal.gltf", quad);
     exr::prelude::write_rgb_file(dir.join("env.exr"), 16, 8, |i, j| {
         let v = if (i, j) == (5, 2) {
@@ -243,6 +254,31 @@ fn bsdf_sampling_matches_its_cpu_twin() {
             assert!(compared > COUNT as usize * 9 / 10, "{what}");
             let transmissive = f.scene.materials[k].is_delta() || f.scene.materials[k].transmission > 0.0;
             assert_eq!(transmitted > 0, transmissive, "{what}: {transmitted} transmitted");
+        }
+    }
+}
+
+/// textureLod(…, 0) on the device against Texture::eval_level0 (what light power is
+/// integrated with), for a bilinear sRGB texture (uploaded as linear half floats) and a
+/// nearest linear one, over every wrap mode: within the device's filtering precision — 2^-8
+/// of the texels' range for bilinear weights (8 fractional bits on lavapipe and most GPUs),
+/// plus half-float rounding.
+#[test]
+fn texture_lookups_match_their_cpu_twin() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    assert_eq!(f.scene.textures.len(), 2);
+    for (k, texture) in f.scene.textures.clone().iter().enumerate() {
+        let out = f.renderer.run_shader_twin("TEXTURE", k as u32, COUNT).unwrap();
+        for (i, o) in out.iter().enumerate() {
+            let (u, _) = inputs(i as u32);
+            let uv = glam::Vec2::new(3.0 * u[0] - 1.0, 3.0 * u[1] - 1.0);
+            assert!((glam::Vec2::new(o[4], o[5]) - uv).length() < 1e-6);
+            let cpu = texture.eval_level0(uv);
+            let tolerance = if texture.sampler.nearest { 1e-3 } else { 1.0 / 256.0 + 1e-3 };
+            for c in 0..4 {
+                assert!((o[c] - cpu[c]).abs() <= tolerance, "texture {k}, sample {i} at {uv}: {o:?} vs {cpu}");
+            }
         }
     }
 }
