@@ -68,6 +68,20 @@ vec3 material_albedo(GpuMaterial m) {
     return m.base_color;
 }
 
+// The ray flags every trace uses, both backends: alpha-masked geometry is not opaque (its
+// candidate hits are tested: any-hit shader or ray-query loop), and single-sided instances
+// (glTF doubleSided false) are culled from behind by every ray, shadow rays too.
+#ifdef FEATURE_ALPHA_MASK
+#define TRACE_OPACITY_MASK gl_RayFlagsNoneEXT
+#else
+#define TRACE_OPACITY_MASK gl_RayFlagsOpaqueEXT
+#endif
+#ifdef FEATURE_SINGLE_SIDED
+#define TRACE_OPACITY (TRACE_OPACITY_MASK | gl_RayFlagsCullBackFacingTrianglesEXT)
+#else
+#define TRACE_OPACITY TRACE_OPACITY_MASK
+#endif
+
 // Miss shader indices (order of `misses` in the pipeline).
 #define MISS_PATH 0
 #define MISS_SHADOW 1

@@ -57,6 +57,15 @@ fn the_camera_sees_through_the_holes() {
     }
 }
 
+/// floor.obj: a grey Lambert floor [−3, 3]² at y = 0 facing up.
+fn write_floor(dir: &Path) {
+    let mut floor = ObjWriter::default();
+    floor.object("floor", "grey");
+    floor.quad([[-3.0, 0.0, -3.0], [3.0, 0.0, -3.0], [3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], [0.0, 1.0, 0.0]);
+    write(dir, "floor.obj", &floor.finish("", "floor.mtl"));
+    write(dir, "floor.mtl", "newmtl grey\nKd 0.7 0.7 0.7\n");
+}
+
 /// A glTF mesh of quads in the plane y = `y` facing +y, each (x0, z0, size), with uvs over
 /// [−1, 1]² (u along +x, v along +z) and `material`.
 fn cells_gltf(
@@ -108,11 +117,7 @@ fn cells_gltf(
 fn shadow_rays_pass_the_holes_as_real_holes() {
     let dir = tempfile::tempdir().unwrap();
     write_png(dir.path(), "a.png", 4, 4, &alpha_checker());
-    let mut floor = ObjWriter::default();
-    floor.object("floor", "grey");
-    floor.quad([[-3.0, 0.0, -3.0], [3.0, 0.0, -3.0], [3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], [0.0, 1.0, 0.0]);
-    write(dir.path(), "floor.obj", &floor.finish("", "floor.mtl"));
-    write(dir.path(), "floor.mtl", "newmtl grey\nKd 0.7 0.7 0.7\n");
+    write_floor(dir.path());
     let base = json!({"pbrMetallicRoughness": {"baseColorFactor": [0.9, 0.8, 0.3, 1], "metallicFactor": 0}});
     let mut masked = base.clone();
     masked["pbrMetallicRoughness"]["baseColorTexture"] = json!({"index": 0});
@@ -164,11 +169,7 @@ fn shadow_rays_pass_the_holes_as_real_holes() {
 fn a_masked_emitter_emits_only_where_it_is_solid() {
     let dir = tempfile::tempdir().unwrap();
     write_png(dir.path(), "a.png", 4, 4, &alpha_checker());
-    let mut floor = ObjWriter::default();
-    floor.object("floor", "grey");
-    floor.quad([[-3.0, 0.0, -3.0], [3.0, 0.0, -3.0], [3.0, 0.0, 3.0], [-3.0, 0.0, 3.0]], [0.0, 1.0, 0.0]);
-    write(dir.path(), "floor.obj", &floor.finish("", "floor.mtl"));
-    write(dir.path(), "floor.mtl", "newmtl grey\nKd 0.7 0.7 0.7\n");
+    write_floor(dir.path());
     let extra = json!({"textures": [{"source": 0, "sampler": 0}], "images": [{"uri": "a.png"}],
                        "samplers": [{"magFilter": 9728, "minFilter": 9728}],
                        "extensionsUsed": ["KHR_materials_emissive_strength"]});

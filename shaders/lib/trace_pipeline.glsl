@@ -5,18 +5,7 @@ layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 
-// Alpha-masked geometry is not opaque: its hits go through the any-hit shader. Single-sided
-// instances (glTF doubleSided false) are culled from behind by every ray, shadow rays too.
-#ifdef FEATURE_ALPHA_MASK
-#define TRACE_OPACITY_ gl_RayFlagsNoneEXT
-#else
-#define TRACE_OPACITY_ gl_RayFlagsOpaqueEXT
-#endif
-#ifdef FEATURE_SINGLE_SIDED
-#define TRACE_OPACITY (TRACE_OPACITY_ | gl_RayFlagsCullBackFacingTrianglesEXT)
-#else
-#define TRACE_OPACITY TRACE_OPACITY_
-#endif
+// (Ray flags: TRACE_OPACITY in common.glsl; alpha-masked hits go through the any-hit shader.)
 
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
 bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {

@@ -7,7 +7,6 @@ layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 // Traversal: with alpha-masked geometry (not opaque), each candidate triangle is confirmed
 // only where it is solid — what the pipeline's any-hit shader does.
 #ifdef FEATURE_ALPHA_MASK
-#define TRACE_OPACITY_ gl_RayFlagsNoneEXT
 #define TRAVERSE(q)                                                                                          \
     while (rayQueryProceedEXT(q)) {                                                                          \
         if (rayQueryGetIntersectionTypeEXT(q, false) == gl_RayQueryCandidateIntersectionTriangleEXT          \
@@ -17,14 +16,7 @@ layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
             rayQueryConfirmIntersectionEXT(q);                                                               \
     }
 #else
-#define TRACE_OPACITY_ gl_RayFlagsOpaqueEXT
 #define TRAVERSE(q) while (rayQueryProceedEXT(q)) {}
-#endif
-// Single-sided instances (glTF doubleSided false) are culled from behind by every ray.
-#ifdef FEATURE_SINGLE_SIDED
-#define TRACE_OPACITY (TRACE_OPACITY_ | gl_RayFlagsCullBackFacingTrianglesEXT)
-#else
-#define TRACE_OPACITY TRACE_OPACITY_
 #endif
 
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).

@@ -302,42 +302,17 @@ fn convert_material(
 ) -> Result<Material, SceneError> {
     let pbr = m.pbr_metallic_roughness();
     let name = m.name().map_or_else(|| format!("material#{}", m.index().unwrap_or(0)), str::to_string);
-    let base_color_texture = match pbr.base_color_texture() {
-        Some(i) => textures.get(
-            scene,
-            i.texture(),
-            i.tex_coord(),
-            transform_of(i.texture_transform()),
-            Encoding::Srgb,
-            &name,
-            "baseColorTexture",
-        )?,
-        None => None,
+    // A textureInfo slot (base colour, metallic-roughness, emissive) as a TextureRef.
+    let mut slot = |info: Option<gltf::texture::Info>, encoding: Encoding, what: &str, scene: &mut Scene| match info {
+        Some(i) => {
+            textures.get(scene, i.texture(), i.tex_coord(), transform_of(i.texture_transform()), encoding, &name, what)
+        }
+        None => Ok(None),
     };
-    let metal_rough_texture = match pbr.metallic_roughness_texture() {
-        Some(i) => textures.get(
-            scene,
-            i.texture(),
-            i.tex_coord(),
-            transform_of(i.texture_transform()),
-            Encoding::Linear,
-            &name,
-            "metallicRoughnessTexture",
-        )?,
-        None => None,
-    };
-    let emissive_texture = match m.emissive_texture() {
-        Some(i) => textures.get(
-            scene,
-            i.texture(),
-            i.tex_coord(),
-            transform_of(i.texture_transform()),
-            Encoding::Srgb,
-            &name,
-            "emissiveTexture",
-        )?,
-        None => None,
-    };
+    let base_color_texture = slot(pbr.base_color_texture(), Encoding::Srgb, "baseColorTexture", scene)?;
+    let metal_rough_texture =
+        slot(pbr.metallic_roughness_texture(), Encoding::Linear, "metallicRoughnessTexture", scene)?;
+    let emissive_texture = slot(m.emissive_texture(), Encoding::Srgb, "emissiveTexture", scene)?;
     let (normal_texture, normal_scale) = match m.normal_texture() {
         Some(n) => {
             let transform =

@@ -839,6 +839,25 @@ fn scaling_scene(dir: &Path, triangles: usize, emissive: usize) -> Result<PathBu
     Ok(dir.join("s.toml"))
 }
 
+/// Loads the scene at `path` and measures it: (scene, load seconds, upload + BVH seconds,
+/// device memory, ms per spp).
+fn measure_scene(
+    device: &Arc<Device>,
+    path: &Path,
+    base: &RenderSettings,
+) -> Result<(Scene, f64, f64, neelab::render::SceneMemory, f64)> {
+    let start = Instant::now();
+    let scene = Scene::load(path)?;
+    let load = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let r = Renderer::new(device, &scene, base.clone(), ShaderSources::default())?;
+    let setup = start.elapsed().as_secs_f64();
+    let memory = r.scene_memory();
+    drop(r);
+    let ms = ms_per_spp(device, &scene, base.clone())?;
+    Ok((scene, load, setup, memory, ms))
+}
+
 fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
     let dir = std::env::temp_dir().join(format!("neelab-bench-scaling-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
@@ -846,16 +865,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
     let mut triangles = Vec::new();
     let counts: &[usize] = if quick { &[1_000, 10_000, 100_000] } else { &[1_000, 10_000, 100_000, 1_000_000] };
     for &n in counts {
-        let path = scaling_scene(&dir, n, 0)?;
-        let start = Instant::now();
-        let scene = Scene::load(&path)?;
-        let load = start.elapsed().as_secs_f64();
-        let start = Instant::now();
-        let r = Renderer::new(device, &scene, base.clone(), ShaderSources::default())?;
-        let setup = start.elapsed().as_secs_f64();
-        let memory = r.scene_memory();
-        drop(r);
-        let ms = ms_per_spp(device, &scene, base.clone())?;
+        let (scene, load, setup, memory, ms) = measure_scene(device, &scaling_scene(&dir, n, 0)?, &base)?;
         eprintln!(
             "  {} triangles: load {load:.2} s, upload + BVH {setup:.2} s, {ms:.1} ms/spp",
             scene.triangle_count()
@@ -871,16 +881,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
     }
     // Instancing: one BLAS, many TLAS instances.
     let count = if quick { 200 } else { 2_000 };
-    let path = instanced_scene(&dir, count)?;
-    let start = Instant::now();
-    let scene = Scene::load(&path)?;
-    let load = start.elapsed().as_secs_f64();
-    let start = Instant::now();
-    let r = Renderer::new(device, &scene, base.clone(), ShaderSources::default())?;
-    let setup = start.elapsed().as_secs_f64();
-    let memory = r.scene_memory();
-    drop(r);
-    let ms = ms_per_spp(device, &scene, base.clone())?;
+    let (scene, load, setup, memory, ms) = measure_scene(device, &instanced_scene(&dir, count)?, &base)?;
     let traced: usize = scene.instances.iter().map(|i| scene.meshes[i.mesh].indices.len()).sum();
     eprintln!("  {traced} instanced triangles ({} meshes, {} instances): load {load:.2} s, upload + BVH {setup:.2} s, {ms:.1} ms/spp", scene.meshes.len(), scene.instances.len());
     let instanced = json!({
