@@ -4,7 +4,7 @@
 #include "common.glsl"
 #include "lib/hit.glsl"
 
-layout(location = PAYLOAD_PATH) rayPayloadInEXT PathPayload payload;
+layout(location = PAYLOAD_PATH) rayPayloadInEXT GpuPathPayload payload;
 hitAttributeEXT vec2 hit_barycentrics;
 
 void main() {

@@ -89,23 +89,8 @@ vec3 material_albedo(GpuMaterial m) {
 #define PAYLOAD_PATH 0
 #define PAYLOAD_SHADOW 1
 
-// What the closest-hit and miss shaders report to raygen, which runs the integrator.
-struct PathPayload {
-    vec3 position;       // world-space hit point (interpolated from the vertices)
-    uint hit;            // 0: the ray escaped
-    vec3 geo_normal;     // unit geometric normal on the front (counter-clockwise) side
-    uint material;
-    vec3 shading_normal; // unit interpolated vertex normal (= geo_normal without normals)
-    uint primitive;
-    vec3 env_radiance;   // for escaped rays: environment radiance along the ray
-    uint instance;
-    vec3 position_error; // bound on |position − the true point on the triangle|, per axis
-    uint light;          // index in the light list of the hit triangle, or NO_LIGHT
-    vec2 uv;             // interpolated TEXCOORD_0 (0 without)
-    float uv_area_ratio; // the triangle's uv area over its world area (0 without uvs)
-    vec3 tangent;        // world tangent (along +u) and bitangent of the normal map's frame
-    vec3 bitangent;      // (0 without tangents)
-};
+// What the closest-hit and miss shaders report to raygen, which runs the integrator:
+// GpuPathPayload (src/gpu_types.rs, shared because ReSTIR stores one per pixel).
 
 const float PI = 3.14159265358979323846;
 const float INV_PI = 0.31830988618379067154;

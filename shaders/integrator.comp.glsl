@@ -24,10 +24,12 @@ void main() {
     // The dispatch rounds up to whole 8×8 groups: skip the pixels past the launch.
     if (any(greaterThanEqual(gl_GlobalInvocationID.xy, uvec2(pass.launch_size)))) return;
 #ifdef RESTIR
-    if (pass.restir_phase != RESTIR_PHASE_SHADE) {
-        restir_run_phase(gl_GlobalInvocationID.xy + pass.pixel_offset);
+    // Launch 1 of a sample: the reservoirs; launch 2: spatial reuse, then the integrator.
+    if (pass.restir_phase == RESTIR_PHASE_INITIAL) {
+        restir_initial_phase(gl_GlobalInvocationID.xy + pass.pixel_offset);
         return;
     }
+    if (pass.restir_phase == RESTIR_PHASE_SPATIAL) restir_spatial(gl_GlobalInvocationID.xy + pass.pixel_offset);
 #endif
     integrate_pixel(gl_GlobalInvocationID.xy + pass.pixel_offset);
 }

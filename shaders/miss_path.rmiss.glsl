@@ -3,7 +3,7 @@
 #include "common.glsl"
 #include "lib/environment.glsl"
 
-layout(location = PAYLOAD_PATH) rayPayloadInEXT PathPayload payload;
+layout(location = PAYLOAD_PATH) rayPayloadInEXT GpuPathPayload payload;
 
 void main() {
     payload.hit = 0u;

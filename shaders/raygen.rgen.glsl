@@ -17,10 +17,12 @@
 
 void main() {
 #ifdef RESTIR
-    if (pass.restir_phase != RESTIR_PHASE_SHADE) {
-        restir_run_phase(gl_LaunchIDEXT.xy + pass.pixel_offset);
+    // Launch 1 of a sample: the reservoirs; launch 2: spatial reuse, then the integrator.
+    if (pass.restir_phase == RESTIR_PHASE_INITIAL) {
+        restir_initial_phase(gl_LaunchIDEXT.xy + pass.pixel_offset);
         return;
     }
+    if (pass.restir_phase == RESTIR_PHASE_SPATIAL) restir_spatial(gl_LaunchIDEXT.xy + pass.pixel_offset);
 #endif
     integrate_pixel(gl_LaunchIDEXT.xy + pass.pixel_offset);
 }

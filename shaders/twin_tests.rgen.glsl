@@ -14,7 +14,7 @@
 #include "lib/lights.glsl"
 #include "lib/mis.glsl"
 
-layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
+layout(location = PAYLOAD_PATH) rayPayloadEXT GpuPathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 

@@ -135,13 +135,20 @@ gpu_struct! {
         /// samples per independent chain.
         pub restir_mode: u32,
         pub restir_candidates: u32,
+        /// `LIGHT_SAMPLER_*` of ReSTIR's initial candidates (uniform, power or tree).
+        pub restir_source: u32,
         pub restir_neighbours: u32,
         pub restir_radius: f32,
         pub restir_history: u32,
         pub restir_chain: u32,
+        /// (keeps `reservoirs` 8-byte aligned)
+        pub _reserved0: u32,
         /// Device address of the reservoirs: three `GpuReservoir` per pixel, in three
         /// planes (initial/temporal, spatial = the one shaded, history).
         pub reservoirs: u64,
+        /// Device address of the camera-ray hits ReSTIR's initial phase stores (one
+        /// `GpuPathPayload` per pixel) for the integrator's first vertex.
+        pub primary_hits: u64,
     }
 }
 
@@ -347,6 +354,38 @@ gpu_struct! {
         pub alpha: f32,
         pub metallic: f32,
         pub _reserved3: [u32; 3],
+    }
+}
+
+gpu_struct! {
+    /// What a path ray found (the ray payload, `shaders/lib/hit.glsl` fills it); under ReSTIR
+    /// also stored per pixel: the initial phase's camera-ray hit, which the integrator reads
+    /// instead of tracing the same ray again.
+    pub struct GpuPathPayload {
+        /// World-space hit point (interpolated from the vertices).
+        pub position: [f32; 3],
+        /// 0: the ray escaped.
+        pub hit: u32,
+        /// Unit geometric normal on the front (counter-clockwise) side.
+        pub geo_normal: [f32; 3],
+        pub material: u32,
+        /// Unit interpolated vertex normal (= geo_normal without normals).
+        pub shading_normal: [f32; 3],
+        pub primitive: u32,
+        /// For escaped rays: environment radiance along the ray.
+        pub env_radiance: [f32; 3],
+        pub instance: u32,
+        /// Bound on |position − the true point on the triangle|, per axis.
+        pub position_error: [f32; 3],
+        /// Index in the light list of the hit triangle, or `NO_LIGHT`.
+        pub light: u32,
+        /// Interpolated TEXCOORD_0 (0 without).
+        pub uv: [f32; 2],
+        /// The triangle's uv area over its world area (0 without uvs).
+        pub uv_area_ratio: f32,
+        /// World tangent (along +u) and bitangent of the normal map's frame (0 without tangents).
+        pub tangent: [f32; 3],
+        pub bitangent: [f32; 3],
     }
 }
 
@@ -576,8 +615,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("RESTIR_MODE_BIASED", 1),
     ("RESTIR_PHASE_SHADE", 0),
     ("RESTIR_PHASE_INITIAL", 1),
-    ("RESTIR_PHASE_TEMPORAL", 2),
-    ("RESTIR_PHASE_SPATIAL", 3),
+    ("RESTIR_PHASE_SPATIAL", 2),
     ("RESTIR_MAX_NEIGHBOURS", crate::render::RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
@@ -712,6 +750,7 @@ pub fn glsl_header() -> String {
         GpuAliasEntry::glsl_definition(),
         GpuLightTreeNode::glsl_definition(),
         GpuReservoir::glsl_definition(),
+        GpuPathPayload::glsl_definition(),
         GpuProbeSample::glsl_definition(),
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
@@ -739,6 +778,7 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuAliasEntry>(),
         entry::<GpuLightTreeNode>(),
         entry::<GpuReservoir>(),
+        entry::<GpuPathPayload>(),
         entry::<GpuProbeSample>(),
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),

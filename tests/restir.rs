@@ -130,42 +130,54 @@ fn replicated(scene: &Scene, s: RenderSettings, replicas: u32) -> ([f64; 5], [f6
 }
 
 /// Unbiased ReSTIR agrees with `mis` + `power` over the whole image and each quadrant — with
-/// `mis` for direct light, and with `nee` and the tree after the first hit for two bounces;
-/// the biased mode's bias is measured and printed. (A planted bug — reservoirs passing on
-/// samples their own surface cannot see — made this +4.5 %, z = 3.9, before it was fixed.)
+/// `mis` for direct light (candidates from the power sampler, and from the tree), and with
+/// `nee` and the tree after the first hit for two bounces; the biased mode's bias is measured
+/// and printed. (Planted bugs: reservoirs passing on samples their own surface cannot see made
+/// this +4.5 %, z = 3.9, before it was fixed; ReSTIR's MIS weight left at 1 — the emission the
+/// first BSDF ray finds counted twice —  fails it too.)
 #[test]
 fn unbiased_restir_agrees_with_mis_and_power() {
     let dir = tempfile::tempdir().unwrap();
     let scene = many_light_scene(dir.path());
     let replicas = 16;
-    // Šidák over the 5 regions × 2 unbiased configurations at α = 0.01: 0.001 per test, two-
+    // Šidák over the 5 regions × 3 unbiased configurations at α = 0.01: 0.00067 per test, two-
     // sided. The standard error comes from 16 replicas, so z follows Student's t with 15
-    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.9995 quantile is
-    // 4.073 — the normal's 3.29 would fail a correct estimator one run in eight.
-    let threshold = 4.073;
+    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.99967 quantile is
+    // 4.271 — the normal's 3.4 would fail a correct estimator one run in six.
+    let threshold = 4.271;
     let mut failures = Vec::new();
-    for (integrator, bounces) in [(Integrator::Mis, 1), (Integrator::Nee, 2)] {
-        let (reference, reference_se) = reference(&scene, bounces);
-        let s = RenderSettings { max_bounces: bounces, ..settings(integrator, LightSamplerKind::Restir, 16, 1) };
+    let mut references = std::collections::HashMap::new();
+    for (integrator, bounces, source) in [
+        (Integrator::Mis, 1, LightSamplerKind::Power),
+        (Integrator::Mis, 1, LightSamplerKind::Tree),
+        (Integrator::Nee, 2, LightSamplerKind::Power),
+    ] {
+        let (reference, reference_se) = *references.entry(bounces).or_insert_with(|| reference(&scene, bounces));
+        let s = RenderSettings {
+            max_bounces: bounces,
+            restir: RestirSettings { source, ..RestirSettings::default() },
+            ..settings(integrator, LightSamplerKind::Restir, 16, 1)
+        };
         let (mean, se) = replicated(&scene, s, replicas);
+        let source = neelab::cli::keys::value_name(source);
         for k in 0..5 {
             let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
             eprintln!(
-                "{} + restir unbiased, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
+                "{} + restir unbiased from {source}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
                 integrator.name(),
                 mean[k],
                 se[k],
                 reference[k]
             );
             if z.abs() > threshold {
-                failures.push(format!("{} region {k}: z = {z:.2}", integrator.name()));
+                failures.push(format!("{} from {source} region {k}: z = {z:.2}", integrator.name()));
             }
         }
     }
     assert!(failures.is_empty(), "unbiased ReSTIR disagrees with mis + power (threshold {threshold:.2}): {failures:?}");
 
     // The biased mode: measured and stated, not asserted to be zero.
-    let (reference, reference_se) = reference(&scene, 1);
+    let (reference, reference_se) = references[&1];
     let s = RenderSettings {
         restir: RestirSettings { mode: RestirMode::Biased, ..RestirSettings::default() },
         ..settings(Integrator::Mis, LightSamplerKind::Restir, 16, 1)

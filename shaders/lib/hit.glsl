@@ -3,9 +3,9 @@
 // the ray-query kernels (trace_bench.comp.glsl), which see the same hit through other builtins.
 // Needs common.glsl.
 
-PathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics, mat4x3 object_to_world,
+GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics, mat4x3 object_to_world,
                         mat4x3 world_to_object) {
-    PathPayload payload;
+    GpuPathPayload payload;
     payload.env_radiance = vec3(0.0);
     GpuInstance inst = instances[custom_index];
     uvec3 tri = IndexBuffer(inst.indices).v[primitive];

@@ -1,6 +1,6 @@
 // The integrator, written once for both trace backends (`--backend`): the entry point
 // includes a backend first (lib/trace_pipeline.glsl or lib/trace_query.glsl), which supplies
-//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
+//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out GpuPathPayload hit)
 //   bool trace_unoccluded(vec3 origin, vec3 direction, float tmax)
 // and the push constant `pass`; its main() calls integrate_pixel.
 //
@@ -38,7 +38,7 @@ float camera_cone_spread() { return 2.0 * frame.tan_half_vfov / float(frame.heig
 // The material at `hit` with its textures applied (at the ray-cone LOD for `cone_width`, the
 // cone's width at the hit) and, with a normal map, the mapped shading normal written into
 // hit.shading_normal.
-GpuMaterial surface_material(inout PathPayload hit, vec3 direction, float cone_width) {
+GpuMaterial surface_material(inout GpuPathPayload hit, vec3 direction, float cone_width) {
     GpuMaterial m = materials[hit.material];
 #ifdef FEATURE_TEXTURES
     float lod_base = texture_lod_base(cone_width, direction, hit.geo_normal, hit.uv_area_ratio);
@@ -52,7 +52,7 @@ GpuMaterial surface_material(inout PathPayload hit, vec3 direction, float cone_w
 
 // The geometric normal on the side `wo` arrives from, and the shading normal on that side
 // (the geometric one where the shading normal faces away from wo: it cannot shade this side).
-void oriented_normals(PathPayload hit, vec3 wo, out vec3 ng, out vec3 ns) {
+void oriented_normals(GpuPathPayload hit, vec3 wo, out vec3 ng, out vec3 ns) {
     ng = dot(hit.geo_normal, wo) > 0.0 ? hit.geo_normal : -hit.geo_normal;
     ns = dot(hit.shading_normal, ng) < 0.0 ? -hit.shading_normal : hit.shading_normal;
     if (dot(ns, wo) <= 0.0) ns = ng;
@@ -77,7 +77,7 @@ float bsdf_hit_weight(bool prev_delta, float prev_bsdf_pdf, float light_pdf) {
 // occluder.
 uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_instance, uint own_primitive,
                               GpuLight l, vec3 light_point, float light_distance) {
-    PathPayload occluder;
+    GpuPathPayload occluder;
     if (!trace_closest(origin, direction, tmax, occluder)) return SHADOW_HIT_OCCLUDER; // cannot happen: the shadow ray hit something
     if (occluder.instance == own_instance && occluder.primitive == own_primitive) return SHADOW_HIT_OWN_TRIANGLE;
     if (l.kind == LIGHT_TRIANGLE && occluder.instance == l.instance && occluder.primitive == l.primitive) return SHADOW_HIT_LIGHT_TRIANGLE;
@@ -90,7 +90,7 @@ uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_
 // One NEE sample at a non-delta vertex after `scatterings` scattering events:
 // f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS. Returns the weighted contribution
 // (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
-vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPayload hit, vec3 ng,
+vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
                      vec3 throughput, uint scatterings, inout PathSampler path_sampler, inout uint rays) {
     uint u_select = sampler_bits(path_sampler, SAMPLER_SLOT_LIGHT_SELECT);
     vec2 u_light = sampler_2d(path_sampler, SAMPLER_SLOT_LIGHT_POINT);
@@ -207,6 +207,16 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, PathPay
 #include "lib/restir.glsl"
 #endif
 
+// The light-selection pmf the emitter-hit weight assumes at the previous vertex: under ReSTIR
+// at the first hit, its candidate source's pmf (the proxy density of ReSTIR's MIS weights,
+// restir_shade); the light sampler's everywhere else.
+float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, bool restir_vertex) {
+#ifdef RESTIR
+    if (restir_vertex) return restir_source_pmf(light, p, n);
+#endif
+    return light_pmf(light, p, n);
+}
+
 vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
                 inout uint rays) {
     vec3 radiance = vec3(0.0);
@@ -216,7 +226,8 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
     // The geometric normal (on the side the path arrived) of the previous vertex: with its
     // position, what a light sampler that depends on the shading point (the tree) was given there.
     vec3 prev_normal = vec3(0.0);
-    // ReSTIR lit the first hit: emission its BSDF ray finds is not counted again (weight 0).
+    // ReSTIR lit the first hit: emission its BSDF ray finds is weighted against ReSTIR's
+    // proxy density (restir_shade), not against NEE's.
     bool restir_at_first_hit = false;
     float prev_bsdf_pdf = 0.0;
     bool prev_delta = true;
@@ -226,9 +237,18 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
     // The ray cone's width at the current ray's origin (0 at the pinhole).
     float cone_width = 0.0;
     for (uint bounce = 0u;; ++bounce) {
-        PathPayload hit;
-        trace_closest(origin, direction, RAY_TMAX, hit);
-        rays += 1u;
+        GpuPathPayload hit;
+#ifdef RESTIR
+        // ReSTIR's initial phase traced this sample's camera ray (same sampler, same jitter)
+        // and kept what it found; the probe (phase SHADE) traces its own.
+        if (bounce == 0u && pass.restir_phase == RESTIR_PHASE_SPATIAL) {
+            hit = restir_primary_hit(pixel_index);
+        } else
+#endif
+        {
+            trace_closest(origin, direction, RAY_TMAX, hit);
+            rays += 1u;
+        }
         sampler_start_bounce(path_sampler, bounce);
 
         // --- escaped: environment found by this ray ---
@@ -239,10 +259,10 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
                 if (!prev_delta && frame.environment_light != NO_LIGHT)
-                    light_pdf = light_pmf(frame.environment_light, prev_position, prev_normal) * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+                    light_pdf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u)
+                              * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
-                if (restir_at_first_hit && bounce == 1u) w = 0.0;
             }
             vec3 contribution = throughput * hit.env_radiance;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
@@ -251,7 +271,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             if (max3(hit.env_radiance) > 0.0) {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
-                    pmf = light_pmf(frame.environment_light, prev_position, prev_normal);
+                    pmf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u);
                     pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
@@ -285,11 +305,11 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
                 if (!prev_delta && hit.light != NO_LIGHT)
-                    light_pdf = light_pmf(hit.light, prev_position, prev_normal) * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
+                    light_pdf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u)
+                              * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
                               * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
-                if (restir_at_first_hit && bounce == 1u) w = 0.0;
             }
             vec3 contribution = throughput * material.emission;
             aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
@@ -297,7 +317,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
-                    pmf = light_pmf(hit.light, prev_position, prev_normal);
+                    pmf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u);
                     pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,
@@ -318,7 +338,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         if (!material_is_delta(material)) {
 #ifdef RESTIR
             if (bounce == 0u) {
-                radiance += restir_shade(pixel_index, rays);
+                radiance += restir_shade(pixel_index, material, shading, wo_local, rays);
                 restir_at_first_hit = true;
             } else
 #endif

@@ -144,11 +144,15 @@ uint light_tree_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
     return light_tree_walk(LIGHT_TREE_NOT_IN_TREE, rng, p, n, pmf);
 }
 
+// The uniform sampler's pmf of light `index`: its bucket's share of the 2³² words.
+float light_pmf_uniform(uint index) {
+    return float(bucket_start(index + 1u, frame.light_count) - bucket_start(index, frame.light_count)) * 2.3283064365386963e-10;
+}
+
 // Probability that light_select at shading point (p, n) chooses light `index`.
 float light_pmf(uint index, vec3 p, vec3 n) {
     if (index >= frame.light_count) return 0.0;
-    if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM)
-        return float(bucket_start(index + 1u, frame.light_count) - bucket_start(index, frame.light_count)) * 2.3283064365386963e-10;
+    if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM) return light_pmf_uniform(index);
     if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_pmf(index, p, n);
     return light_alias[index].pmf;
 }

@@ -1,15 +1,19 @@
 // ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020, "Spatiotemporal
 // reservoir resampling for real-time ray tracing with dynamic direct lighting"). Included by
-// lib/integrator.glsl in RESTIR variants. Per sample, four launches over the whole image:
-//   RESTIR_PHASE_INITIAL   the camera ray (the same one the integrator traces for this sample),
-//                          M candidates from the power sampler resampled by weighted reservoir
-//                          sampling with target p̂ = luminance of the unshadowed integrand,
-//                          then one shadow ray: an occluded winner gets W = 0 (visibility reuse)
-//   RESTIR_PHASE_TEMPORAL  combined with the previous sample's final reservoir at the pixel
-//                          (M clamped to frame.restir_history × M; dropped at every chain start)
+// lib/integrator.glsl in RESTIR variants. Per sample, two launches over the whole image:
+//   RESTIR_PHASE_INITIAL   the integrator's camera ray for this sample (its hit stored for the
+//                          integrator, which does not trace it again), M candidates from
+//                          frame.restir_source resampled by weighted reservoir sampling with
+//                          target p̂ = luminance of the unshadowed integrand, then one shadow
+//                          ray: an occluded winner gets W = 0 (visibility reuse); then temporal
+//                          reuse: combined with the previous sample's final reservoir at the
+//                          pixel (M clamped to frame.restir_history × M; dropped at every chain
+//                          start) — the pixel's own data only, so no barrier is needed before it
 //   RESTIR_PHASE_SPATIAL   combined with k neighbours within a radius whose surface is similar
-//   RESTIR_PHASE_SHADE     the integrator: at the first hit, F(y) · W instead of NEE (W > 0 only
-//                          for samples the surface sees: V = 1 is known)
+//                          (their initial phase must be complete: the launch boundary), then the
+//                          integrator in the same invocation: at the first hit, F(y) · W instead
+//                          of NEE (W > 0 only for samples the surface sees: V = 1 is known)
+//   RESTIR_PHASE_SHADE     the integrator alone, on the last pass's reservoirs (the probe)
 // Samples live in the light's own measure, the one every pixel shares: points on triangle
 // lights (area: F includes cos θ_light / d²), directions for the environment (solid angle),
 // the light itself for point, spot and directional lights. W estimates 1 / p(y) there.
@@ -18,6 +22,8 @@
 
 layout(buffer_reference, scalar, buffer_reference_align = 16) buffer ReservoirBuffer { GpuReservoir r[]; };
 #define reservoirs ReservoirBuffer(frame.reservoirs).r
+layout(buffer_reference, scalar, buffer_reference_align = 4) buffer PrimaryHitBuffer { GpuPathPayload h[]; };
+#define restir_primary_hits PrimaryHitBuffer(frame.primary_hits).h
 
 // The three planes: initial (rewritten in place by the temporal phase), spatial (shaded), history.
 uint restir_slot(uint plane, uint pixel_index) { return plane * frame.width * frame.height + pixel_index; }
@@ -126,6 +132,22 @@ bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
     return trace_unoccluded(origin, dir, tmax);
 }
 
+// A candidate's light from frame.restir_source (whatever frame.light_sampler, the later
+// vertices' sampler, says), with its pmf; pmf 0 where the tree reaches a dead end. The tree is
+// given the surface's position and geometric normal, as at every other vertex.
+uint restir_select_candidate_light(inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    uint x = rng_next_bits(rng);
+    if (frame.restir_source == LIGHT_SAMPLER_TREE) {
+        uint light = light_tree_select(x, rng, p, n, pmf);
+        if (light == NO_LIGHT) pmf = 0.0;
+        return light == NO_LIGHT ? 0u : light;
+    }
+    bool power = frame.restir_source == LIGHT_SAMPLER_POWER;
+    uint light = light_select_bucket(x, power);
+    pmf = power ? light_alias[light].pmf : light_pmf_uniform(light);
+    return light;
+}
+
 // A candidate: light `light` (chosen with pmf) and a sample y on it, with its source density
 // in the light's measure. Triangle points by area, whatever --triangle-sampling says (the
 // reuse needs the area measure).
@@ -212,7 +234,7 @@ void restir_count_rays(uint rays) {
     if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
 }
 
-void restir_initial(uvec2 pixel) {
+GpuReservoir restir_initial(uvec2 pixel) {
     uint q = pixel.y * frame.width + pixel.x;
     uint sample_index = pass.first_sample;
     // The integrator's own camera ray for this sample (same sampler, same jitter).
@@ -221,8 +243,9 @@ void restir_initial(uvec2 pixel) {
     vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
     GpuReservoir r = restir_empty();
     uint rays = 1u;
-    PathPayload hit;
+    GpuPathPayload hit;
     trace_closest(frame.camera_origin, direction, RAY_TMAX, hit);
+    restir_primary_hits[q] = hit;
     // The integrator's shading of this hit: textures at its ray-cone LOD, normal map (read
     // only for a hit: a scene of sky alone has no material at all).
     GpuMaterial material;
@@ -248,9 +271,8 @@ void restir_initial(uvec2 pixel) {
         // ReSTIR's own stream: the path's dimensions stay the integrator's.
         Rng rng = rng_new(q, sample_index, frame.seed ^ 0x7e571e5u);
         for (uint i = 0u; i < frame.restir_candidates; ++i) {
-            // The power sampler's choice, whatever frame.light_sampler says.
-            uint light = light_select_bucket(rng_next_bits(rng), true);
-            float pmf = light_alias[light].pmf;
+            float pmf;
+            uint light = restir_select_candidate_light(rng, r.position, r.normal, pmf);
             vec2 u = rng_next_2d(rng);
             float u_keep = rng_next(rng);
             vec3 y = vec3(0.0);
@@ -271,29 +293,29 @@ void restir_initial(uvec2 pixel) {
             r.light = NO_LIGHT;
         }
     }
-    reservoirs[restir_slot(0u, q)] = r;
     // A chain's history is its own: a pixel that shades nothing at the chain's first sample
     // (sky, mirror) must not pass an older chain's reservoir on.
     if (pass.first_sample % frame.restir_chain == 0u) reservoirs[restir_slot(2u, q)] = restir_empty();
     restir_count_rays(rays);
+    return r;
 }
 
-void restir_temporal(uvec2 pixel) {
-    uint q = pixel.y * frame.width + pixel.x;
-    GpuReservoir r = reservoirs[restir_slot(0u, q)];
+// Pixel q's initial reservoir r combined with its history (the last sample's final reservoir).
+GpuReservoir restir_temporal(uint q, GpuReservoir r) {
     // A chain starts every frame.restir_chain samples: its first sample uses no history.
     bool chain_start = pass.first_sample % frame.restir_chain == 0u;
-    if (r.material == NO_MATERIAL || frame.restir_history == 0u || chain_start) return;
+    if (r.material == NO_MATERIAL || frame.restir_history == 0u || chain_start) return r;
     GpuReservoir h = reservoirs[restir_slot(2u, q)];
-    if (!restir_similar(r, h)) return; // disoccluded (or no usable history)
+    if (!restir_similar(r, h)) return r; // disoccluded (or no usable history)
     h.m = min(h.m, float(frame.restir_history) * max(r.m, 1.0));
     GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u];
     inputs[0] = r;
     inputs[1] = h;
     Rng rng = rng_new(q, pass.first_sample, frame.seed ^ 0x7e3790a1u);
     uint rays = 0u;
-    reservoirs[restir_slot(0u, q)] = restir_combine(inputs, 2u, rng, rays);
+    GpuReservoir combined = restir_combine(inputs, 2u, rng, rays);
     restir_count_rays(rays);
+    return combined;
 }
 
 void restir_spatial(uvec2 pixel) {
@@ -321,15 +343,47 @@ void restir_spatial(uvec2 pixel) {
     restir_count_rays(rays);
 }
 
-void restir_run_phase(uvec2 pixel) {
-    if (pass.restir_phase == RESTIR_PHASE_INITIAL) restir_initial(pixel);
-    else if (pass.restir_phase == RESTIR_PHASE_TEMPORAL) restir_temporal(pixel);
-    else restir_spatial(pixel);
+// The first launch of a sample: initial candidates, then temporal reuse (plane 0).
+void restir_initial_phase(uvec2 pixel) {
+    uint q = pixel.y * frame.width + pixel.x;
+    reservoirs[restir_slot(0u, q)] = restir_temporal(q, restir_initial(pixel));
 }
 
-// The integrator's first-hit direct light: the final reservoir's sample, F(y) · W · V. Keeps
-// the reservoir as the next sample's history.
-vec3 restir_shade(uint pixel_index, inout uint rays) {
+// The camera ray's hit at pixel_index, as the initial phase of this sample traced it.
+GpuPathPayload restir_primary_hit(uint pixel_index) { return restir_primary_hits[pixel_index]; }
+
+// The selection pmf of frame.restir_source at (p, n): the twin of
+// restir_select_candidate_light's choice.
+float restir_source_pmf(uint light, vec3 p, vec3 n) {
+    if (light >= frame.light_count) return 0.0;
+    if (frame.restir_source == LIGHT_SAMPLER_TREE) return light_tree_pmf(light, p, n);
+    return frame.restir_source == LIGHT_SAMPLER_POWER ? light_alias[light].pmf : light_pmf_uniform(light);
+}
+
+// MIS weight of ReSTIR's sample against BSDF sampling at the first hit (INTEGRATOR_MIS). ReSTIR's
+// own density is unknown, so the weights use a proxy: the density one NEE sample from the
+// candidate source would have (selection pmf × the light's solid-angle pdf), exactly what the
+// emitter-hit side computes (previous_vertex_light_pmf). Any partition of unity keeps the sum
+// unbiased: W is an unbiased contribution weight, E[g(Y) W] = ∫ g for every g the reservoir's
+// target covers (Lin et al. 2022, GRIS), here g = weight × F.
+float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec3 wo_local, vec3 wi) {
+#ifdef INTEGRATOR_MIS
+    GpuLight l = lights[r.light];
+    if (l.kind != LIGHT_TRIANGLE && l.kind != LIGHT_ENVIRONMENT) return 1.0; // BSDF sampling cannot hit a delta light
+    float pmf = restir_source_pmf(r.light, r.position, r.normal);
+    float light_pdf = pmf * (l.kind == LIGHT_TRIANGLE ? triangle_light_pdf_solid_angle(l, r.position, r.y)
+                                                      : environment_pdf_solid_angle(wi));
+    return mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, frame_to_local(shading, wi)));
+#else
+    return 1.0;
+#endif
+}
+
+// The integrator's first-hit direct light: the final reservoir's sample, F(y) · W · V, MIS-
+// weighted against the emission the first BSDF ray finds. `material`, `shading` and `wo_local`
+// are the integrator's own at this vertex (the BSDF pdf the other side used). Keeps the
+// reservoir as the next sample's history.
+vec3 restir_shade(uint pixel_index, GpuMaterial material, Frame shading, vec3 wo_local, inout uint rays) {
     GpuReservoir r = reservoirs[restir_slot(1u, pixel_index)];
 #ifndef PROBE
     reservoirs[restir_slot(2u, pixel_index)] = r;
@@ -345,8 +399,9 @@ vec3 restir_shade(uint pixel_index, inout uint rays) {
     aov_light_id(r.light);
     // W > 0: the reservoir's surface — this one — sees its sample (every phase zeroes W
     // otherwise), so the shadow ray was traced already.
-    vec3 contribution = f * r.w;
+    vec3 unweighted = f * r.w;
+    vec3 contribution = restir_mis_weight(r, material, shading, wo_local, wi) * unweighted;
     probe_restir(r.light, r.w, r.m, true, contribution);
-    aov_contribution(TECH_NEE, 1u, contribution, contribution);
+    aov_contribution(TECH_NEE, 1u, contribution, unweighted);
     return contribution;
 }

@@ -2,7 +2,7 @@
 // without its shading, one kernel chosen by define, traced through the ray-tracing pipeline
 // (trace_bench.rgen.glsl) or ray queries (trace_bench.comp.glsl): a backend,
 // lib/trace_pipeline.glsl or lib/trace_query.glsl, included first, supplies
-//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit)
+//   bool trace_closest(vec3 origin, vec3 direction, float tmax, out GpuPathPayload hit)
 //   bool trace_unoccluded(vec3 origin, vec3 direction, float tmax)
 // Every ray is counted (counters.rays_traced_*). Per sample:
 //   TRACE_PRIMARY     one camera ray.
@@ -20,7 +20,7 @@ vec3 trace_camera_direction(vec2 pixel_position) {
 }
 
 // A shadow ray from the hit towards a sampled light point; returns rays traced (0 or 1).
-uint trace_shadow_ray(PathPayload hit, vec3 ng, inout Rng rng) {
+uint trace_shadow_ray(GpuPathPayload hit, vec3 ng, inout Rng rng) {
     if (frame.light_count == 0u) return 0u;
     float pmf;
     uint index = light_select(rng_next_bits(rng), rng, hit.position, ng, pmf);
@@ -43,7 +43,7 @@ uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
     Rng rng = rng_new(pixel.y * frame.width + pixel.x, sample_index, frame.seed);
     vec3 direction = trace_camera_direction(vec2(pixel) + rng_next_2d(rng));
     vec3 origin = frame.camera_origin;
-    PathPayload hit;
+    GpuPathPayload hit;
     uint rays = 1u;
     bool found = trace_closest(origin, direction, RAY_TMAX, hit);
 #if defined(TRACE_PRIMARY)

@@ -1,14 +1,14 @@
 // The pipeline trace backend: traceRayEXT with the closest-hit shader (closest_hit.rchit.glsl)
 // and the two miss shaders. Supplies trace_closest / trace_unoccluded and `pass` to the
 // integrator and the trace-only kernels.
-layout(location = PAYLOAD_PATH) rayPayloadEXT PathPayload payload;
+layout(location = PAYLOAD_PATH) rayPayloadEXT GpuPathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 
 // (Ray flags: TRACE_OPACITY in common.glsl; alpha-masked hits go through the any-hit shader.)
 
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
-bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {
+bool trace_closest(vec3 origin, vec3 direction, float tmax, out GpuPathPayload hit) {
     traceRayEXT(tlas, TRACE_OPACITY, 0xFF, 0, 0, MISS_PATH, origin, 0.0, direction, tmax, PAYLOAD_PATH);
     hit = payload;
     return hit.hit != 0u;

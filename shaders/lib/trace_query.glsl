@@ -20,7 +20,7 @@ layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 #endif
 
 // The closest hit along the ray within tmax (the environment's radiance in `hit` if none).
-bool trace_closest(vec3 origin, vec3 direction, float tmax, out PathPayload hit) {
+bool trace_closest(vec3 origin, vec3 direction, float tmax, out GpuPathPayload hit) {
     rayQueryEXT q;
     rayQueryInitializeEXT(q, tlas, TRACE_OPACITY, 0xFF, origin, 0.0, direction, tmax);
     TRAVERSE(q)

@@ -134,6 +134,10 @@ pub struct RenderArgs {
     /// --light-sampler restir: initial candidates per pixel and sample [default: 16].
     #[arg(long)]
     pub restir_candidates: Option<u32>,
+    /// --light-sampler restir: the light sampler the initial candidates come from
+    /// [default: power].
+    #[arg(long, value_enum)]
+    pub restir_source: Option<LightSamplerKind>,
     /// --light-sampler restir: spatial neighbours (0 = no spatial reuse, at most 8) [default: 3].
     #[arg(long)]
     pub restir_neighbours: Option<u32>,
@@ -218,6 +222,7 @@ impl RenderArgs {
         put("sampler", self.sampler.map(value_name));
         put("restir_mode", self.restir_mode.map(value_name));
         put("restir_candidates", self.restir_candidates.map(|v| v.to_string()));
+        put("restir_source", self.restir_source.map(value_name));
         put("restir_neighbours", self.restir_neighbours.map(|v| v.to_string()));
         put("restir_radius", self.restir_radius.map(|v| v.to_string()));
         put("restir_history", self.restir_history.map(|v| v.to_string()));

@@ -71,11 +71,11 @@ impl EnvironmentParams {
     }
 }
 
-/// `GpuPassConstants::restir_phase` (the shaders' `RESTIR_PHASE_*`).
+/// `GpuPassConstants::restir_phase` (the shaders' `RESTIR_PHASE_*`): the integrator alone
+/// (the probe, reading the last pass's reservoirs), or one of the two launches of a sample.
 const RESTIR_PHASE_SHADE: u32 = 0;
 const RESTIR_PHASE_INITIAL: u32 = 1;
-const RESTIR_PHASE_TEMPORAL: u32 = 2;
-const RESTIR_PHASE_SPATIAL: u32 = 3;
+const RESTIR_PHASE_SPATIAL: u32 = 2;
 
 /// The part of a renderer that another renderer of the same scene can share (compare mode):
 /// the scene on the device and the layout every variant is built against.
@@ -177,6 +177,9 @@ pub struct Renderer {
     /// ReSTIR's reservoirs (three planes of `GpuReservoir` per pixel) while it runs; 16
     /// bytes otherwise.
     reservoirs: Buffer,
+    /// ReSTIR's camera-ray hits (one `GpuPathPayload` per pixel: the initial phase traces the
+    /// ray, the integrator reads it) while it runs; 16 bytes otherwise.
+    primary_hits: Buffer,
     light_stats: Buffer,
     counters: Buffer,
     probe_samples: Buffer,
@@ -267,6 +270,7 @@ impl Renderer {
             accumulation: Self::make_accumulation(device, &settings)?,
             aov_accumulation: Self::make_aov_accumulation(device, &settings)?,
             reservoirs: Self::make_reservoirs(device, &settings)?,
+            primary_hits: Self::make_primary_hits(device, &settings)?,
             light_stats: device_buffer(std::mem::size_of::<GpuLightStats>() * lights, "light stats")?,
             probe_samples: device_buffer(
                 std::mem::size_of::<GpuProbeSample>() * PROBE_MAX_SAMPLES as usize,
@@ -320,6 +324,16 @@ impl Renderer {
             MemoryLocation::GpuOnly,
             "reservoirs",
         )
+    }
+
+    /// One camera-ray hit per pixel under ReSTIR, nothing otherwise.
+    fn make_primary_hits(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
+        let size = if s.uses_restir() {
+            s.width as u64 * s.height as u64 * std::mem::size_of::<crate::gpu_types::GpuPathPayload>() as u64
+        } else {
+            16
+        };
+        Buffer::new(device, size, BufferUsage::STORAGE_BUFFER, MemoryLocation::GpuOnly, "ReSTIR primary hits")
     }
 
     fn make_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
@@ -438,6 +452,7 @@ impl Renderer {
         }
         if resized || self.settings.uses_restir() != old.uses_restir() {
             self.reservoirs = Self::make_reservoirs(&self.device, &self.settings)?;
+            self.primary_hits = Self::make_primary_hits(&self.device, &self.settings)?;
         }
         self.apply_settings()
     }
@@ -601,11 +616,14 @@ impl Renderer {
             light_first_infinite: self.shared.light_first_infinite,
             restir_mode: s.restir.mode.gpu_value(),
             restir_candidates: s.restir.candidates,
+            restir_source: s.restir.source.gpu_value(),
+            _reserved0: 0,
             restir_neighbours: s.restir.neighbours,
             restir_radius: s.restir.radius,
             restir_history: s.restir.history,
             restir_chain: s.restir.chain,
             reservoirs: self.reservoirs.address(),
+            primary_hits: self.primary_hits.address(),
         }
     }
 
@@ -683,11 +701,11 @@ impl Renderer {
         let descriptors = &self.descriptors;
         let (wall, gpu) = Self::timed(&self.device, self.timestamps.as_ref(), |rec| {
             if restir {
-                // Per sample: initial candidates, temporal reuse, spatial reuse (each reading
-                // what the last wrote, across pixels), then the integrator shades with the result.
+                // Per sample, two launches: the camera ray, initial candidates and temporal reuse
+                // (the pixel's own history only), then spatial reuse — which reads neighbours'
+                // reservoirs, hence the barrier — with the integrator shading the result.
                 for s in 0..count {
-                    for phase in [RESTIR_PHASE_INITIAL, RESTIR_PHASE_TEMPORAL, RESTIR_PHASE_SPATIAL, RESTIR_PHASE_SHADE]
-                    {
+                    for phase in [RESTIR_PHASE_INITIAL, RESTIR_PHASE_SPATIAL] {
                         let p = GpuPassConstants {
                             first_sample: push.first_sample + s,
                             sample_count: 1,
@@ -824,7 +842,7 @@ impl Renderer {
             pixel_offset: [request.x, request.y],
             probe_detail_samples: request.detail_samples.min(PROBE_MAX_SAMPLES),
             launch_size: [1, 1],
-            restir_phase: 0,
+            restir_phase: RESTIR_PHASE_SHADE,
         };
         let pipeline = &self.pipelines[&key];
         let (descriptors, samples, vertices, stats) =

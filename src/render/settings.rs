@@ -109,8 +109,11 @@ impl RestirMode {
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RestirSettings {
     pub mode: RestirMode,
-    /// Initial candidates per pixel and sample, drawn from the power sampler.
+    /// Initial candidates per pixel and sample, drawn from `source`.
     pub candidates: u32,
+    /// The light sampler the initial candidates come from (uniform, power or tree; the
+    /// issue's design and the default: power).
+    pub source: crate::lights::LightSamplerKind,
     /// Spatial neighbours combined per pixel (0: no spatial reuse).
     pub neighbours: u32,
     /// Radius (pixels) the neighbours are drawn in.
@@ -130,6 +133,7 @@ impl Default for RestirSettings {
         RestirSettings {
             mode: RestirMode::Unbiased,
             candidates: 16,
+            source: crate::lights::LightSamplerKind::Power,
             neighbours: 3,
             radius: 20.0,
             history: 20,
@@ -460,6 +464,9 @@ impl RenderSettings {
         }
         if r.secondary == crate::lights::LightSamplerKind::Restir {
             return Err("restir secondary sampler must be uniform, power or tree".into());
+        }
+        if r.source == crate::lights::LightSamplerKind::Restir {
+            return Err("restir candidate source must be uniform, power or tree".into());
         }
         if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
             return Err(format!("t_max epsilon must be in [0, 1), got {}", self.tmax_epsilon));

@@ -34,6 +34,15 @@ fn radio_enum<T: ValueEnum + PartialEq + Copy>(ui: &mut egui::Ui, value: &mut T)
     });
 }
 
+/// The light samplers ReSTIR can draw from or hand its later vertices to (not itself).
+fn basic_light_sampler_radio(ui: &mut egui::Ui, value: &mut LightSamplerKind) {
+    ui.horizontal(|ui| {
+        for k in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
+            ui.radio_value(value, k, value_name(k));
+        }
+    });
+}
+
 /// The controls of one configuration (A or B); the trace backend is offered only where the
 /// device has ray queries.
 fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query: bool) {
@@ -73,12 +82,11 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
             ui.label("ReSTIR chain (samples)");
             ui.add(egui::Slider::new(&mut s.restir.chain, 1..=256));
             ui.end_row();
+            ui.label("candidates from");
+            basic_light_sampler_radio(ui, &mut s.restir.source);
+            ui.end_row();
             ui.label("later vertices");
-            ui.horizontal(|ui| {
-                for k in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
-                    ui.radio_value(&mut s.restir.secondary, k, crate::cli::keys::value_name(k));
-                }
-            });
+            basic_light_sampler_radio(ui, &mut s.restir.secondary);
             ui.end_row();
         }
         ui.label("triangle sampling");

@@ -19,11 +19,16 @@ mod golden;
 mod scenes;
 
 use anyhow::{bail, Context, Result};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
+/// The workspace this xtask was run from. `cargo run` sets CARGO_MANIFEST_DIR for the process
+/// too: read it at run time first, since a shared CARGO_TARGET_DIR can hand a checkout an xtask
+/// binary compiled in another one (whose compile-time path may no longer exist).
 fn workspace_root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("xtask lives in the workspace").to_path_buf()
+    let manifest_dir =
+        std::env::var_os("CARGO_MANIFEST_DIR").map_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")), PathBuf::from);
+    manifest_dir.parent().expect("xtask lives in the workspace").to_path_buf()
 }
 
 fn cargo() -> Command {

@@ -1,5 +1,8 @@
 //! `cargo xtask bench [--quick] [--out DIR] [--scenes a,b] [--configs a,b] [--size N] [--max-spp N]
-//! [--reference-spp N] [--no-ceiling] [--no-scaling]`: what accuracy costs in time.
+//! [--reference-spp N] [--no-ceiling] [--no-scaling] [--set KEY=VALUE …]`: what accuracy costs in
+//! time. `--set` takes the settings keys of `neelab render --set` (README "Settings keys") and
+//! applies them to every render of the run, references included (a parameter study, e.g.
+//! `--set restir_candidates=4`; the report's header lists them).
 //!
 //! For every scene of the suite and every configuration (integrator × light sampler × triangle
 //! sampling × MIS heuristic, where each matters), one progressive render is snapshotted at
@@ -46,6 +49,8 @@ pub struct BenchOptions {
     pub reference_spp: Option<u32>,
     pub ceiling: bool,
     pub scaling: bool,
+    /// `--set KEY=VALUE`, in order: settings keys applied to every scene's base settings.
+    pub overrides: Vec<(String, String)>,
 }
 
 impl BenchOptions {
@@ -60,6 +65,7 @@ impl BenchOptions {
             reference_spp: None,
             ceiling: true,
             scaling: true,
+            overrides: Vec::new(),
         };
         let mut it = args.iter();
         while let Some(a) = it.next() {
@@ -74,17 +80,33 @@ impl BenchOptions {
                 "--reference-spp" => o.reference_spp = Some(value()?.parse()?),
                 "--no-ceiling" => o.ceiling = false,
                 "--no-scaling" => o.scaling = false,
+                "--set" => o.overrides.push(neelab::cli::keys::split_assignment(&value()?).map_err(anyhow::Error::msg)?),
                 other => bail!(
-                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling)"
+                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling --set KEY=VALUE)"
                 ),
             }
         }
+        // Every key checked before anything renders.
+        o.apply_overrides(&mut RenderSettings::default())?;
         if let Some(m) = o.max_spp {
             if !m.is_power_of_two() {
                 bail!("--max-spp must be a power of two, got {m}");
             }
         }
         Ok(o)
+    }
+
+    /// Applies the `--set` keys. Camera keys are refused: the bench's scenes keep their views.
+    fn apply_overrides(&self, settings: &mut RenderSettings) -> Result<()> {
+        for (key, value) in &self.overrides {
+            let mut camera = neelab::cli::keys::CameraOverride::default();
+            let known = neelab::cli::keys::apply_render_key(settings, &mut camera, key, value)
+                .map_err(|e| anyhow::anyhow!("--set {key}={value}: {e}"))?;
+            if !known || !camera.is_empty() {
+                bail!("--set {key}={value}: not a render setting the bench can vary (README \"Settings keys\"; camera keys are not)");
+            }
+        }
+        Ok(())
     }
 
     fn size(&self) -> u32 {
@@ -329,6 +351,8 @@ fn reference(
             // 4096 samples miss most of its light, and a power reference came out 22 % dark
             // on many_rooms_100k (the tree and ReSTIR were then flagged "biased" against it).
             light_sampler: LightSamplerKind::Tree,
+            // (not ReSTIR: its settings are left out of the cache key)
+            restir: RestirSettings::default(),
             ..base.clone()
         };
     let mut key = folder_hash(scene.source.parent().unwrap_or(Path::new(".")), 0xcbf2_9ce4_8422_2325)?;
@@ -941,8 +965,9 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         "{size}² pixels; each configuration rendered progressively to {max_spp} spp and measured at every power of two (GPU \
          time from timestamp queries); references: `mis` with the light tree at {reference_spp} spp, cached. relMSE = mean (x − ref)² / (ref² + \
          0.01), less the reference's own expected share (its per-pixel variance; they are independent, so the errors add). Efficiency = relMSE of `bsdf` / relMSE at equal time. Slope: least squares of log relMSE against log seconds \
-         from 4 spp (−1 for an unbiased estimator). `{}`{}.\n",
+         from 4 spp (−1 for an unbiased estimator). `{}{}`{}.\n",
         if o.quick { "cargo xtask bench --quick" } else { "cargo xtask bench" },
+        o.overrides.iter().map(|(k, v)| format!(" --set {k}={v}")).collect::<String>(),
         if device.validation().is_some() { " — **with validation on: times are not representative**" } else { "" }
     );
     let mut scene_json = serde_json::Map::new();
@@ -951,13 +976,14 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         let path = scene_path(root, &out, name)?;
         let scene = Scene::load(&path).with_context(|| format!("bench scene {name}"))?;
         eprintln!("{name}:");
-        let base = RenderSettings {
+        let mut base = RenderSettings {
             width: size,
             height: size,
             spp: max_spp,
             seed: 1,
             ..RenderSettings::resolve(&scene.render, &Default::default())
         };
+        o.apply_overrides(&mut base)?;
         let reference = reference(root, &out.join("cache"), &device, name, &scene, &base, reference_spp)?;
         let mut runs = Vec::new();
         for config in &configs {
@@ -1078,6 +1104,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         "driver": device.info.driver,
         "validation": device.validation().is_some(),
         "quick": o.quick,
+        "overrides": o.overrides.iter().map(|(k, v)| json!({ "key": k, "value": v })).collect::<Vec<_>>(),
         "size": size,
         "max_spp": max_spp,
         "reference_spp": reference_spp,
