@@ -208,11 +208,11 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
 #endif
 
 // The light-selection pmf the emitter-hit weight assumes at the previous vertex: under ReSTIR
-// at the first hit, its candidate source's pmf (the proxy density of ReSTIR's MIS weights,
-// restir_shade); the light sampler's everywhere else.
+// at the first hit, the proxy of ReSTIR's MIS weights (restir_proxy_pmf); the light
+// sampler's everywhere else.
 float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, bool restir_vertex) {
 #ifdef RESTIR
-    if (restir_vertex) return restir_source_pmf(light, p, n);
+    if (restir_vertex) return restir_proxy_pmf(light, p, n);
 #endif
     return light_pmf(light, p, n);
 }

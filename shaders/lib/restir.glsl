@@ -352,17 +352,20 @@ void restir_initial_phase(uvec2 pixel) {
 // The camera ray's hit at pixel_index, as the initial phase of this sample traced it.
 GpuPathPayload restir_primary_hit(uint pixel_index) { return restir_primary_hits[pixel_index]; }
 
-// The selection pmf of frame.restir_source at (p, n): the twin of
-// restir_select_candidate_light's choice.
-float restir_source_pmf(uint light, vec3 p, vec3 n) {
-    if (light >= frame.light_count) return 0.0;
-    if (frame.restir_source == LIGHT_SAMPLER_TREE) return light_tree_pmf(light, p, n);
-    return frame.restir_source == LIGHT_SAMPLER_POWER ? light_alias[light].pmf : light_pmf_uniform(light);
+// The selection pmf of ReSTIR's MIS proxy density at (p, n): the light tree's, whatever
+// frame.restir_source and the later vertices' sampler are. The proxy must be a fixed function
+// of the shading point and the light — a normaliser estimated from the reservoir itself (its
+// w_sum / M) would correlate the weight with the sample and bias the sum — and of the fixed
+// ones the tree's is the nearest to where ReSTIR puts its samples; the power sampler's would
+// hand dim nearby lights to BSDF sampling (measured on the 10k rooms' direct light: 1.8× the
+// relMSE per sample of the tree's proxy).
+float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
+    return light < frame.light_count ? light_tree_pmf(light, p, n) : 0.0;
 }
 
 // MIS weight of ReSTIR's sample against BSDF sampling at the first hit (INTEGRATOR_MIS). ReSTIR's
 // own density is unknown, so the weights use a proxy: the density one NEE sample from the
-// candidate source would have (selection pmf × the light's solid-angle pdf), exactly what the
+// light tree would have (selection pmf × the light's solid-angle pdf), exactly what the
 // emitter-hit side computes (previous_vertex_light_pmf). Any partition of unity keeps the sum
 // unbiased: W is an unbiased contribution weight, E[g(Y) W] = ∫ g for every g the reservoir's
 // target covers (Lin et al. 2022, GRIS), here g = weight × F.
@@ -370,7 +373,7 @@ float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec
 #ifdef INTEGRATOR_MIS
     GpuLight l = lights[r.light];
     if (l.kind != LIGHT_TRIANGLE && l.kind != LIGHT_ENVIRONMENT) return 1.0; // BSDF sampling cannot hit a delta light
-    float pmf = restir_source_pmf(r.light, r.position, r.normal);
+    float pmf = restir_proxy_pmf(r.light, r.position, r.normal);
     float light_pdf = pmf * (l.kind == LIGHT_TRIANGLE ? triangle_light_pdf_solid_angle(l, r.position, r.y)
                                                       : environment_pdf_solid_angle(wi));
     return mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, frame_to_local(shading, wi)));

@@ -246,7 +246,7 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
             "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end"
-            | "restir_mode" | "restir_secondary" | "backend" | "sampler" => {
+            | "restir_mode" | "restir_source" | "restir_secondary" | "backend" | "sampler" => {
                 format!("\"{value}\"")
             }
             "camera_from" | "camera_to" | "camera_up" => format!("[{}]", value.replace(',', ", ")),
@@ -326,6 +326,12 @@ mod tests {
             triangle_sampling: TriangleSampling::SolidAngle,
             ray_offset: 3.5e-5,
             seed: 7,
+            restir: crate::render::RestirSettings {
+                source: LightSamplerKind::Tree,
+                secondary: LightSamplerKind::Power,
+                candidates: 5,
+                ..Default::default()
+            },
             ..Default::default()
         };
         let dir = tempfile::tempdir().unwrap();

@@ -80,7 +80,7 @@ impl BenchOptions {
                 "--reference-spp" => o.reference_spp = Some(value()?.parse()?),
                 "--no-ceiling" => o.ceiling = false,
                 "--no-scaling" => o.scaling = false,
-                "--set" => o.overrides.push(neelab::cli::keys::split_assignment(&value()?).map_err(anyhow::Error::msg)?),
+                "--set" => o.overrides.push(neelab::cli::keys::split_assignment(value()?).map_err(anyhow::Error::msg)?),
                 other => bail!(
                     "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling --set KEY=VALUE)"
                 ),
