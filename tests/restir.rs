@@ -134,7 +134,7 @@ fn replicated(scene: &Scene, s: RenderSettings, replicas: u32) -> ([f64; 5], [f6
 /// `nee` and the tree after the first hit for two bounces; the biased mode's bias is measured
 /// and printed. (Planted bugs: reservoirs passing on samples their own surface cannot see made
 /// this +4.5 %, z = 3.9, before it was fixed; ReSTIR's MIS weight left at 1 — the emission the
-/// first BSDF ray finds counted twice —  fails it too.)
+/// first BSDF ray finds counted twice — fails it too, z = 6–29.)
 #[test]
 fn unbiased_restir_agrees_with_mis_and_power() {
     let dir = tempfile::tempdir().unwrap();
@@ -143,7 +143,7 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     // Šidák over the 5 regions × 3 unbiased configurations at α = 0.01: 0.00067 per test, two-
     // sided. The standard error comes from 16 replicas, so z follows Student's t with 15
     // degrees of freedom (the reference's error is 3–10× smaller), whose 0.99967 quantile is
-    // 4.271 — the normal's 3.4 would fail a correct estimator one run in six.
+    // 4.271 — the normal's 3.40 would fail a correct estimator one run in 17, not one in 100.
     let threshold = 4.271;
     let mut failures = Vec::new();
     let mut references = std::collections::HashMap::new();
