@@ -169,11 +169,17 @@ uint light_select_bucket(uint x, bool alias) {
     return uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
 }
 
-uint light_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
-    if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
-    uint i = light_select_bucket(x, frame.light_sampler != LIGHT_SAMPLER_UNIFORM);
-    pmf = light_pmf(i, p, n);
+// light_select with sampler `kind` (`LIGHT_SAMPLER_*`: uniform, power or tree), whatever
+// frame.light_sampler says (ReSTIR's candidates come from their own).
+uint light_select_with(uint kind, uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    if (kind == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
+    uint i = light_select_bucket(x, kind != LIGHT_SAMPLER_UNIFORM);
+    pmf = kind == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(i) : light_alias[i].pmf;
     return i;
+}
+
+uint light_select(uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
+    return light_select_with(frame.light_sampler, x, rng, p, n, pmf);
 }
 
 // --- environment importance sampling ---

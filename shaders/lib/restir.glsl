@@ -136,16 +136,9 @@ bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
 // vertices' sampler, says), with its pmf; pmf 0 where the tree reaches a dead end. The tree is
 // given the surface's position and geometric normal, as at every other vertex.
 uint restir_select_candidate_light(inout Rng rng, vec3 p, vec3 n, out float pmf) {
-    uint x = rng_next_bits(rng);
-    if (frame.restir_source == LIGHT_SAMPLER_TREE) {
-        uint light = light_tree_select(x, rng, p, n, pmf);
-        if (light == NO_LIGHT) pmf = 0.0;
-        return light == NO_LIGHT ? 0u : light;
-    }
-    bool power = frame.restir_source == LIGHT_SAMPLER_POWER;
-    uint light = light_select_bucket(x, power);
-    pmf = power ? light_alias[light].pmf : light_pmf_uniform(light);
-    return light;
+    uint light = light_select_with(frame.restir_source, rng_next_bits(rng), rng, p, n, pmf);
+    if (light == NO_LIGHT) pmf = 0.0;
+    return light == NO_LIGHT ? 0u : light;
 }
 
 // A candidate: light `light` (chosen with pmf) and a sample y on it, with its source density
