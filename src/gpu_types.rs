@@ -141,8 +141,8 @@ gpu_struct! {
         pub restir_radius: f32,
         pub restir_history: u32,
         pub restir_chain: u32,
-        /// (keeps `reservoirs` 8-byte aligned)
-        pub _reserved0: u32,
+        /// `RESTIR_WEIGHTS_*`: the unbiased mode's MIS weights (1/Z or balance heuristic).
+        pub restir_weights: u32,
         /// Device address of the reservoirs: three `GpuReservoir` per pixel, in three
         /// planes (initial/temporal, spatial = the one shaded, history).
         pub reservoirs: u64,
@@ -613,6 +613,8 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("LIGHT_SAMPLER_TREE", 2),
     ("RESTIR_MODE_UNBIASED", 0),
     ("RESTIR_MODE_BIASED", 1),
+    ("RESTIR_WEIGHTS_Z", 0),
+    ("RESTIR_WEIGHTS_BALANCE", 1),
     ("RESTIR_PHASE_SHADE", 0),
     ("RESTIR_PHASE_INITIAL", 1),
     ("RESTIR_PHASE_SPATIAL", 2),

@@ -7,7 +7,7 @@ mod common;
 use common::*;
 use neelab::lights::LightSamplerKind;
 use neelab::output::Image;
-use neelab::render::{Integrator, RenderSettings, Renderer, RestirMode, RestirSettings};
+use neelab::render::{Integrator, RenderSettings, Renderer, RestirMode, RestirSettings, RestirWeights};
 use neelab::scene::{ObjWriter, Scene};
 use neelab::shaders::ShaderSources;
 use std::path::Path;
@@ -131,8 +131,10 @@ fn replicated(scene: &Scene, s: RenderSettings, replicas: u32) -> ([f64; 5], [f6
 
 /// Unbiased ReSTIR agrees with `mis` + `power` over the whole image and each quadrant — with
 /// `mis` for direct light (candidates from the power sampler, and from the tree), and with
-/// `nee` and the tree after the first hit for two bounces; the biased mode's bias is measured
-/// and printed. (Planted bugs: reservoirs passing on samples their own surface cannot see made
+/// `nee` and the tree after the first hit for two bounces, at the auto radius (1.5 px here);
+/// and with far neighbours (20 px of the 32² image: surfaces that pass the similarity test but
+/// see other lights), by both MIS weights, 1/Z and the balance heuristic. The biased mode's
+/// bias is measured and printed. (Planted bugs: reservoirs passing on samples their own surface cannot see made
 /// this +4.5 %, z = 3.9, before it was fixed; ReSTIR's MIS weight left at 1 — the emission the
 /// first BSDF ray finds counted twice — fails it too, z = 6–29.)
 #[test]
@@ -140,37 +142,44 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     let dir = tempfile::tempdir().unwrap();
     let scene = many_light_scene(dir.path());
     let replicas = 16;
-    // Šidák over the 5 regions × 3 unbiased configurations at α = 0.01: 0.00067 per test, two-
+    // Šidák over the 5 regions × 5 unbiased configurations at α = 0.01: 0.00040 per test, two-
     // sided. The standard error comes from 16 replicas, so z follows Student's t with 15
-    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.99967 quantile is
-    // 4.271 — the normal's 3.40 would fail a correct estimator one run in 17, not one in 100.
-    let threshold = 4.271;
+    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.99980 quantile is
+    // 4.526 — the normal's 3.54 would fail a correct estimator about one run in 15, not one in 100.
+    let threshold = 4.526;
     let mut failures = Vec::new();
     let mut references = std::collections::HashMap::new();
-    for (integrator, bounces, source) in [
-        (Integrator::Mis, 1, LightSamplerKind::Power),
-        (Integrator::Mis, 1, LightSamplerKind::Tree),
-        (Integrator::Nee, 2, LightSamplerKind::Power),
+    for (integrator, bounces, source, radius, weights) in [
+        (Integrator::Mis, 1, LightSamplerKind::Power, None, RestirWeights::Z),
+        (Integrator::Mis, 1, LightSamplerKind::Tree, None, RestirWeights::Z),
+        (Integrator::Nee, 2, LightSamplerKind::Power, None, RestirWeights::Z),
+        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Z),
+        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Balance),
     ] {
         let (reference, reference_se) = *references.entry(bounces).or_insert_with(|| reference(&scene, bounces));
         let s = RenderSettings {
             max_bounces: bounces,
-            restir: RestirSettings { source, ..RestirSettings::default() },
+            restir: RestirSettings { source, radius, weights, ..RestirSettings::default() },
             ..settings(integrator, LightSamplerKind::Restir, 16, 1)
         };
         let (mean, se) = replicated(&scene, s, replicas);
         let source = neelab::cli::keys::value_name(source);
+        let weights = neelab::cli::keys::value_name(weights);
+        let radius = radius.map_or("auto".to_string(), |r| format!("{r} px"));
         for k in 0..5 {
             let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
             eprintln!(
-                "{} + restir unbiased from {source}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
+                "{} + restir unbiased from {source}, weights {weights}, radius {radius}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
                 integrator.name(),
                 mean[k],
                 se[k],
                 reference[k]
             );
             if z.abs() > threshold {
-                failures.push(format!("{} from {source} region {k}: z = {z:.2}", integrator.name()));
+                failures.push(format!(
+                    "{} from {source}, weights {weights}, radius {radius}, region {k}: z = {z:.2}",
+                    integrator.name()
+                ));
             }
         }
     }
@@ -196,7 +205,7 @@ fn unbiased_restir_agrees_with_mis_and_power() {
 }
 
 /// Reservoirs stay finite and non-negative with candidates of zero target, empty reservoirs
-/// (sky pixels), every reuse option, a moved camera, and the biased mode.
+/// (sky pixels), every reuse option, a moved camera, the biased mode and the balance weights.
 #[test]
 fn reservoirs_never_hold_nan_or_inf() {
     let dir = tempfile::tempdir().unwrap();
@@ -206,9 +215,15 @@ fn reservoirs_never_hold_nan_or_inf() {
     let mut renderer = Renderer::new(&device, &scene, base.clone(), ShaderSources::default()).unwrap();
     let variants = [
         RestirSettings::default(),
-        RestirSettings { mode: RestirMode::Biased, neighbours: 8, radius: 40.0, ..RestirSettings::default() },
+        RestirSettings { mode: RestirMode::Biased, neighbours: 8, radius: Some(40.0), ..RestirSettings::default() },
         RestirSettings { candidates: 1, neighbours: 0, history: 0, ..RestirSettings::default() },
         RestirSettings { history: 1000, chain: 1000, ..RestirSettings::default() },
+        RestirSettings {
+            weights: RestirWeights::Balance,
+            neighbours: 8,
+            radius: Some(40.0),
+            ..RestirSettings::default()
+        },
     ];
     for (i, restir) in variants.into_iter().enumerate() {
         renderer.set_settings(RenderSettings { restir, ..base.clone() }).unwrap();

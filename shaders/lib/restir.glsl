@@ -17,8 +17,9 @@
 // Samples live in the light's own measure, the one every pixel shares: points on triangle
 // lights (area: F includes cos θ_light / d²), directions for the environment (solid angle),
 // the light itself for point, spot and directional lights. W estimates 1 / p(y) there.
-// Unbiased mode: 1/Z weights, Z = the M of the combined reservoirs whose surface sees y with
-// p̂ > 0 (one shadow ray each); biased mode: 1/M.
+// Unbiased mode: only the combined reservoirs whose surface sees y with p̂ > 0 count (one shadow
+// ray each), weighted by frame.restir_weights: 1/Z (Z = their M) or the balance heuristic over
+// their targets; biased mode: 1/M.
 
 layout(buffer_reference, scalar, buffer_reference_align = 16) buffer ReservoirBuffer { GpuReservoir r[]; };
 #define reservoirs ReservoirBuffer(frame.reservoirs).r
@@ -55,70 +56,110 @@ GpuReservoir restir_empty() {
     return r;
 }
 
-// The BSDF of reservoir r's surface: its material with the textured parameters it stored.
-GpuMaterial restir_material(GpuReservoir r) {
-    GpuMaterial m = materials[r.material];
-    m.base_color = r.base_color;
-    m.alpha = r.alpha;
-    m.metallic = r.metallic;
-    return m;
+// What the BSDF side of the integrand needs of reservoir r's surface: read and built once for
+// the many light samples evaluated there (the initial candidates, the inputs of a combination).
+struct RestirSurface {
+    // Its material with the textured parameters the reservoir stored.
+    GpuMaterial material;
+    Frame shading;
+    vec3 wo_local;
+    vec3 position;
+    vec3 normal;
+    // False: no usable surface (NO_MATERIAL); every integrand there is 0.
+    bool valid;
+};
+
+RestirSurface restir_surface(GpuReservoir r) {
+    RestirSurface s;
+    s.valid = r.material != NO_MATERIAL;
+    s.position = r.position;
+    s.normal = r.normal;
+    s.shading = frame_from_normal(r.shading_normal);
+    s.wo_local = frame_to_local(s.shading, r.wo);
+    if (s.valid) {
+        s.material = materials[r.material];
+        s.material.base_color = r.base_color;
+        s.material.alpha = r.alpha;
+        s.material.metallic = r.metallic;
+    }
+    return s;
 }
 
-// The unshadowed NEE integrand at reservoir r's surface for light sample y (RGB, in the
-// light's measure), 0 where the light is behind the light or the surface; `wi` and `dist` are
-// the shadow ray's direction and length (RAY_TMAX for infinite lights).
+// The direction `wi` from p towards light l's sample y, the distance `dist` and its square
+// `dist2` (RAY_TMAX and 1 for infinite lights); false where y is p itself.
+bool restir_light_direction(GpuLight l, vec3 p, vec3 y, out vec3 wi, out float dist, out float dist2) {
+    wi = vec3(0.0, 0.0, 1.0);
+    dist = RAY_TMAX;
+    dist2 = 1.0;
+    if (l.kind == LIGHT_TRIANGLE || l.kind == LIGHT_POINT || l.kind == LIGHT_SPOT) {
+        vec3 d = (l.kind == LIGHT_TRIANGLE ? y : l.p0) - p;
+        float d2 = dot(d, d);
+        if (!(d2 > 0.0)) return false;
+        dist2 = d2;
+        dist = sqrt(d2);
+        wi = d / dist;
+    } else if (l.kind == LIGHT_DIRECTIONAL) {
+        wi = -l.normal;
+    } else {
+        wi = y;
+    }
+    return true;
+}
+
+// The unshadowed NEE integrand at surface `surf` for sample y of light l (RGB, in the light's
+// measure), 0 where the light is behind the light or the surface; `wi` and `dist` are the
+// shadow ray's direction and length (RAY_TMAX for infinite lights).
+vec3 restir_integrand_at(RestirSurface surf, GpuLight l, vec3 y, out vec3 wi, out float dist) {
+    float dist2;
+    if (!surf.valid || !restir_light_direction(l, surf.position, y, wi, dist, dist2)) return vec3(0.0);
+    vec3 radiance;
+    float g = 1.0;
+    if (l.kind == LIGHT_TRIANGLE) {
+        float cos_light = dot(l.normal, -wi);
+        if (cos_light <= 0.0) return vec3(0.0); // one-sided: the back gives nothing
+        radiance = triangle_light_radiance(l, y);
+        g = cos_light / dist2;
+    } else if (l.kind == LIGHT_POINT || l.kind == LIGHT_SPOT) {
+        radiance = l.emission;
+        g = 1.0 / dist2;
+        if (l.kind == LIGHT_SPOT) g *= spot_attenuation(dot(l.normal, -wi), l.cos_inner, l.cos_outer);
+    } else if (l.kind == LIGHT_DIRECTIONAL) {
+        radiance = l.emission;
+    } else {
+        radiance = environment_radiance(wi);
+    }
+    if (dot(wi, surf.normal) <= 0.0) return vec3(0.0);
+    vec3 f = bsdf_eval(surf.material, surf.wo_local, frame_to_local(surf.shading, wi));
+    return f * radiance * g;
+}
+
+// restir_integrand_at for reservoir r's surface and light index `light` (NO_LIGHT: 0).
 vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float dist) {
     wi = vec3(0.0, 0.0, 1.0);
     dist = RAY_TMAX;
     if (light == NO_LIGHT || r.material == NO_MATERIAL) return vec3(0.0);
-    GpuLight l = lights[light];
-    vec3 radiance = vec3(0.0);
-    float g = 1.0;
-    if (l.kind == LIGHT_TRIANGLE || l.kind == LIGHT_POINT || l.kind == LIGHT_SPOT) {
-        vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
-        vec3 d = target - r.position;
-        float d2 = dot(d, d);
-        if (!(d2 > 0.0)) return vec3(0.0);
-        dist = sqrt(d2);
-        wi = d / dist;
-        radiance = l.kind == LIGHT_TRIANGLE ? triangle_light_radiance(l, y) : l.emission;
-        if (l.kind == LIGHT_TRIANGLE) {
-            float cos_light = dot(l.normal, -wi);
-            if (cos_light <= 0.0) return vec3(0.0); // one-sided: the back gives nothing
-            g = cos_light / d2;
-        } else {
-            g = 1.0 / d2;
-            if (l.kind == LIGHT_SPOT) g *= spot_attenuation(dot(l.normal, -wi), l.cos_inner, l.cos_outer);
-        }
-    } else if (l.kind == LIGHT_DIRECTIONAL) {
-        wi = -l.normal;
-        radiance = l.emission;
-    } else {
-        wi = y;
-        radiance = environment_radiance(wi);
-    }
-    if (dot(wi, r.normal) <= 0.0) return vec3(0.0);
-    Frame shading = frame_from_normal(r.shading_normal);
-    vec3 f = bsdf_eval(restir_material(r), frame_to_local(shading, r.wo), frame_to_local(shading, wi));
-    return f * radiance * g;
+    return restir_integrand_at(restir_surface(r), lights[light], y, wi, dist);
 }
 
-float restir_target(GpuReservoir r, uint light, vec3 y) {
+// The target p̂: luminance of the unshadowed integrand.
+float restir_target_at(RestirSurface surf, uint light, vec3 y) {
     vec3 wi;
     float dist;
-    return restir_luminance(restir_integrand(r, light, y, wi, dist));
+    return light == NO_LIGHT ? 0.0 : restir_luminance(restir_integrand_at(surf, lights[light], y, wi, dist));
 }
+
+float restir_target(GpuReservoir r, uint light, vec3 y) { return restir_target_at(restir_surface(r), light, y); }
 
 // Whether light sample y is unoccluded from r's surface (the shadow ray NEE would trace).
 bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
+    GpuLight l = lights[light];
     vec3 wi;
-    float dist;
-    restir_integrand(r, light, y, wi, dist);
+    float dist, dist2;
+    restir_light_direction(l, r.position, y, wi, dist, dist2);
     vec3 origin = offset_ray_origin(r.position, r.position_error, r.normal);
     vec3 dir = wi;
     float tmax = RAY_TMAX;
     if (dist < RAY_TMAX) {
-        GpuLight l = lights[light];
         vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
         if (frame.shadow_end == SHADOW_END_EXACT && l.kind == LIGHT_TRIANGLE)
             target = offset_ray_origin_error_bound(y, triangle_point_error(l), l.normal);
@@ -144,8 +185,7 @@ uint restir_select_candidate_light(inout Rng rng, vec3 p, vec3 n, out float pmf)
 // A candidate: light `light` (chosen with pmf) and a sample y on it, with its source density
 // in the light's measure. Triangle points by area, whatever --triangle-sampling says (the
 // reuse needs the area measure).
-bool restir_sample_candidate(uint light, float pmf, vec3 x, vec2 u, out vec3 y, out float p_source) {
-    GpuLight l = lights[light];
+bool restir_sample_candidate(GpuLight l, float pmf, vec2 u, out vec3 y, out float p_source) {
     y = l.p0;
     p_source = pmf;
     if (l.kind == LIGHT_TRIANGLE) {
@@ -192,9 +232,10 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     s.target = 0.0;
     // The input whose sample won: it holds W > 0, so its own surface sees the sample (below).
     uint winner = 0u;
+    RestirSurface here = restir_surface(s);
     for (uint i = 0u; i < count; ++i) {
         GpuReservoir r = inputs[i];
-        float target_here = (r.light != NO_LIGHT && r.w > 0.0) ? restir_target(s, r.light, r.y) : 0.0;
+        float target_here = (r.light != NO_LIGHT && r.w > 0.0) ? restir_target_at(here, r.light, r.y) : 0.0;
         if (restir_update(s, r.light, r.y, target_here, target_here * r.w * r.m, r.m, rng_next(rng))) winner = i;
     }
     if (s.light == NO_LIGHT || !(s.target > 0.0)) {
@@ -208,16 +249,44 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     // image comes out brighter: +4.5 % here before the fix.)
     // (The winner's own visibility is known: no ray for it.)
     bool visible_here = winner == 0u || restir_visible(s, s.light, s.y, rays);
-    float z = s.m;
+    // W = w_sum · m(y) / p̂(y), where m(y) · M_s summed over the inputs s that could have produced
+    // y must be 1 (then E[f(Y) W] = ∫ f: the selection probability w_s / w_sum cancels w_sum,
+    // and E[g(y_s) M_s W_s] = M_s ∫ g over input s's support). Biased: m = 1/M (every input
+    // counted, whether or not it could have produced y).
+    float m_weight = 1.0 / s.m;
     if (frame.restir_mode == RESTIR_MODE_UNBIASED) {
-        // Only the reservoirs that could have produced y count.
-        z = visible_here ? inputs[0].m : 0.0;
-        for (uint i = 1u; i < count; ++i) {
+        // Input i could have produced y iff p̂_i(y) > 0 and its surface sees y (one shadow ray;
+        // the winner's own visibility is known). Its target there, 0 otherwise:
+        // p̂_i(y) · V_i(y), which both weightings read.
+        float z = 0.0;          // Σ M_i over the inputs that could have produced y
+        float balance_sum = 0.0; // Σ M_i p̂_i(y) V_i(y)
+        for (uint i = 0u; i < count; ++i) {
             GpuReservoir r = inputs[i];
-            if (i == winner || (restir_target(r, s.light, s.y) > 0.0 && restir_visible(r, s.light, s.y, rays))) z += r.m;
+            float target_i;
+            if (i == winner) target_i = r.target; // the number it resampled with, V = 1
+            else if (i == 0u) target_i = visible_here ? s.target : 0.0;
+            else {
+                target_i = restir_target(r, s.light, s.y);
+                if (target_i > 0.0 && !restir_visible(r, s.light, s.y, rays)) target_i = 0.0;
+            }
+            if (target_i > 0.0) {
+                z += r.m;
+                balance_sum += r.m * target_i;
+            }
+        }
+        if (frame.restir_weights == RESTIR_WEIGHTS_BALANCE) {
+            // The balance heuristic over the inputs, their targets standing in for their
+            // densities (Bitterli et al. 2020, eq. 22): m = p̂_winner(y) / Σ M_i p̂_i(y) V_i(y).
+            // An input that produces y rarely (a dissimilar neighbour) then weighs little, where
+            // 1/Z gives every input the same share per unit of M.
+            float winner_target = inputs[winner].target;
+            m_weight = (visible_here && balance_sum > 0.0) ? winner_target / balance_sum : 0.0;
+        } else {
+            // 1/Z: M-proportional over the inputs that could have produced y.
+            m_weight = (visible_here && z > 0.0) ? 1.0 / z : 0.0;
         }
     }
-    s.w = (visible_here && z > 0.0) ? s.w_sum / (z * s.target) : 0.0;
+    s.w = visible_here ? s.w_sum * m_weight / s.target : 0.0;
     if (!(s.w < 3.0e38)) s.w = 0.0; // never an infinite weight
     return s;
 }
@@ -263,6 +332,7 @@ GpuReservoir restir_initial(uvec2 pixel) {
         r.depth = distance(frame.camera_origin, hit.position);
         // ReSTIR's own stream: the path's dimensions stay the integrator's.
         Rng rng = rng_new(q, sample_index, frame.seed ^ 0x7e571e5u);
+        RestirSurface surf = restir_surface(r);
         for (uint i = 0u; i < frame.restir_candidates; ++i) {
             float pmf;
             uint light = restir_select_candidate_light(rng, r.position, r.normal, pmf);
@@ -271,8 +341,11 @@ GpuReservoir restir_initial(uvec2 pixel) {
             vec3 y = vec3(0.0);
             float p_source = 1.0;
             float target = 0.0;
-            if (pmf > 0.0 && restir_sample_candidate(light, pmf, r.position, u, y, p_source)) {
-                target = restir_target(r, light, y);
+            GpuLight l = lights[light];
+            if (pmf > 0.0 && restir_sample_candidate(l, pmf, u, y, p_source)) {
+                vec3 wi;
+                float dist;
+                target = restir_luminance(restir_integrand_at(surf, l, y, wi, dist));
             } else {
                 p_source = 1.0;
             }

@@ -6,7 +6,8 @@
 //! Keys (a `-` in a key may be written `_` and vice versa):
 //! `width`, `height`, `spp`, `max_bounces`, `seed`, `integrator` (bsdf | nee | nee+bsdf | mis),
 //! `light_sampler` (uniform | power | tree | restir), `restir_mode` (unbiased | biased),
-//! `restir_candidates`, `restir_neighbours`, `restir_radius`, `restir_history`, `restir_chain`,
+//! `restir_weights` (z | balance), `restir_candidates`, `restir_source` (uniform | power |
+//! tree), `restir_neighbours`, `restir_radius`, `restir_history`, `restir_chain`,
 //! `restir_secondary` (uniform | power | tree), `triangle_sampling` (area | solid-angle),
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
@@ -43,10 +44,11 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("all_features", "debugging: compile every scene feature in (true | false)"),
     ("backend", "auto | pipeline | query (ray queries in a compute shader)"),
     ("sampler", "independent | sobol (Owen-scrambled Sobol)"),
-    ("restir_mode", "light_sampler restir: unbiased (1/Z, visibility) | biased (1/M)"),
+    ("restir_mode", "light_sampler restir: unbiased (weights with visibility) | biased (1/M)"),
+    ("restir_weights", "light_sampler restir, unbiased: z (1/Z) | balance (targets as densities)"),
     ("restir_candidates", "light_sampler restir: initial candidates per pixel and sample"),
     ("restir_neighbours", "light_sampler restir: spatial neighbours (0 = none, at most 8)"),
-    ("restir_radius", "light_sampler restir: spatial radius, pixels"),
+    ("restir_radius", "light_sampler restir: spatial radius, pixels | auto (4 % of the smaller side)"),
     ("restir_history", "light_sampler restir: temporal history clamp × M (0 = no temporal reuse)"),
     ("restir_chain", "light_sampler restir: samples per independent chain"),
     ("restir_secondary", "light_sampler restir: uniform | power | tree at the later vertices"),
@@ -147,10 +149,11 @@ pub fn apply_render_key(
         "backend" => s.backend = choice::<Backend>(k, value)?,
         "sampler" => s.sampler = choice::<SamplerKind>(k, value)?,
         "restir_mode" => s.restir.mode = choice::<crate::render::RestirMode>(k, value)?,
+        "restir_weights" => s.restir.weights = choice::<crate::render::RestirWeights>(k, value)?,
         "restir_candidates" => s.restir.candidates = count(k, value)?,
         "restir_source" => s.restir.source = choice::<LightSamplerKind>(k, value)?,
         "restir_neighbours" => s.restir.neighbours = count(k, value)?,
-        "restir_radius" => s.restir.radius = finite(k, value)?,
+        "restir_radius" => s.restir.radius = if value == "auto" { None } else { Some(finite(k, value)?) },
         "restir_history" => s.restir.history = count(k, value)?,
         "restir_chain" => s.restir.chain = count(k, value)?,
         "restir_secondary" => s.restir.secondary = choice::<LightSamplerKind>(k, value)?,
@@ -205,10 +208,11 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("backend", value_name(s.backend)),
         ("sampler", value_name(s.sampler)),
         ("restir_mode", value_name(s.restir.mode)),
+        ("restir_weights", value_name(s.restir.weights)),
         ("restir_candidates", s.restir.candidates.to_string()),
         ("restir_source", value_name(s.restir.source)),
         ("restir_neighbours", s.restir.neighbours.to_string()),
-        ("restir_radius", format!("{:?}", s.restir.radius)),
+        ("restir_radius", s.restir.radius.map_or("auto".to_string(), |r| format!("{r:?}"))),
         ("restir_history", s.restir.history.to_string()),
         ("restir_chain", s.restir.chain.to_string()),
         ("restir_secondary", value_name(s.restir.secondary)),
@@ -246,9 +250,10 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
             "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end"
-            | "restir_mode" | "restir_source" | "restir_secondary" | "backend" | "sampler" => {
+            | "restir_mode" | "restir_weights" | "restir_source" | "restir_secondary" | "backend" | "sampler" => {
                 format!("\"{value}\"")
             }
+            "restir_radius" if value == "auto" => format!("\"{value}\""),
             "camera_from" | "camera_to" | "camera_up" => format!("[{}]", value.replace(',', ", ")),
             _ => value,
         };
@@ -321,28 +326,37 @@ mod tests {
     /// What the inspector writes reads back as the same settings and camera.
     #[test]
     fn settings_files_round_trip() {
-        let s = RenderSettings {
-            integrator: Integrator::Nee,
-            triangle_sampling: TriangleSampling::SolidAngle,
-            ray_offset: 3.5e-5,
-            seed: 7,
-            restir: crate::render::RestirSettings {
-                source: LightSamplerKind::Tree,
-                secondary: LightSamplerKind::Power,
-                candidates: 5,
-                ..Default::default()
-            },
-            ..Default::default()
-        };
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("s.toml");
-        std::fs::write(&path, settings_toml(&s, &camera())).unwrap();
-        let mut back = RenderSettings::default();
         let mut c = CameraOverride::default();
-        for (k, v) in read_settings_file(&path).unwrap() {
-            assert!(apply_render_key(&mut back, &mut c, &k, &v).unwrap(), "{k}");
+        // The ReSTIR radius both ways: auto (a quoted string) and pixels (a number).
+        for radius in [Some(7.5), None] {
+            let s = RenderSettings {
+                integrator: Integrator::Nee,
+                triangle_sampling: TriangleSampling::SolidAngle,
+                ray_offset: 3.5e-5,
+                seed: 7,
+                restir: crate::render::RestirSettings {
+                    source: LightSamplerKind::Tree,
+                    secondary: LightSamplerKind::Power,
+                    candidates: 5,
+                    weights: crate::render::RestirWeights::Balance,
+                    radius,
+                    ..Default::default()
+                },
+                ..Default::default()
+            };
+            std::fs::write(&path, settings_toml(&s, &camera())).unwrap();
+            let mut back = RenderSettings {
+                restir: crate::render::RestirSettings { radius: Some(3.0), ..Default::default() },
+                ..Default::default()
+            };
+            c = CameraOverride::default();
+            for (k, v) in read_settings_file(&path).unwrap() {
+                assert!(apply_render_key(&mut back, &mut c, &k, &v).unwrap(), "{k}");
+            }
+            assert_eq!(back, s);
         }
-        assert_eq!(back, s);
         assert_eq!(c.apply(&Camera::framing((Vec3::ZERO, Vec3::ONE))), camera());
         std::fs::write(&path, "integrator = 3\n[camera]\nx = 1\n").unwrap();
         let mut t = RenderSettings::default();

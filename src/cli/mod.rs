@@ -127,10 +127,14 @@ pub struct RenderArgs {
     /// Sobol, padded per dimension; README "Samplers") [default: sobol].
     #[arg(long, value_enum)]
     pub sampler: Option<crate::sampling::sobol::SamplerKind>,
-    /// --light-sampler restir: unbiased (1/Z weights with visibility) or biased (1/M)
+    /// --light-sampler restir: unbiased (weights that account for visibility) or biased (1/M)
     /// [default: unbiased].
     #[arg(long, value_enum)]
     pub restir_mode: Option<crate::render::RestirMode>,
+    /// --light-sampler restir, unbiased mode: the MIS weights of the combined reservoirs,
+    /// z (1/Z) or balance (their targets as densities, Bitterli eq. 22) [default: z].
+    #[arg(long, value_enum)]
+    pub restir_weights: Option<crate::render::RestirWeights>,
     /// --light-sampler restir: initial candidates per pixel and sample [default: 16].
     #[arg(long)]
     pub restir_candidates: Option<u32>,
@@ -141,9 +145,10 @@ pub struct RenderArgs {
     /// --light-sampler restir: spatial neighbours (0 = no spatial reuse, at most 8) [default: 3].
     #[arg(long)]
     pub restir_neighbours: Option<u32>,
-    /// --light-sampler restir: spatial radius in pixels [default: 20].
-    #[arg(long)]
-    pub restir_radius: Option<f32>,
+    /// --light-sampler restir: spatial radius in pixels, or auto: 4 % of the image's smaller
+    /// side, at least 1.5 px [default: auto].
+    #[arg(long, value_name = "PIXELS|auto")]
+    pub restir_radius: Option<String>,
     /// --light-sampler restir: temporal history clamp, × M (0 = no temporal reuse) [default: 20].
     #[arg(long)]
     pub restir_history: Option<u32>,
@@ -221,10 +226,11 @@ impl RenderArgs {
         put("backend", self.backend.map(value_name));
         put("sampler", self.sampler.map(value_name));
         put("restir_mode", self.restir_mode.map(value_name));
+        put("restir_weights", self.restir_weights.map(value_name));
         put("restir_candidates", self.restir_candidates.map(|v| v.to_string()));
         put("restir_source", self.restir_source.map(value_name));
         put("restir_neighbours", self.restir_neighbours.map(|v| v.to_string()));
-        put("restir_radius", self.restir_radius.map(|v| v.to_string()));
+        put("restir_radius", self.restir_radius.clone());
         put("restir_history", self.restir_history.map(|v| v.to_string()));
         put("restir_chain", self.restir_chain.map(|v| v.to_string()));
         put("restir_secondary", self.restir_secondary.map(value_name));

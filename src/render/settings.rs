@@ -105,10 +105,37 @@ impl RestirMode {
     }
 }
 
+/// `--restir-weights`: the unbiased mode's resampling MIS weights, the share m(y) each combined
+/// reservoir gets of a sample y (README, "ReSTIR DI"). Both count only the reservoirs that
+/// could have produced y (target > 0 and y visible from their surface: the same shadow rays),
+/// so both are unbiased; they differ in variance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestirWeights {
+    /// 1/Z: M_i / Σ M_j for every reservoir that could have produced y, whatever its target.
+    /// The default: measured slightly better than `balance` on the many-light rooms.
+    Z,
+    /// The balance heuristic over the reservoirs, their targets standing in for their
+    /// densities (Bitterli et al. 2020, eq. 22): m = p̂_winner(y) / Σ M_i p̂_i(y). A dissimilar
+    /// neighbour's sample weighs little where the pixel's own target is large.
+    Balance,
+}
+
+impl RestirWeights {
+    pub fn gpu_value(self) -> u32 {
+        match self {
+            RestirWeights::Z => 0,
+            RestirWeights::Balance => 1,
+        }
+    }
+}
+
 /// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RestirSettings {
     pub mode: RestirMode,
+    /// The unbiased mode's MIS weights (the biased mode's are 1/M).
+    pub weights: RestirWeights,
     /// Initial candidates per pixel and sample, drawn from `source`.
     pub candidates: u32,
     /// The light sampler the initial candidates come from (uniform, power or tree; the
@@ -116,8 +143,9 @@ pub struct RestirSettings {
     pub source: crate::lights::LightSamplerKind,
     /// Spatial neighbours combined per pixel (0: no spatial reuse).
     pub neighbours: u32,
-    /// Radius (pixels) the neighbours are drawn in.
-    pub radius: f32,
+    /// Radius (pixels) the neighbours are drawn in; `None`: auto, [`RestirSettings::AUTO_RADIUS`]
+    /// of the image's smaller side (`radius_pixels`).
+    pub radius: Option<f32>,
     /// Temporal reuse: the previous sample's reservoir at the pixel, its M clamped to this
     /// many times the new reservoir's (0: no temporal reuse).
     pub history: u32,
@@ -128,14 +156,31 @@ pub struct RestirSettings {
     pub secondary: crate::lights::LightSamplerKind,
 }
 
+impl RestirSettings {
+    /// The auto radius as a share of the image's smaller side. Measured on the 10k rooms'
+    /// direct light (README, "Many lights"): the best radius grows with the resolution, 1.5–3 px
+    /// at 64², 3–6 px at 128², and a radius past it costs more than one below it (at 64², 20 px
+    /// doubles relMSE per sample against 3 px); 4 % lands in both ranges and gives 43 px at
+    /// 1080p, near Bitterli et al.'s 30 px there.
+    pub const AUTO_RADIUS: f32 = 0.04;
+    /// The smallest auto radius: 1.5 px still reaches the 8 pixels around.
+    pub const MIN_AUTO_RADIUS: f32 = 1.5;
+
+    /// The spatial radius in pixels for a `width`×`height` image.
+    pub fn radius_pixels(&self, width: u32, height: u32) -> f32 {
+        self.radius.unwrap_or_else(|| (Self::AUTO_RADIUS * width.min(height) as f32).max(Self::MIN_AUTO_RADIUS))
+    }
+}
+
 impl Default for RestirSettings {
     fn default() -> Self {
         RestirSettings {
             mode: RestirMode::Unbiased,
+            weights: RestirWeights::Z,
             candidates: 16,
             source: crate::lights::LightSamplerKind::Power,
             neighbours: 3,
-            radius: 20.0,
+            radius: None,
             history: 20,
             chain: 8,
             secondary: crate::lights::LightSamplerKind::Tree,
@@ -456,8 +501,10 @@ impl RenderSettings {
         if r.neighbours > RESTIR_MAX_NEIGHBOURS {
             return Err(format!("restir neighbours must be at most {RESTIR_MAX_NEIGHBOURS}, got {}", r.neighbours));
         }
-        if !(r.radius.is_finite() && r.radius >= 1.0) {
-            return Err(format!("restir radius must be finite and >= 1 pixel, got {}", r.radius));
+        if let Some(radius) = r.radius {
+            if !(radius.is_finite() && radius >= 1.0) {
+                return Err(format!("restir radius must be finite and >= 1 pixel (or auto), got {radius}"));
+            }
         }
         if r.chain == 0 {
             return Err("restir chain must be at least 1 sample".into());

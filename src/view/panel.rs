@@ -64,9 +64,14 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
         radio_enum::<LightSamplerKind>(ui, &mut s.light_sampler);
         ui.end_row();
         if s.light_sampler == LightSamplerKind::Restir {
-            ui.label("ReSTIR weights");
+            ui.label("ReSTIR mode");
             radio_enum::<crate::render::RestirMode>(ui, &mut s.restir.mode);
             ui.end_row();
+            if s.restir.mode == crate::render::RestirMode::Unbiased {
+                ui.label("ReSTIR MIS weights");
+                radio_enum::<crate::render::RestirWeights>(ui, &mut s.restir.weights);
+                ui.end_row();
+            }
             ui.label("ReSTIR candidates");
             ui.add(egui::Slider::new(&mut s.restir.candidates, 1..=64));
             ui.end_row();
@@ -74,7 +79,21 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
             ui.add(egui::Slider::new(&mut s.restir.neighbours, 0..=crate::render::RESTIR_MAX_NEIGHBOURS));
             ui.end_row();
             ui.label("ReSTIR radius (px)");
-            ui.add(egui::Slider::new(&mut s.restir.radius, 1.0..=64.0));
+            ui.horizontal(|ui| {
+                let auto_radius = s.restir.radius_pixels(s.width, s.height);
+                let mut auto = s.restir.radius.is_none();
+                if ui.checkbox(&mut auto, "auto").on_hover_text("4 % of the image's smaller side").changed() {
+                    s.restir.radius = if auto { None } else { Some(auto_radius) };
+                }
+                match &mut s.restir.radius {
+                    Some(radius) => {
+                        ui.add(egui::Slider::new(radius, 1.0..=64.0));
+                    }
+                    None => {
+                        ui.label(format!("{auto_radius:.1}"));
+                    }
+                }
+            });
             ui.end_row();
             ui.label("ReSTIR history × M").on_hover_text("0: no temporal reuse");
             ui.add(egui::Slider::new(&mut s.restir.history, 0..=50));
