@@ -313,7 +313,11 @@ gpu_struct! {
         pub child_or_light: u32,
         /// `LIGHT_TREE_LEAF` | `LIGHT_TREE_TWO_SIDED`.
         pub flags: u32,
-        pub _reserved: [u32; 2],
+        /// sin θ_o = √(1 − cos² θ_o), precomputed: the importance needs it at every visit.
+        pub sin_theta_o: f32,
+        /// Half the length of the bounds' diagonal (the importance's floor on the squared
+        /// distance, PBRT-v4's), precomputed for the same reason.
+        pub half_diagonal: f32,
     }
 }
 

@@ -304,6 +304,81 @@ fn environment_sampling_matches_its_cpu_twin() {
     }
 }
 
+/// Runs the LIGHT_SELECTION twin with light sampler `kind` and checks every draw against the
+/// CPU's: the same light and pmf, and NEE's pmf bit-equal to the MIS side's on the device.
+/// Returns how many walks of the tree turned another way than the CPU's.
+fn check_light_selection(renderer: &mut Renderer, selection: &LightSelection, kind: LightSamplerKind) -> usize {
+    let s = RenderSettings { light_sampler: kind, ..renderer.settings().clone() };
+    renderer.set_settings(s).unwrap();
+    let out = renderer.run_shader_twin("LIGHT_SELECTION", 0, COUNT).unwrap();
+    let mut mismatched = 0;
+    for (i, o) in out.iter().enumerate() {
+        // The shading point and normal the routine draws, then its selection word.
+        let mut rng = Rng::new(i as u32, 0, SEED);
+        let (u, u3) = (rng.next_2d(), rng.next_f32());
+        let position = TWIN_POINT + 4.0 * Vec3::new(u[0], u[1], u3) - 2.0;
+        let normal = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
+        let ctx = ShadingContext { position, normal };
+        let x = rng.next_u32();
+        let (k, pmf) = match selection.sample(kind, &ctx, x, || rng.next_u32()) {
+            Some((k, pmf)) => (Some(k), pmf),
+            None => (None, 0.0),
+        };
+        // The device's NO_LIGHT (a dead end of the tree) comes back as the float 2³², not as
+        // an index.
+        let device_light = (o[0] < u32::MAX as f32).then_some(o[0] as usize);
+        // NEE's pmf and the MIS side's are the same number on the device, always.
+        assert_eq!(o[1].to_bits(), o[2].to_bits(), "{kind:?} {i}: NEE pmf {} but MIS pmf {}", o[1], o[2]);
+        if kind == LightSamplerKind::Tree {
+            // GPU and CPU square roots may differ by an ulp, so a child probability can
+            // round to the neighbouring tick and a walk can, very rarely, turn the other way.
+            if device_light != k {
+                mismatched += 1;
+                continue;
+            }
+            assert!(close(o[1], pmf, 1e-5), "tree {i}: pmf {} on the device, {pmf} on the CPU", o[1]);
+        } else {
+            assert_eq!((device_light, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
+        }
+    }
+    assert!(mismatched <= COUNT as usize / 1000, "{kind:?}: {mismatched} of {COUNT} walks differ from the CPU's");
+    mismatched
+}
+
+/// The light tree over 400 triangle lights of every orientation, size and power (six decades)
+/// around the twin's shading points: interior nodes with wide and narrow normal cones and
+/// bounds that hold some shading points, which the six lights of the main fixture do not give
+/// (their cones are all points or the whole sphere). The device's walks must be the CPU's.
+#[test]
+fn the_light_tree_on_the_device_walks_as_the_cpu_over_many_oriented_lights() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = neelab::scene::ObjWriter::default();
+    let mut mtl = String::new();
+    let mut rng = Rng::new(7, 0, 99);
+    for k in 0..400 {
+        let centre = TWIN_POINT + 6.0 * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 3.0;
+        let size = 0.02 + 0.5 * rng.next_f32();
+        let corner = |rng: &mut Rng| centre + size * (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5);
+        let (a, b, c) = (corner(&mut rng), corner(&mut rng), corner(&mut rng));
+        let power = 10f32.powf(6.0 * rng.next_f32() - 3.0);
+        obj.object(&format!("light{k}"), &format!("lamp{k}"));
+        obj.triangle([a.as_dvec3().to_array(), b.as_dvec3().to_array(), c.as_dvec3().to_array()]);
+        mtl.push_str(&format!("newmtl lamp{k}\nKd 0 0 0\nKe {power} {power} {power}\n"));
+    }
+    write(dir.path(), "lights.obj", &obj.finish("", "lights.mtl"));
+    write(dir.path(), "lights.mtl", &mtl);
+    let toml = write(dir.path(), "many.toml", "[[mesh]]\npath = \"lights.obj\"\n");
+    let scene = Scene::load(&toml).unwrap();
+    let lights = LightList::build(&scene);
+    assert!(lights.lights.len() > 350, "{} lights (degenerate triangles are dropped)", lights.lights.len());
+    let device = device();
+    let settings = RenderSettings { seed: SEED, ..RenderSettings::default() };
+    let mut renderer = Renderer::new(&device, &scene, settings, ShaderSources::default()).unwrap();
+    let mismatched = check_light_selection(&mut renderer, &lights.selection(), LightSamplerKind::Tree);
+    eprintln!("{mismatched} of {COUNT} walks turned another way than the CPU's");
+    assert_eq!(device.validation_error_count(), 0, "validation messages");
+}
+
 #[test]
 fn light_selection_and_mis_match_their_cpu_twins() {
     let dir = tempfile::tempdir().unwrap();
@@ -311,34 +386,7 @@ fn light_selection_and_mis_match_their_cpu_twins() {
     let selection: LightSelection = f.lights.selection();
     assert_eq!(f.lights.lights.len(), 6, "2 triangles, 3 points, 1 environment");
     for kind in [LightSamplerKind::Uniform, LightSamplerKind::Power, LightSamplerKind::Tree] {
-        let s = RenderSettings { light_sampler: kind, ..f.renderer.settings().clone() };
-        f.renderer.set_settings(s).unwrap();
-        let out = f.renderer.run_shader_twin("LIGHT_SELECTION", 0, COUNT).unwrap();
-        let mut mismatched = 0;
-        for (i, o) in out.iter().enumerate() {
-            // The shading point and normal the routine draws, then its selection word.
-            let mut rng = Rng::new(i as u32, 0, SEED);
-            let (u, u3) = (rng.next_2d(), rng.next_f32());
-            let position = TWIN_POINT + 4.0 * Vec3::new(u[0], u[1], u3) - 2.0;
-            let normal = (Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) - 0.5).normalize();
-            let ctx = ShadingContext { position, normal };
-            let x = rng.next_u32();
-            let (k, pmf) = selection.sample(kind, &ctx, x, || rng.next_u32()).unwrap_or((u32::MAX as usize, 0.0));
-            // NEE's pmf and the MIS side's are the same number on the device, always.
-            assert_eq!(o[1].to_bits(), o[2].to_bits(), "{kind:?} {i}: NEE pmf {} but MIS pmf {}", o[1], o[2]);
-            if kind == LightSamplerKind::Tree {
-                // GPU and CPU square roots may differ by an ulp, so a child probability can
-                // round to the neighbouring tick and a walk can, very rarely, turn the other way.
-                if o[0] as usize != k {
-                    mismatched += 1;
-                    continue;
-                }
-                assert!(close(o[1], pmf, 1e-5), "tree {i}: pmf {} on the device, {pmf} on the CPU", o[1]);
-            } else {
-                assert_eq!((o[0] as usize, o[1], o[2]), (k, pmf, pmf), "{kind:?} selection {i}");
-            }
-        }
-        assert!(mismatched <= COUNT as usize / 1000, "{kind:?}: {mismatched} of {COUNT} walks differ from the CPU's");
+        check_light_selection(&mut f.renderer, &selection, kind);
     }
     for h in [MisHeuristic::Power, MisHeuristic::Balance] {
         let s = RenderSettings { mis_heuristic: h, ..f.renderer.settings().clone() };

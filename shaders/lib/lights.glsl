@@ -33,7 +33,7 @@ float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
     precise vec3 pc = 0.5 * (lo + hi);
     precise vec3 to_p = p - pc;
     precise float dist2 = dot(to_p, to_p);
-    precise float d2 = max(dist2, 0.5 * length(hi - lo));
+    precise float d2 = max(dist2, node.half_diagonal);
     precise float dist = length(to_p);
     precise vec3 wi = dist > 0.0 ? to_p / dist : vec3(0.0);
     precise float cos_theta_w = dist > 0.0 ? dot(node.w, wi) : 1.0;
@@ -43,9 +43,8 @@ float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
     precise float radius2 = 0.25 * dot(diag, diag);
     precise float cos_theta_b = (dist * dist < radius2 || dist == 0.0) ? -1.0 : sqrt(max(1.0 - radius2 / (dist * dist), 0.0));
     precise float sin_theta_b = sqrt(max(1.0 - cos_theta_b * cos_theta_b, 0.0));
-    precise float sin_theta_o = sqrt(max(1.0 - node.cos_theta_o * node.cos_theta_o, 0.0));
-    float cos_theta_x = light_tree_cos_sub_clamped(sin_theta_w, cos_theta_w, sin_theta_o, node.cos_theta_o);
-    float sin_theta_x = light_tree_sin_sub_clamped(sin_theta_w, cos_theta_w, sin_theta_o, node.cos_theta_o);
+    float cos_theta_x = light_tree_cos_sub_clamped(sin_theta_w, cos_theta_w, node.sin_theta_o, node.cos_theta_o);
+    float sin_theta_x = light_tree_sin_sub_clamped(sin_theta_w, cos_theta_w, node.sin_theta_o, node.cos_theta_o);
     float cos_theta_p = light_tree_cos_sub_clamped(sin_theta_x, cos_theta_x, sin_theta_b, cos_theta_b);
     if (cos_theta_p <= node.cos_theta_e) return 0.0;
     precise float importance = node.phi * cos_theta_p / d2;
@@ -57,11 +56,11 @@ float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
     return max(importance, 0.0);
 }
 
-// Twin of split_ticks: 2^-24 ticks of child 0 at the node; total 0 = neither child can light p.
-uint light_tree_split(uint node_index, vec3 p, vec3 n, out uint total) {
-    uint c0 = node_index + 1u, c1 = light_tree_nodes[node_index].child_or_light;
-    float i0 = light_tree_importance(light_tree_nodes[c0], p, n);
-    float i1 = light_tree_importance(light_tree_nodes[c1], p, n);
+// Twin of split_ticks: 2^-24 ticks of child 0 at an interior node whose children are `child0`
+// and `child1`; total 0 = neither child can light p.
+uint light_tree_split(GpuLightTreeNode child0, GpuLightTreeNode child1, vec3 p, vec3 n, out uint total) {
+    float i0 = light_tree_importance(child0, p, n);
+    float i1 = light_tree_importance(child1, p, n);
     total = LIGHT_TREE_ONE;
     if (!(i0 > 0.0) && !(i1 > 0.0)) { total = 0u; return 0u; }
     if (!(i1 > 0.0)) return LIGHT_TREE_ONE;
@@ -95,24 +94,29 @@ uint light_tree_walk(uint64_t trail, inout Rng rng, vec3 p, vec3 n, out float pm
     precise float walk_pmf = float(light_tree_ticks().x) / float(LIGHT_TREE_ONE);
     pmf = 0.0;
     uint at = 0u;
+    // Each node is read once: the children read for the split, the chosen one kept.
+    GpuLightTreeNode node = light_tree_nodes[0];
     for (uint depth = 0u;; ++depth) {
-        GpuLightTreeNode node = light_tree_nodes[at];
         if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
             if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return NO_LIGHT;
             pmf = walk_pmf;
             return node.child_or_light;
         }
+        uint c0 = at + 1u, c1 = node.child_or_light;
+        GpuLightTreeNode child0 = light_tree_nodes[c0], child1 = light_tree_nodes[c1];
         uint total;
-        uint t0 = light_tree_split(at, p, n, total);
+        uint t0 = light_tree_split(child0, child1, p, n, total);
         if (total == 0u) return NO_LIGHT;
         bool second = trail == LIGHT_TREE_NOT_IN_TREE ? (rng_next_bits(rng) >> 8u) >= t0
                                                        : ((trail >> depth) & 1UL) == 1UL;
         if (second) {
             walk_pmf *= float(LIGHT_TREE_ONE - t0) / float(LIGHT_TREE_ONE);
-            at = node.child_or_light;
+            at = c1;
+            node = child1;
         } else {
             walk_pmf *= float(t0) / float(LIGHT_TREE_ONE);
-            at = at + 1u;
+            at = c0;
+            node = child0;
         }
     }
     return NO_LIGHT;

@@ -263,7 +263,9 @@ fn node_of(b: &LightBounds, flags: u32, child_or_light: u32) -> GpuLightTreeNode
         cos_theta_e: b.cos_theta_e,
         child_or_light,
         flags: flags | if b.two_sided { LIGHT_TREE_TWO_SIDED } else { 0 },
-        _reserved: [0; 2],
+        // The numbers `LightBounds::importance` computes from the bounds, the same way.
+        sin_theta_o: safe_sqrt(1.0 - b.cos_theta_o * b.cos_theta_o),
+        half_diagonal: 0.5 * (b.hi - b.lo).length(),
     }
 }
 

@@ -474,6 +474,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
             slope,
             verdict,
             last.rel_mse,
+            last.rel_mse * last.seconds,
             last.ratio,
             last.ratio_se,
             *rays,
@@ -495,6 +496,7 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
                 "biased": verdict == Verdict::Biased,
                 "floor": if verdict == Verdict::Biased { Some(last.rel_mse) } else { None },
                 "rel_mse_at_equal_time": at_equal,
+                "rel_mse_seconds_final": last.rel_mse * last.seconds,
                 "efficiency_vs_bsdf": efficiency,
                 "time_to_1e-2": t2,
                 "time_to_1e-3": t3,
@@ -506,13 +508,13 @@ fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
     let _ = writeln!(md, "### {name}\n\n![{name}]({name}.png)\n");
     let _ = writeln!(
         md,
-        "| configuration | relMSE at {equal_time:.3} s | efficiency vs bsdf | to 1e-2 | to 1e-3 | slope | final relMSE | mean / ref |"
+        "| configuration | relMSE at {equal_time:.3} s | efficiency vs bsdf | to 1e-2 | to 1e-3 | slope | final relMSE | relMSE·s | mean / ref |"
     );
-    let _ = writeln!(md, "|---|---:|---:|---|---|---:|---:|---:|");
-    for (label, at, eff, t2, t3, slope, verdict, last, ratio, se, _) in &rows {
+    let _ = writeln!(md, "|---|---:|---:|---|---|---:|---:|---:|---:|");
+    for (label, at, eff, t2, t3, slope, verdict, last, rel_mse_seconds, ratio, se, _) in &rows {
         let _ = writeln!(
             md,
-            "| {label}{} | {} | {} | {} | {} | {} | {last:.2e} | {ratio:.4} ± {se:.4} |",
+            "| {label}{} | {} | {} | {} | {} | {} | {last:.2e} | {rel_mse_seconds:.3e} | {ratio:.4} ± {se:.4} |",
             match verdict {
                 Verdict::Biased => " **(biased)**",
                 Verdict::HeavyTailed => " *(heavy tails: not converged)*",
@@ -965,7 +967,9 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         "{size}² pixels; each configuration rendered progressively to {max_spp} spp and measured at every power of two (GPU \
          time from timestamp queries); references: `mis` with the light tree at {reference_spp} spp, cached. relMSE = mean (x − ref)² / (ref² + \
          0.01), less the reference's own expected share (its per-pixel variance; they are independent, so the errors add). Efficiency = relMSE of `bsdf` / relMSE at equal time. Slope: least squares of log relMSE against log seconds \
-         from 4 spp (−1 for an unbiased estimator). `{}{}`{}.\n",
+         from 4 spp (−1 for an unbiased estimator). relMSE·s: the final relMSE times its seconds (Veach's inverse efficiency: \
+         for an estimator whose relMSE falls as 1/t it does not depend on the budget; equal time compares at the cheapest \
+         configuration's total, where one whose samples are correlated early on may still be far from its final rate). `{}{}`{}.\n",
         if o.quick { "cargo xtask bench --quick" } else { "cargo xtask bench" },
         o.overrides.iter().map(|(k, v)| format!(" --set {k}={v}")).collect::<String>(),
         if device.validation().is_some() { " — **with validation on: times are not representative**" } else { "" }
@@ -1169,6 +1173,12 @@ mod tests {
             {
                 assert!(!run["analysis"][field].is_null(), "{field} in {}", run["config"]["label"]);
             }
+            // relMSE·s is the last snapshot's relMSE times its seconds.
+            let last = series.last().unwrap();
+            let product = last["rel_mse"].as_f64().unwrap() * last["seconds"].as_f64().unwrap();
+            let written = run["analysis"]["rel_mse_seconds_final"].as_f64().unwrap();
+            // (JSON's decimal round trip may move the last bit.)
+            assert!((written - product).abs() <= 1e-12 * product.abs(), "relMSE·s {written}, expected {product}");
         }
         let double = runs.iter().find(|r| r["config"]["integrator"] == "nee+bsdf").unwrap();
         assert_eq!(double["analysis"]["biased"], true, "double counting is flagged");
