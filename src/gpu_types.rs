@@ -149,6 +149,20 @@ gpu_struct! {
         /// Device address of the camera-ray hits ReSTIR's initial phase stores (one
         /// `GpuPathPayload` per pixel) for the integrator's first vertex.
         pub primary_hits: u64,
+        /// ReSTIR's temporal reuse after a camera move: the camera the history plane was
+        /// written from (origin, tan(vfov / 2), right, up, forward). Sample 0 after the move
+        /// finds a pixel's history by projecting its hit into this camera.
+        pub history_camera_origin: [f32; 3],
+        pub history_tan_half_vfov: f32,
+        pub history_camera_right: [f32; 3],
+        /// 1: the camera moved since the history plane was written (sample 0 reprojects).
+        pub restir_history_moved: u32,
+        pub history_camera_up: [f32; 3],
+        /// Where sample 0 sits in its chain: a chain carries on across a camera move, so the
+        /// move does not drop the history (`restir_chain` counts from here).
+        pub restir_chain_offset: u32,
+        pub history_camera_forward: [f32; 3],
+        pub _reserved1: u32,
     }
 }
 

@@ -204,6 +204,68 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     assert!(bias.is_finite() && bias.abs() < 0.5, "the biased mode is off by {:.1} %", 100.0 * bias);
 }
 
+/// Temporal reuse follows a moving camera (the inspector's case): the first sample after a
+/// move finds each pixel's history where the old camera saw the same surface point, and stays
+/// unbiased. The camera dollies a quarter of the way towards its target, so every surface's
+/// distance changes by about 25 %: a history looked up at the same pixel (no reprojection)
+/// fails the 10 % depth test nearly everywhere, and so does a history dropped at the move.
+/// Replicas (seeds): 3 spp at the first camera, then 1 spp at the second, whose image is
+/// compared with a `mis` + `power` reference rendered from the second camera.
+#[test]
+fn temporal_reuse_follows_a_moving_camera() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = many_light_scene(dir.path());
+    let toml = std::fs::read_to_string(dir.path().join("rooms.toml")).unwrap();
+    let moved_toml = toml.replace("from = [1.4, 1.1, 2.4]", "from = [0.975, 0.775, 1.6]");
+    assert_ne!(moved_toml, toml);
+    let moved_scene = Scene::load(&write(dir.path(), "rooms_moved.toml", &moved_toml)).unwrap();
+    let (first, second) = (scene.camera_or_default(), moved_scene.camera_or_default());
+    let (reference, reference_se) = reference(&moved_scene, 1);
+    let device = device();
+    let base = RenderSettings { samples_per_pass: 1, ..settings(Integrator::Mis, LightSamplerKind::Restir, 64, 1) };
+    let mut renderer = Renderer::new(&device, &scene, base.clone(), ShaderSources::default()).unwrap();
+    let replicas = 48;
+    let (mut per_replica, mut reused) = (Vec::new(), Vec::new());
+    for seed in 1..=replicas {
+        renderer.set_settings(RenderSettings { seed, ..base.clone() }).unwrap();
+        renderer.set_camera(first.clone()).unwrap();
+        for _ in 0..3 {
+            renderer.render_pass().unwrap();
+        }
+        renderer.set_camera(second.clone()).unwrap();
+        renderer.render_pass().unwrap();
+        assert_eq!(renderer.totals().spp, 1);
+        assert_eq!(renderer.totals().nonfinite_samples, 0, "non-finite samples");
+        per_replica.push(region_means(&renderer.image().unwrap()));
+        // Plane 0: the first sample's initial reservoirs after temporal reuse.
+        let reservoirs = renderer.reservoirs().unwrap();
+        let surfaces: Vec<_> = reservoirs[..(SIZE * SIZE) as usize]
+            .iter()
+            .filter(|r| r.material != neelab::gpu_types::NO_MATERIAL)
+            .collect();
+        let candidates = base.restir.candidates as f32;
+        reused.push(surfaces.iter().filter(|r| r.m > candidates).count() as f64 / surfaces.len().max(1) as f64);
+    }
+    assert_eq!(device.validation_error_count(), 0, "validation messages");
+    let reused = reused.iter().sum::<f64>() / reused.len() as f64;
+    eprintln!("after the move, {:.1} % of the surface pixels reused their history", 100.0 * reused);
+    assert!(reused > 0.5, "only {:.1} % of the pixels found their history after the move", 100.0 * reused);
+    // Šidák over the 5 regions at α = 0.01, two-sided, Student's t with 47 degrees of freedom.
+    let threshold = 3.272;
+    let n = replicas as f64;
+    let mut failures = Vec::new();
+    for k in 0..5 {
+        let mean = per_replica.iter().map(|m| m[k]).sum::<f64>() / n;
+        let se = (per_replica.iter().map(|m| (m[k] - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+        let z = (mean - reference[k]) / (se.powi(2) + reference_se[k].powi(2)).sqrt();
+        eprintln!("moved camera, region {k}: {mean:.5} ± {se:.5} against {:.5}: z = {z:.2}", reference[k]);
+        if z.abs() > threshold {
+            failures.push(format!("region {k}: z = {z:.2}"));
+        }
+    }
+    assert!(failures.is_empty(), "ReSTIR after a camera move disagrees with mis + power: {failures:?}");
+}
+
 /// Reservoirs stay finite and non-negative with candidates of zero target, empty reservoirs
 /// (sky pixels), every reuse option, a moved camera, the biased mode and the balance weights.
 #[test]
@@ -228,7 +290,8 @@ fn reservoirs_never_hold_nan_or_inf() {
     for (i, restir) in variants.into_iter().enumerate() {
         renderer.set_settings(RenderSettings { restir, ..base.clone() }).unwrap();
         if i == 3 {
-            // Half the samples, then a moved camera: the history no longer matches.
+            // Half the samples, then a moved camera: the history is found by reprojection,
+            // where the old camera saw the surface at all (disoccluded pixels start afresh).
             for _ in 0..2 {
                 renderer.render_pass().unwrap();
             }

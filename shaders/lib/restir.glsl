@@ -8,7 +8,10 @@
 //                          ray: an occluded winner gets W = 0 (visibility reuse); then temporal
 //                          reuse: combined with the previous sample's final reservoir at the
 //                          pixel (M clamped to frame.restir_history × M; dropped at every chain
-//                          start) — the pixel's own data only, so no barrier is needed before it
+//                          start) — the pixel's own data only, so no barrier is needed before it;
+//                          the first sample after a camera move instead reads the history where
+//                          the old camera saw its hit (restir_reproject; nothing writes the
+//                          history plane in this launch)
 //   RESTIR_PHASE_SPATIAL   combined with k neighbours within a radius whose surface is similar
 //                          (their initial phase must be complete: the launch boundary), then the
 //                          integrator in the same invocation: at the first hit, F(y) · W instead
@@ -216,9 +219,37 @@ bool restir_update(inout GpuReservoir r, uint light, vec3 y, float target, float
     return false;
 }
 
-// Whether neighbour n's surface is like q's (Bitterli: normals within 25°, depths within 10 %).
-bool restir_similar(GpuReservoir q, GpuReservoir n) {
-    return n.material != NO_MATERIAL && dot(q.normal, n.normal) > 0.906 && abs(n.depth - q.depth) <= 0.1 * q.depth;
+// Whether reservoir n's surface is like one with geometric normal `normal` at camera distance
+// `depth` (Bitterli: normals within 25°, depths within 10 %).
+bool restir_similar_at(vec3 normal, float depth, GpuReservoir n) {
+    return n.material != NO_MATERIAL && dot(normal, n.normal) > 0.906 && abs(n.depth - depth) <= 0.1 * depth;
+}
+
+// Whether neighbour n's surface is like q's.
+bool restir_similar(GpuReservoir q, GpuReservoir n) { return restir_similar_at(q.normal, q.depth, n); }
+
+// Whether `sample_index` starts a chain: every frame.restir_chain samples, counted from where
+// sample 0 sits in its chain (frame.restir_chain_offset: a camera move carries a chain on).
+bool restir_chain_start(uint sample_index) {
+    return (sample_index + frame.restir_chain_offset) % frame.restir_chain == 0u;
+}
+
+// The pixel in which the history camera (the camera before the last move) saw point x, and
+// x's distance from that camera; false where x was behind it or outside its image. The
+// inverse of camera_ray_direction for the history camera (same aspect and resolution).
+bool restir_reproject(vec3 x, out uint pixel_index, out float depth) {
+    pixel_index = 0u;
+    vec3 d = x - frame.history_camera_origin;
+    depth = length(d);
+    float z = dot(d, frame.history_camera_forward);
+    if (!(z > 0.0)) return false;
+    vec2 ndc = vec2(dot(d, frame.history_camera_right) / (z * frame.aspect * frame.history_tan_half_vfov),
+                    -dot(d, frame.history_camera_up) / (z * frame.history_tan_half_vfov));
+    vec2 p = (ndc + 1.0) * 0.5 * vec2(frame.width, frame.height);
+    if (!(all(greaterThanEqual(p, vec2(0.0))) && all(lessThan(p, vec2(frame.width, frame.height))))) return false;
+    uvec2 pixel = min(uvec2(p), uvec2(frame.width - 1u, frame.height - 1u));
+    pixel_index = pixel.y * frame.width + pixel.x;
+    return true;
 }
 
 // Combines `count` reservoirs into one for inputs[0]'s surface (Bitterli Alg. 4, and Alg. 6's
@@ -361,18 +392,27 @@ GpuReservoir restir_initial(uvec2 pixel) {
     }
     // A chain's history is its own: a pixel that shades nothing at the chain's first sample
     // (sky, mirror) must not pass an older chain's reservoir on.
-    if (pass.first_sample % frame.restir_chain == 0u) reservoirs[restir_slot(2u, q)] = restir_empty();
+    if (restir_chain_start(pass.first_sample)) reservoirs[restir_slot(2u, q)] = restir_empty();
     restir_count_rays(rays);
     return r;
 }
 
 // Pixel q's initial reservoir r combined with its history (the last sample's final reservoir).
 GpuReservoir restir_temporal(uint q, GpuReservoir r) {
-    // A chain starts every frame.restir_chain samples: its first sample uses no history.
-    bool chain_start = pass.first_sample % frame.restir_chain == 0u;
-    if (r.material == NO_MATERIAL || frame.restir_history == 0u || chain_start) return r;
-    GpuReservoir h = reservoirs[restir_slot(2u, q)];
-    if (!restir_similar(r, h)) return r; // disoccluded (or no usable history)
+    if (r.material == NO_MATERIAL || frame.restir_history == 0u || restir_chain_start(pass.first_sample)) return r;
+    GpuReservoir h;
+    if (frame.restir_history_moved != 0u && pass.first_sample == 0u) {
+        // The first sample since the camera moved: the history at the pixel where the old
+        // camera saw this surface point, if it saw a similar surface there.
+        uint previous;
+        float previous_depth;
+        if (!restir_reproject(r.position, previous, previous_depth)) return r; // off the old image
+        h = reservoirs[restir_slot(2u, previous)];
+        if (!restir_similar_at(r.normal, previous_depth, h)) return r; // disoccluded
+    } else {
+        h = reservoirs[restir_slot(2u, q)];
+        if (!restir_similar(r, h)) return r; // disoccluded (or no usable history)
+    }
     h.m = min(h.m, float(frame.restir_history) * max(r.m, 1.0));
     GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u];
     inputs[0] = r;

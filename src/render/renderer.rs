@@ -189,6 +189,11 @@ pub struct Renderer {
     totals: RenderTotals,
     /// First row of the next band of a sweep in progress (0: no sweep in progress).
     row_cursor: u32,
+    /// The camera ReSTIR's history plane was written from, when the camera has moved since
+    /// (`set_camera`); `None` when the history belongs to the current camera or is dropped.
+    restir_history_camera: Option<Camera>,
+    /// Where sample 0 sits in its ReSTIR chain (carried on across camera moves).
+    restir_chain_offset: u32,
 }
 
 impl Renderer {
@@ -290,6 +295,8 @@ impl Renderer {
             pipelines,
             totals: RenderTotals::default(),
             row_cursor: 0,
+            restir_history_camera: None,
+            restir_chain_offset: 0,
         };
         renderer.bind_all()?;
         renderer.apply_settings()?;
@@ -426,6 +433,14 @@ impl Renderer {
         if camera.basis().is_none() || !(camera.vfov > 0.0 && camera.vfov < 180.0) || !camera.from.is_finite() {
             return Err(RenderError::Settings(format!("camera {camera:?} cannot form a view")));
         }
+        // ReSTIR's history survives the move: the next sample finds it at the reprojected
+        // pixel, and its chain carries on. Without a sample at the old camera the history
+        // plane still holds what it held (from an older camera, or nothing: then the chain
+        // offset is 0 and sample 0 starts a chain).
+        if self.totals.spp > 0 {
+            self.restir_history_camera = Some(self.camera.clone());
+            self.restir_chain_offset = (self.restir_chain_offset + self.totals.spp) % self.settings.restir.chain.max(1);
+        }
         self.camera = camera;
         self.apply_settings()
     }
@@ -442,6 +457,9 @@ impl Renderer {
         // Compile the variant first: if that fails, the renderer stays as it was.
         self.ensure_pipeline(&self.variant_key(&settings))?;
         let old = std::mem::replace(&mut self.settings, settings);
+        // Any other change starts ReSTIR's chains afresh (sample 0 drops the history).
+        self.restir_history_camera = None;
+        self.restir_chain_offset = 0;
         let resized = (self.settings.width, self.settings.height) != (old.width, old.height);
         let aov_resized = resized || super::aov::slots(&self.settings.aovs).len() != super::aov::slots(&old.aovs).len();
         if resized {
@@ -555,8 +573,7 @@ impl Renderer {
         self.ensure_pipeline(&self.variant_key(&self.settings))?;
         let params = self.frame_params();
         self.frame_params.write(&[params])?;
-        self.reset()?;
-        Ok(())
+        self.clear_accumulation()
     }
 
     /// Recompiles the current variant from `sources` and drops every other cached variant
@@ -571,6 +588,8 @@ impl Renderer {
     fn frame_params(&self) -> GpuFrameParams {
         let s = &self.settings;
         let (forward, right, up) = self.camera.basis().unwrap_or((-glam::Vec3::Z, glam::Vec3::X, glam::Vec3::Y));
+        let history_camera = self.restir_history_camera.as_ref().unwrap_or(&self.camera);
+        let (history_forward, history_right, history_up) = history_camera.basis().unwrap_or((forward, right, up));
         let EnvironmentParams { color: env_color, scale: env_scale, width: env_width, height: env_height } =
             self.shared.environment;
         GpuFrameParams {
@@ -624,6 +643,14 @@ impl Renderer {
             restir_chain: s.restir.chain,
             reservoirs: self.reservoirs.address(),
             primary_hits: self.primary_hits.address(),
+            history_camera_origin: history_camera.from.to_array(),
+            history_tan_half_vfov: (0.5 * history_camera.vfov.to_radians()).tan(),
+            history_camera_right: history_right.to_array(),
+            restir_history_moved: self.restir_history_camera.is_some() as u32,
+            history_camera_up: history_up.to_array(),
+            restir_chain_offset: self.restir_chain_offset,
+            history_camera_forward: history_forward.to_array(),
+            _reserved1: 0,
         }
     }
 
@@ -651,8 +678,19 @@ impl Renderer {
         Ok(out)
     }
 
-    /// Clears accumulation and totals.
+    /// Clears accumulation and totals, and starts ReSTIR's chains over (sample 0 drops the
+    /// history).
     pub fn reset(&mut self) -> Result<(), RenderError> {
+        let moved = self.restir_history_camera.take().is_some();
+        if moved || std::mem::take(&mut self.restir_chain_offset) != 0 {
+            let params = self.frame_params();
+            self.frame_params.write(&[params])?;
+        }
+        self.clear_accumulation()
+    }
+
+    /// Clears accumulation and totals.
+    fn clear_accumulation(&mut self) -> Result<(), RenderError> {
         let (accumulation, aovs, light_stats) = (&self.accumulation, &self.aov_accumulation, &self.light_stats);
         self.device.submit_and_wait(|rec| {
             rec.fill_buffer(accumulation, 0);
