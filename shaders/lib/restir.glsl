@@ -144,11 +144,15 @@ vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float
     return restir_integrand_at(restir_surface(r), lights[light], y, wi, dist);
 }
 
-// The target p̂: luminance of the unshadowed integrand.
-float restir_target_at(RestirSurface surf, uint light, vec3 y) {
+// The target p̂: luminance of the unshadowed integrand, for light l already read.
+float restir_target_of(RestirSurface surf, GpuLight l, vec3 y) {
     vec3 wi;
     float dist;
-    return light == NO_LIGHT ? 0.0 : restir_luminance(restir_integrand_at(surf, lights[light], y, wi, dist));
+    return restir_luminance(restir_integrand_at(surf, l, y, wi, dist));
+}
+
+float restir_target_at(RestirSurface surf, uint light, vec3 y) {
+    return light == NO_LIGHT ? 0.0 : restir_target_of(surf, lights[light], y);
 }
 
 float restir_target(GpuReservoir r, uint light, vec3 y) { return restir_target_at(restir_surface(r), light, y); }
@@ -374,9 +378,7 @@ GpuReservoir restir_initial(uvec2 pixel) {
             float target = 0.0;
             GpuLight l = lights[light];
             if (pmf > 0.0 && restir_sample_candidate(l, pmf, u, y, p_source)) {
-                vec3 wi;
-                float dist;
-                target = restir_luminance(restir_integrand_at(surf, l, y, wi, dist));
+                target = restir_target_of(surf, l, y);
             } else {
                 p_source = 1.0;
             }
