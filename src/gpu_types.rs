@@ -162,7 +162,8 @@ gpu_struct! {
         /// move does not drop the history (`restir_chain` counts from here).
         pub restir_chain_offset: u32,
         pub history_camera_forward: [f32; 3],
-        pub _reserved1: u32,
+        /// `RESTIR_VISIBILITY_*`: visibility reuse, or visibility at shading only.
+        pub restir_visibility: u32,
     }
 }
 
@@ -633,6 +634,8 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("RESTIR_MODE_BIASED", 1),
     ("RESTIR_WEIGHTS_Z", 0),
     ("RESTIR_WEIGHTS_BALANCE", 1),
+    ("RESTIR_VISIBILITY_REUSE", 0),
+    ("RESTIR_VISIBILITY_SHADING", 1),
     ("RESTIR_PHASE_SHADE", 0),
     ("RESTIR_PHASE_INITIAL", 1),
     ("RESTIR_PHASE_SPATIAL", 2),

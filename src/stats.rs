@@ -47,6 +47,103 @@ pub fn sidak_z_threshold(alpha: f64, tests: usize) -> f64 {
     0.5 * (lo + hi)
 }
 
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, nine terms; tested to 1e-13 against exact values).
+fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // Reflection: Γ(x) Γ(1 − x) = π / sin(πx).
+        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let series = C[1..].iter().enumerate().fold(C[0], |acc, (i, c)| acc + c / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + series.ln()
+}
+
+/// The regularised incomplete beta function I_x(a, b) (Numerical Recipes' continued fraction,
+/// evaluated by Lentz's method on the side where it converges fast).
+fn incomplete_beta(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let front = (ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln()).exp();
+    let fraction = |a: f64, b: f64, x: f64| {
+        const TINY: f64 = 1e-300;
+        let mut c = 1.0;
+        let mut d = 1.0 - (a + b) * x / (a + 1.0);
+        d = 1.0 / if d.abs() < TINY { TINY } else { d };
+        let mut h = d;
+        for m in 1..300 {
+            let m = m as f64;
+            for numerator in [
+                m * (b - m) * x / ((a + 2.0 * m - 1.0) * (a + 2.0 * m)),
+                -(a + m) * (a + b + m) * x / ((a + 2.0 * m) * (a + 2.0 * m + 1.0)),
+            ] {
+                d = 1.0 + numerator * d;
+                d = 1.0 / if d.abs() < TINY { TINY } else { d };
+                c = 1.0 + numerator / c;
+                c = if c.abs() < TINY { TINY } else { c };
+                h *= d * c;
+            }
+            if (d * c - 1.0).abs() < 1e-15 {
+                break;
+            }
+        }
+        h
+    };
+    if x < (a + 1.0) / (a + b + 2.0) {
+        front * fraction(a, b, x) / a
+    } else {
+        1.0 - front * fraction(b, a, 1.0 - x) / b
+    }
+}
+
+/// P(|T| > t) for Student's t with `df` degrees of freedom: I_{df/(df+t²)}(df/2, 1/2).
+pub fn student_t_two_sided_p(t: f64, df: f64) -> f64 {
+    incomplete_beta(0.5 * df, 0.5, df / (df + t * t))
+}
+
+/// The |t| that Student's t with `df` degrees of freedom exceeds with probability `p`
+/// (two-sided): 2.776 for p = 0.05 and 4 degrees of freedom. Bisection on
+/// [`student_t_two_sided_p`].
+pub fn student_t_two_sided_quantile(p: f64, df: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0f64, 1e6f64);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if student_t_two_sided_p(mid, df) > p {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// The sample mean of `values` and its standard error (sample standard deviation / √n; 0 for
+/// a single value).
+pub fn mean_and_standard_error(values: &[f64]) -> (f64, f64) {
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n.max(1.0);
+    if values.len() < 2 {
+        return (mean, 0.0);
+    }
+    let variance = values.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / (n - 1.0);
+    (mean, (variance / n).sqrt())
+}
+
 /// A render's estimate: per-pixel means, per-pixel sample variances and the samples per pixel.
 pub struct Estimate<'a> {
     pub mean: &'a Image,
@@ -181,5 +278,34 @@ mod tests {
         // Stricter with more tests.
         assert!(sidak_z_threshold(0.01, 64) > sidak_z_threshold(0.01, 1));
         assert!((sidak_z_threshold(0.01, 64) - 3.775).abs() < 0.01);
+    }
+
+    #[test]
+    fn student_t_tails_and_quantiles() {
+        // ln Γ at exact values: Γ(1/2) = √π, Γ(1) = 1, Γ(10) = 9!, Γ(0.1) = 9.513507698668732.
+        for (x, exact) in [
+            (0.5, 0.5 * std::f64::consts::PI.ln()),
+            (1.0, 0.0),
+            (10.0, 362_880f64.ln()),
+            (0.1, 9.513_507_698_668_732f64.ln()),
+        ] {
+            assert!((ln_gamma(x) - exact).abs() < 1e-13 * exact.abs().max(1.0), "ln Γ({x}) = {}", ln_gamma(x));
+        }
+        // Tables: t(0.975; 1) = 12.706, t(0.975; 4) = 2.776, t(0.975; 9) = 2.262,
+        // t(0.995; 15) = 2.947; many degrees of freedom approach the normal's 1.960.
+        for (p, df, t) in [(0.05, 1.0, 12.706), (0.05, 4.0, 2.776), (0.05, 9.0, 2.262), (0.01, 15.0, 2.947)] {
+            let q = student_t_two_sided_quantile(p, df);
+            assert!((q - t).abs() < 1e-3, "t quantile {p}, {df} df: {q}, expected {t}");
+            assert!((student_t_two_sided_p(t, df) - p).abs() < 1e-4);
+        }
+        assert!((student_t_two_sided_quantile(0.05, 1e6) - 1.959_964).abs() < 1e-4);
+        // One degree of freedom is the Cauchy distribution: P(|T| > 1) = 1/2 exactly.
+        assert!((student_t_two_sided_p(1.0, 1.0) - 0.5).abs() < 1e-12);
+        assert!((student_t_two_sided_p(0.0, 7.0) - 1.0).abs() < 1e-12);
+        let (mean, se) = mean_and_standard_error(&[1.0, 2.0, 3.0, 4.0]);
+        assert!((mean - 2.5).abs() < 1e-15);
+        // s² = 5/3, SE = √(5/12).
+        assert!((se - (5.0f64 / 12.0).sqrt()).abs() < 1e-15);
+        assert_eq!(mean_and_standard_error(&[3.0]), (3.0, 0.0));
     }
 }

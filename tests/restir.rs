@@ -7,7 +7,9 @@ mod common;
 use common::*;
 use neelab::lights::LightSamplerKind;
 use neelab::output::Image;
-use neelab::render::{Integrator, RenderSettings, Renderer, RestirMode, RestirSettings, RestirWeights};
+use neelab::render::{
+    Integrator, RenderSettings, Renderer, RestirMode, RestirSettings, RestirVisibility, RestirWeights,
+};
 use neelab::scene::{ObjWriter, Scene};
 use neelab::shaders::ShaderSources;
 use std::path::Path;
@@ -142,34 +144,39 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     let dir = tempfile::tempdir().unwrap();
     let scene = many_light_scene(dir.path());
     let replicas = 16;
-    // Šidák over the 5 regions × 5 unbiased configurations at α = 0.01: 0.00040 per test, two-
-    // sided. The standard error comes from 16 replicas, so z follows Student's t with 15
-    // degrees of freedom (the reference's error is 3–10× smaller), whose 0.99980 quantile is
-    // 4.526 — the normal's 3.54 would fail a correct estimator about one run in 15, not one in 100.
-    let threshold = 4.526;
+    let configs = [
+        (Integrator::Mis, 1, LightSamplerKind::Power, None, RestirWeights::Z, RestirVisibility::Reuse),
+        (Integrator::Mis, 1, LightSamplerKind::Tree, None, RestirWeights::Z, RestirVisibility::Reuse),
+        (Integrator::Nee, 2, LightSamplerKind::Power, None, RestirWeights::Z, RestirVisibility::Reuse),
+        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Z, RestirVisibility::Reuse),
+        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Balance, RestirVisibility::Reuse),
+        (Integrator::Mis, 1, LightSamplerKind::Power, None, RestirWeights::Z, RestirVisibility::Shading),
+        (Integrator::Nee, 2, LightSamplerKind::Power, Some(20.0), RestirWeights::Balance, RestirVisibility::Shading),
+    ];
+    // Šidák over the 5 regions × 7 unbiased configurations at α = 0.01 (0.00029 per test, two-
+    // sided). The standard error comes from 16 replicas, so z follows Student's t with 15
+    // degrees of freedom (the reference's error is 3–10× smaller): 4.70, where the normal's 3.63
+    // would fail a correct estimator about one run in 10, not one in 100.
+    let per_test = 1.0 - 0.99f64.powf(1.0 / (5 * configs.len()) as f64);
+    let threshold = neelab::stats::student_t_two_sided_quantile(per_test, (replicas - 1) as f64);
     let mut failures = Vec::new();
     let mut references = std::collections::HashMap::new();
-    for (integrator, bounces, source, radius, weights) in [
-        (Integrator::Mis, 1, LightSamplerKind::Power, None, RestirWeights::Z),
-        (Integrator::Mis, 1, LightSamplerKind::Tree, None, RestirWeights::Z),
-        (Integrator::Nee, 2, LightSamplerKind::Power, None, RestirWeights::Z),
-        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Z),
-        (Integrator::Mis, 1, LightSamplerKind::Power, Some(20.0), RestirWeights::Balance),
-    ] {
+    for (integrator, bounces, source, radius, weights, visibility) in configs {
         let (reference, reference_se) = *references.entry(bounces).or_insert_with(|| reference(&scene, bounces));
         let s = RenderSettings {
             max_bounces: bounces,
-            restir: RestirSettings { source, radius, weights, ..RestirSettings::default() },
+            restir: RestirSettings { source, radius, weights, visibility, ..RestirSettings::default() },
             ..settings(integrator, LightSamplerKind::Restir, 16, 1)
         };
         let (mean, se) = replicated(&scene, s, replicas);
         let source = neelab::cli::keys::value_name(source);
         let weights = neelab::cli::keys::value_name(weights);
+        let visibility = neelab::cli::keys::value_name(visibility);
         let radius = radius.map_or("auto".to_string(), |r| format!("{r} px"));
         for k in 0..5 {
             let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
             eprintln!(
-                "{} + restir unbiased from {source}, weights {weights}, radius {radius}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
+                "{} + restir unbiased from {source}, weights {weights}, visibility {visibility}, radius {radius}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
                 integrator.name(),
                 mean[k],
                 se[k],
@@ -177,7 +184,7 @@ fn unbiased_restir_agrees_with_mis_and_power() {
             );
             if z.abs() > threshold {
                 failures.push(format!(
-                    "{} from {source}, weights {weights}, radius {radius}, region {k}: z = {z:.2}",
+                    "{} from {source}, weights {weights}, visibility {visibility}, radius {radius}, region {k}: z = {z:.2}",
                     integrator.name()
                 ));
             }
@@ -283,6 +290,13 @@ fn reservoirs_never_hold_nan_or_inf() {
         RestirSettings {
             weights: RestirWeights::Balance,
             neighbours: 8,
+            radius: Some(40.0),
+            ..RestirSettings::default()
+        },
+        RestirSettings { visibility: RestirVisibility::Shading, neighbours: 8, ..RestirSettings::default() },
+        RestirSettings {
+            mode: RestirMode::Biased,
+            visibility: RestirVisibility::Shading,
             radius: Some(40.0),
             ..RestirSettings::default()
         },

@@ -23,6 +23,9 @@
 // Unbiased mode: only the combined reservoirs whose surface sees y with p̂ > 0 count (one shadow
 // ray each), weighted by frame.restir_weights: 1/Z (Z = their M) or the balance heuristic over
 // their targets; biased mode: 1/M.
+// frame.restir_visibility SHADING: no shadow ray in any phase above (no visibility reuse: every
+// reservoir's support is its unshadowed target's, so "could have produced y" is p̂_i(y) > 0
+// alone); the integrator traces the shaded sample's shadow ray.
 
 layout(buffer_reference, scalar, buffer_reference_align = 16) buffer ReservoirBuffer { GpuReservoir r[]; };
 #define reservoirs ReservoirBuffer(frame.reservoirs).r
@@ -282,8 +285,10 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
     // and y visible from i", the test Z makes. (Without this, a reservoir that inherited an
     // occluded y from a neighbour passes it on as history with W > 0, Z misses its M, and the
     // image comes out brighter: +4.5 % here before the fix.)
-    // (The winner's own visibility is known: no ray for it.)
-    bool visible_here = winner == 0u || restir_visible(s, s.light, s.y, rays);
+    // (The winner's own visibility is known: no ray for it.) Under SHADING visibility nothing
+    // is shadow-tested here: every reservoir's support is its unshadowed target's.
+    bool reuse_visibility = frame.restir_visibility == RESTIR_VISIBILITY_REUSE;
+    bool visible_here = !reuse_visibility || winner == 0u || restir_visible(s, s.light, s.y, rays);
     // W = w_sum · m(y) / p̂(y), where m(y) · M_s summed over the inputs s that could have produced
     // y must be 1 (then E[f(Y) W] = ∫ f: the selection probability w_s / w_sum cancels w_sum,
     // and E[g(y_s) M_s W_s] = M_s ∫ g over input s's support). Biased: m = 1/M (every input
@@ -302,7 +307,7 @@ GpuReservoir restir_combine(GpuReservoir inputs[RESTIR_MAX_NEIGHBOURS + 1u], uin
             else if (i == 0u) target_i = visible_here ? s.target : 0.0;
             else {
                 target_i = restir_target(r, s.light, s.y);
-                if (target_i > 0.0 && !restir_visible(r, s.light, s.y, rays)) target_i = 0.0;
+                if (reuse_visibility && target_i > 0.0 && !restir_visible(r, s.light, s.y, rays)) target_i = 0.0;
             }
             if (target_i > 0.0) {
                 z += r.m;
@@ -387,7 +392,7 @@ GpuReservoir restir_initial(uvec2 pixel) {
         if (r.light != NO_LIGHT && r.target > 0.0) {
             r.w = r.w_sum / (r.m * r.target);
             // Visibility reuse: an occluded winner carries nothing further.
-            if (!restir_visible(r, r.light, r.y, rays)) r.w = 0.0;
+            if (frame.restir_visibility == RESTIR_VISIBILITY_REUSE && !restir_visible(r, r.light, r.y, rays)) r.w = 0.0;
         } else {
             r.light = NO_LIGHT;
         }
@@ -507,9 +512,13 @@ vec3 restir_shade(uint pixel_index, GpuMaterial material, Frame shading, vec3 wo
         probe_restir(r.light, r.w, r.m, false, vec3(0.0));
         return vec3(0.0);
     }
+    // Visibility reuse: W > 0 means the reservoir's surface — this one — sees its sample (every
+    // phase zeroes W otherwise), so the shadow ray was traced already. Otherwise it is traced now.
+    if (frame.restir_visibility == RESTIR_VISIBILITY_SHADING && !restir_visible(r, r.light, r.y, rays)) {
+        probe_restir(r.light, r.w, r.m, false, vec3(0.0));
+        return vec3(0.0);
+    }
     aov_light_id(r.light);
-    // W > 0: the reservoir's surface — this one — sees its sample (every phase zeroes W
-    // otherwise), so the shadow ray was traced already.
     vec3 unweighted = f * r.w;
     vec3 contribution = restir_mis_weight(r, material, shading, wo_local, wi) * unweighted;
     probe_restir(r.light, r.w, r.m, true, contribution);

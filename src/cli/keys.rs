@@ -6,8 +6,9 @@
 //! Keys (a `-` in a key may be written `_` and vice versa):
 //! `width`, `height`, `spp`, `max_bounces`, `seed`, `integrator` (bsdf | nee | nee+bsdf | mis),
 //! `light_sampler` (uniform | power | tree | restir), `restir_mode` (unbiased | biased),
-//! `restir_weights` (z | balance), `restir_candidates`, `restir_source` (uniform | power |
-//! tree), `restir_neighbours`, `restir_radius`, `restir_history`, `restir_chain`,
+//! `restir_weights` (z | balance), `restir_visibility` (reuse | shading), `restir_candidates`,
+//! `restir_source` (uniform | power | tree), `restir_neighbours`, `restir_radius`,
+//! `restir_history`, `restir_chain`,
 //! `restir_secondary` (uniform | power | tree), `triangle_sampling` (area | solid-angle),
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
@@ -46,6 +47,10 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("sampler", "independent | sobol (Owen-scrambled Sobol)"),
     ("restir_mode", "light_sampler restir: unbiased (weights with visibility) | biased (1/M)"),
     ("restir_weights", "light_sampler restir, unbiased: z (1/Z) | balance (targets as densities)"),
+    (
+        "restir_visibility",
+        "light_sampler restir: reuse (reservoirs keep what their surface sees) | shading (one shadow ray, at shading)",
+    ),
     ("restir_candidates", "light_sampler restir: initial candidates per pixel and sample"),
     ("restir_neighbours", "light_sampler restir: spatial neighbours (0 = none, at most 8)"),
     ("restir_radius", "light_sampler restir: spatial radius, pixels | auto (4 % of the smaller side)"),
@@ -150,6 +155,7 @@ pub fn apply_render_key(
         "sampler" => s.sampler = choice::<SamplerKind>(k, value)?,
         "restir_mode" => s.restir.mode = choice::<crate::render::RestirMode>(k, value)?,
         "restir_weights" => s.restir.weights = choice::<crate::render::RestirWeights>(k, value)?,
+        "restir_visibility" => s.restir.visibility = choice::<crate::render::RestirVisibility>(k, value)?,
         "restir_candidates" => s.restir.candidates = count(k, value)?,
         "restir_source" => s.restir.source = choice::<LightSamplerKind>(k, value)?,
         "restir_neighbours" => s.restir.neighbours = count(k, value)?,
@@ -209,6 +215,7 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("sampler", value_name(s.sampler)),
         ("restir_mode", value_name(s.restir.mode)),
         ("restir_weights", value_name(s.restir.weights)),
+        ("restir_visibility", value_name(s.restir.visibility)),
         ("restir_candidates", s.restir.candidates.to_string()),
         ("restir_source", value_name(s.restir.source)),
         ("restir_neighbours", s.restir.neighbours.to_string()),
@@ -250,7 +257,8 @@ pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     for (key, value) in render_assignments(s, camera) {
         let toml_value = match key {
             "integrator" | "light_sampler" | "triangle_sampling" | "mis_heuristic" | "offset_mode" | "shadow_end"
-            | "restir_mode" | "restir_weights" | "restir_source" | "restir_secondary" | "backend" | "sampler" => {
+            | "restir_mode" | "restir_weights" | "restir_visibility" | "restir_source" | "restir_secondary"
+            | "backend" | "sampler" => {
                 format!("\"{value}\"")
             }
             "restir_radius" if value == "auto" => format!("\"{value}\""),
@@ -341,6 +349,7 @@ mod tests {
                     secondary: LightSamplerKind::Power,
                     candidates: 5,
                     weights: crate::render::RestirWeights::Balance,
+                    visibility: crate::render::RestirVisibility::Shading,
                     radius,
                     ..Default::default()
                 },

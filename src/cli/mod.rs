@@ -135,6 +135,12 @@ pub struct RenderArgs {
     /// z (1/Z) or balance (their targets as densities, Bitterli eq. 22) [default: z].
     #[arg(long, value_enum)]
     pub restir_weights: Option<crate::render::RestirWeights>,
+    /// --light-sampler restir: where visibility enters, reuse (every reservoir keeps only
+    /// samples its surface sees; the unbiased weights trace a shadow ray per combined
+    /// reservoir) or shading (unshadowed targets, one shadow ray for the shaded sample)
+    /// [default: reuse].
+    #[arg(long, value_enum)]
+    pub restir_visibility: Option<crate::render::RestirVisibility>,
     /// --light-sampler restir: initial candidates per pixel and sample [default: 16].
     #[arg(long)]
     pub restir_candidates: Option<u32>,
@@ -227,6 +233,7 @@ impl RenderArgs {
         put("sampler", self.sampler.map(value_name));
         put("restir_mode", self.restir_mode.map(value_name));
         put("restir_weights", self.restir_weights.map(value_name));
+        put("restir_visibility", self.restir_visibility.map(value_name));
         put("restir_candidates", self.restir_candidates.map(|v| v.to_string()));
         put("restir_source", self.restir_source.map(value_name));
         put("restir_neighbours", self.restir_neighbours.map(|v| v.to_string()));

@@ -20,7 +20,7 @@ pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
 pub use renderer::{PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
 pub use settings::{
-    Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, RestirMode, RestirSettings, RestirWeights,
-    ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, RESTIR_MAX_NEIGHBOURS,
+    Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, RestirMode, RestirSettings, RestirVisibility,
+    RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, RESTIR_MAX_NEIGHBOURS,
 };
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

@@ -650,7 +650,7 @@ impl Renderer {
             history_camera_up: history_up.to_array(),
             restir_chain_offset: self.restir_chain_offset,
             history_camera_forward: history_forward.to_array(),
-            _reserved1: 0,
+            restir_visibility: s.restir.visibility.gpu_value(),
         }
     }
 

@@ -130,12 +130,37 @@ impl RestirWeights {
     }
 }
 
+/// `--restir-visibility`: where visibility enters ReSTIR (README, "ReSTIR DI").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RestirVisibility {
+    /// Visibility reuse (Bitterli et al. 2020): every reservoir keeps only samples its
+    /// own surface sees (a shadow ray per reservoir), so the unbiased mode's weights need one more
+    /// per combined reservoir that did not produce the sample. Reuse passes on lit samples only.
+    Reuse,
+    /// The targets stay unshadowed all the way: no shadow ray while reservoirs are made and
+    /// combined (the unbiased weights count the reservoirs with p̂ > 0), one for the final
+    /// sample at shading. Fewer rays; the shaded sample may be occluded.
+    Shading,
+}
+
+impl RestirVisibility {
+    pub fn gpu_value(self) -> u32 {
+        match self {
+            RestirVisibility::Reuse => 0,
+            RestirVisibility::Shading => 1,
+        }
+    }
+}
+
 /// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct RestirSettings {
     pub mode: RestirMode,
     /// The unbiased mode's MIS weights (the biased mode's are 1/M).
     pub weights: RestirWeights,
+    /// Where visibility enters: reservoirs and their combination, or only the final shading.
+    pub visibility: RestirVisibility,
     /// Initial candidates per pixel and sample, drawn from `source`.
     pub candidates: u32,
     /// The light sampler the initial candidates come from (uniform, power or tree; the
@@ -177,6 +202,7 @@ impl Default for RestirSettings {
         RestirSettings {
             mode: RestirMode::Unbiased,
             weights: RestirWeights::Z,
+            visibility: RestirVisibility::Reuse,
             candidates: 16,
             source: crate::lights::LightSamplerKind::Power,
             neighbours: 3,

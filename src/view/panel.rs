@@ -72,6 +72,9 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
                 radio_enum::<crate::render::RestirWeights>(ui, &mut s.restir.weights);
                 ui.end_row();
             }
+            ui.label("ReSTIR visibility");
+            radio_enum::<crate::render::RestirVisibility>(ui, &mut s.restir.visibility);
+            ui.end_row();
             ui.label("ReSTIR candidates");
             ui.add(egui::Slider::new(&mut s.restir.candidates, 1..=64));
             ui.end_row();

@@ -1,6 +1,8 @@
 //! `cargo xtask bench [--quick] [--out DIR] [--scenes a,b] [--configs a,b] [--size N] [--max-spp N]
-//! [--reference-spp N] [--no-ceiling] [--no-scaling] [--set KEY=VALUE …]`: what accuracy costs in
-//! time. `--set` takes the settings keys of `neelab render --set` (README "Settings keys") and
+//! [--reference-spp N] [--no-ceiling] [--no-scaling] [--set KEY=VALUE …] [--repeats N]
+//! [--baseline LABEL]`: what accuracy costs in time. `--repeats` renders everything N times
+//! (seeds 1…N) and adds each configuration's equal-time relMSE with its standard error and
+//! its gain over the baseline with a 95 % interval (`repeats.rs`). `--set` takes the settings keys of `neelab render --set` (README "Settings keys") and
 //! applies them to every render of the run, references included (a parameter study, e.g.
 //! `--set restir_candidates=4`; the report's header lists them).
 //!
@@ -17,6 +19,7 @@
 //! (log-log relMSE against seconds, a curve per configuration). `--quick` keeps a subset.
 mod analysis;
 mod plot;
+mod repeats;
 
 use analysis::{fit_slope, tail_slope, time_to, value_at_equal_time, verdict, Point, TimeTo, Verdict};
 use anyhow::{bail, Context, Result};
@@ -51,6 +54,12 @@ pub struct BenchOptions {
     pub scaling: bool,
     /// `--set KEY=VALUE`, in order: settings keys applied to every scene's base settings.
     pub overrides: Vec<(String, String)>,
+    /// `--repeats N`: every configuration rendered N times (seeds 1…N); the report adds each
+    /// one's equal-time relMSE with its standard error and its gain over `baseline` with a
+    /// 95 % interval (`repeats.rs`). The tables, plots and verdicts are the first repeat's.
+    pub repeats: u32,
+    /// `--baseline LABEL`: the configuration the repeats' gains are relative to.
+    pub baseline: String,
 }
 
 impl BenchOptions {
@@ -66,6 +75,8 @@ impl BenchOptions {
             ceiling: true,
             scaling: true,
             overrides: Vec::new(),
+            repeats: 1,
+            baseline: DEFAULT_BASELINE.to_string(),
         };
         let mut it = args.iter();
         while let Some(a) = it.next() {
@@ -80,11 +91,16 @@ impl BenchOptions {
                 "--reference-spp" => o.reference_spp = Some(value()?.parse()?),
                 "--no-ceiling" => o.ceiling = false,
                 "--no-scaling" => o.scaling = false,
+                "--repeats" => o.repeats = value()?.parse()?,
+                "--baseline" => o.baseline = value()?.clone(),
                 "--set" => o.overrides.push(neelab::cli::keys::split_assignment(value()?).map_err(anyhow::Error::msg)?),
                 other => bail!(
-                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling --set KEY=VALUE)"
+                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling --set KEY=VALUE --repeats N --baseline LABEL)"
                 ),
             }
+        }
+        if o.repeats == 0 {
+            bail!("--repeats must be at least 1");
         }
         // Every key checked before anything renders.
         o.apply_overrides(&mut RenderSettings::default())?;
@@ -121,6 +137,9 @@ impl BenchOptions {
         self.reference_spp.unwrap_or(if self.quick { 1024 } else { 4096 })
     }
 }
+
+/// What `--repeats`' gains are relative to: the issue's "power" (NEE by the power sampler, MIS).
+pub const DEFAULT_BASELINE: &str = "mis · power · area · power";
 
 /// The bench suite: scenes of `assets/scenes/`, and the many-light rooms made at bench time
 /// (`scenes::many_rooms`, written to `<out>/scenes/`).
@@ -989,19 +1008,38 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         };
         o.apply_overrides(&mut base)?;
         let reference = reference(root, &out.join("cache"), &device, name, &scene, &base, reference_spp)?;
-        let mut runs = Vec::new();
-        for config in &configs {
-            let (points, rays) = series(&device, &scene, config.settings(&base), &reference)?;
-            let last = points.last().expect("points");
-            eprintln!("  {:<40} {:>4} spp {:.3} s relMSE {:.3e}", config.label(), last.spp, last.seconds, last.rel_mse);
-            runs.push((*config, points, rays));
+        // Repeats one after another, each over every configuration: the configurations a
+        // gain compares are rendered minutes apart, whatever the machine's speed drifts to.
+        let mut all_repeats: Vec<repeats::Repeat> = Vec::new();
+        for repeat in 0..o.repeats {
+            let seeded = RenderSettings { seed: base.seed + repeat, ..base.clone() };
+            let mut runs = Vec::new();
+            for config in &configs {
+                let (points, rays) = series(&device, &scene, config.settings(&seeded), &reference)?;
+                let last = points.last().expect("points");
+                eprintln!(
+                    "  {:<40} {:>4} spp {:.3} s relMSE {:.3e}{}",
+                    config.label(),
+                    last.spp,
+                    last.seconds,
+                    last.rel_mse,
+                    if o.repeats > 1 { format!(" (seed {})", seeded.seed) } else { String::new() }
+                );
+                runs.push((*config, points, rays));
+            }
+            all_repeats.push(runs);
         }
-        let result = analyse(name, &runs);
-        plot::convergence(&out.join(format!("{name}.png")), name, &runs)?;
+        let runs = &all_repeats[0];
+        let result = analyse(name, runs);
+        plot::convergence(&out.join(format!("{name}.png")), name, runs)?;
         let features = feature_cost(&device, &scene, &base, if o.quick { 4 } else { 16 })?;
         let ceiling =
             if o.ceiling { Some(ceiling(&device, &scene, &base, if o.quick { 0.1 } else { 0.5 })?) } else { None };
         md.push_str(&result.markdown);
+        let repeat_summary = (o.repeats > 1).then(|| repeats::summarise(&all_repeats, base.seed, &o.baseline));
+        if let Some((_, table)) = &repeat_summary {
+            md.push_str(table);
+        }
         let _ = writeln!(
             md,
             "\nScene specialisation: {:.2} ms/spp against {:.2} with every feature compiled in (`--all-features`): saves {:.0} %. \
@@ -1041,6 +1079,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
             json!({ "spp": reference_spp, "seconds": reference.seconds, "noise_rel_mse": reference.noise() });
         entry["feature_cost"] = features;
         entry["ceiling"] = ceiling.unwrap_or(Value::Null);
+        entry["repeats"] = repeat_summary.map_or(Value::Null, |(json, _)| json);
         scene_json.insert(result.name, entry);
     }
     let scaling = if o.scaling {
@@ -1108,6 +1147,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         "driver": device.info.driver,
         "validation": device.validation().is_some(),
         "quick": o.quick,
+        "repeats": o.repeats,
         "overrides": o.overrides.iter().map(|(k, v)| json!({ "key": k, "value": v })).collect::<Vec<_>>(),
         "size": size,
         "max_spp": max_spp,
@@ -1131,6 +1171,17 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
 
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn repeats_and_baseline_are_parsed_and_zero_repeats_refused() {
+        let args = |a: &[&str]| a.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        let o =
+            super::BenchOptions::parse(&args(&["--repeats", "3", "--baseline", "mis · tree · area · power"])).unwrap();
+        assert_eq!((o.repeats, o.baseline.as_str()), (3, "mis · tree · area · power"));
+        assert_eq!(super::BenchOptions::parse(&[]).unwrap().repeats, 1);
+        let e = super::BenchOptions::parse(&args(&["--repeats", "0"])).err().unwrap();
+        assert!(e.to_string().contains("--repeats"), "{e}");
+    }
+
     /// `--quick` on one tiny scene writes the report, the JSON with every field, and the plot.
     #[test]
     fn a_quick_run_writes_report_json_and_plots() {
@@ -1147,6 +1198,8 @@ mod tests {
             "--reference-spp",
             "256",
             "--no-scaling",
+            "--repeats",
+            "2",
             "--out",
         ]
         .iter()
@@ -1192,6 +1245,19 @@ mod tests {
         assert!(ceiling["mis"]["pipeline"]["rays_per_second"].as_f64().unwrap() > 0.0);
         assert!(ceiling["mis_over_bare_trace"]["pipeline"].as_f64().unwrap() > 0.0);
         assert!(ceiling["default_backend"].is_string());
+        // Two repeats: every configuration's two equal-time values, and its gain over the
+        // baseline (the baseline's own: exactly 1).
+        let repeats = &scene["repeats"];
+        assert_eq!(repeats["repeats"], 2);
+        let rows = repeats["configs"].as_array().unwrap();
+        assert_eq!(rows.len(), runs.len());
+        for row in rows {
+            assert_eq!(row["rel_mse_at_equal_time"].as_array().unwrap().len(), 2, "{}", row["label"]);
+            assert!(row["gain_at_equal_time"]["geometric_mean"].as_f64().unwrap() > 0.0, "{}", row["label"]);
+        }
+        let baseline = rows.iter().find(|r| r["label"] == super::DEFAULT_BASELINE).unwrap();
+        assert_eq!(baseline["gain_at_equal_time"]["geometric_mean"].as_f64().unwrap(), 1.0);
+        assert!(std::fs::read_to_string(out.path().join("report.md")).unwrap().contains("Over 2 repeats"));
         // The reference is cached: a second run reads it.
         assert!(std::fs::read_dir(out.path().join("cache")).unwrap().count() == 1);
     }
