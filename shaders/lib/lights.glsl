@@ -49,7 +49,7 @@ float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
     if (cos_theta_p <= node.cos_theta_e) return 0.0;
     precise float importance = node.phi * cos_theta_p / d2;
     if (n != vec3(0.0)) {
-        precise float cos_theta_i = dist > 0.0 ? abs(dot(wi, n)) : 1.0;
+        precise float cos_theta_i = dist > 0.0 ? -dot(wi, n) : 1.0; // signed: one-sided (tree.rs)
         precise float sin_theta_i = sqrt(max(1.0 - cos_theta_i * cos_theta_i, 0.0));
         importance *= light_tree_cos_sub_clamped(sin_theta_i, cos_theta_i, sin_theta_b, cos_theta_b);
     }

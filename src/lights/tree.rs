@@ -157,7 +157,19 @@ impl LightBounds {
         }
         let mut importance = self.phi * cos_theta_p / d2;
         if n != Vec3::ZERO {
-            let cos_theta_i = if dist > 0.0 { wi.dot(n).abs() } else { 1.0 };
+            // The surface's side: the angle between n and the direction to the node (−wi), less
+            // the sphere's half-angle, clamped at 0; past 90° the bound is ≤ 0 and so is the
+            // importance. PBRT-v4 takes |cos θ_i| (AbsDot), which also admits the lights below
+            // the surface's plane, for its BSDFs that transmit. Here n is the geometric normal on
+            // the side the path arrived, and nothing counts light from below it: NEE rejects a
+            // light point below the plane (`estimate_direct`), a non-delta BSDF sample leaves
+            // above it (a delta transmission needs no pmf: it is not MIS-weighted), and ReSTIR's
+            // target is 0 there. So the one-sided bound is still conservative wherever a light
+            // can contribute, and stops spending NEE samples on lights behind the surface: on
+            // the floor and walls of the 10k rooms' middle room, the NEE variance factor
+            // Σ share² / pmf of the unshadowed contributions (1 is the ideal) fell from a mean
+            // of 7.41 to 3.15 (`examples/tree_variance.rs`; README, "Light selection").
+            let cos_theta_i = if dist > 0.0 { -wi.dot(n) } else { 1.0 };
             let sin_theta_i = safe_sqrt(1.0 - cos_theta_i * cos_theta_i);
             importance *= cos_sub_clamped(sin_theta_i, cos_theta_i, sin_theta_b, cos_theta_b);
         }
@@ -599,7 +611,9 @@ mod tests {
             let total: f64 = (0..lights.len()).map(|i| tree.pmf(p, n, i) as f64).sum();
             let dead = tree.dead_end_probability(p, n);
             assert!((total + dead - 1.0).abs() < 1e-5, "Σ pmf = {total}, dead ends {dead} at {p}");
-            dead_total += dead;
+            // Waste is judged without the surface: a normal facing away from every light of a
+            // subtree is a dead end by design (the one-sided bound: nothing there can light p).
+            dead_total += tree.dead_end_probability(p, Vec3::ZERO);
             for _ in 0..50 {
                 let x = rng.next_u32();
                 let mut draws = Rng::new(rng.next_u32(), 0, 0);
@@ -633,24 +647,34 @@ mod tests {
     }
 
     /// The importance bounds are conservative: a light that can shine on a point (the point
-    /// is in front of one of its vertices) has a positive pmf there, so `nee` misses nothing.
+    /// is in front of one of its vertices, and with a surface normal, a vertex is above the
+    /// surface's plane) has a positive pmf there, so `nee` misses nothing.
     #[test]
     fn every_light_that_can_reach_a_point_can_be_chosen() {
         let (lights, powers) = many_lights(500, 5);
         let tree = LightTree::build(&lights, &powers);
         let mut rng = Rng::new(4, 5, 6);
         for _ in 0..100 {
-            let (p, _) = random_point(&mut rng);
+            let (p, n) = random_point(&mut rng);
             for (i, l) in lights.iter().enumerate() {
                 if let Light::Triangle { v0, v1, v2, normal, .. } = l {
                     let in_front = [v0, v1, v2].iter().any(|v| normal.dot(p - **v) > 1e-4);
                     assert!(!in_front || tree.pmf(p, Vec3::ZERO, i) > 0.0, "light {i} can reach {p} but has pmf 0");
                     let behind = [v0, v1, v2].iter().all(|v| normal.dot(p - **v) < -1e-3);
                     let _ = behind; // (behind a light the tree may or may not still give it a share)
+                                    // With a surface normal: a light in front whose triangle rises above the
+                                    // surface's plane can light it, so the one-sided bound must keep it.
+                    let above = [v0, v1, v2].iter().any(|v| n.dot(**v - p) > 1e-4);
+                    assert!(
+                        !(in_front && above) || tree.pmf(p, n, i) > 0.0,
+                        "light {i} can reach {p} (normal {n}) but has pmf 0"
+                    );
                 }
             }
-            // A point light reaches everything.
-            assert!(tree.pmf(p, Vec3::Y, 500) > 0.0);
+            // A point light reaches everything that faces it.
+            let Light::Point { position, .. } = lights[500] else { panic!("light 500 is the point light") };
+            assert!(tree.pmf(p, (position - p).normalize(), 500) > 0.0);
+            assert!(tree.pmf(p, Vec3::ZERO, 500) > 0.0);
         }
     }
 
