@@ -662,8 +662,9 @@ mod tests {
                     assert!(!in_front || tree.pmf(p, Vec3::ZERO, i) > 0.0, "light {i} can reach {p} but has pmf 0");
                     let behind = [v0, v1, v2].iter().all(|v| normal.dot(p - **v) < -1e-3);
                     let _ = behind; // (behind a light the tree may or may not still give it a share)
-                                    // With a surface normal: a light in front whose triangle rises above the
-                                    // surface's plane can light it, so the one-sided bound must keep it.
+
+                    // With a surface normal: a light in front whose triangle rises above the
+                    // surface's plane can light it, so the one-sided bound must keep it.
                     let above = [v0, v1, v2].iter().any(|v| n.dot(**v - p) > 1e-4);
                     assert!(
                         !(in_front && above) || tree.pmf(p, n, i) > 0.0,

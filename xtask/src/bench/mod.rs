@@ -2,9 +2,10 @@
 //! [--reference-spp N] [--no-ceiling] [--no-scaling] [--set KEY=VALUE …] [--repeats N]
 //! [--baseline LABEL]`: what accuracy costs in time. `--repeats` renders everything N times
 //! (seeds 1…N) and adds each configuration's equal-time relMSE with its standard error and
-//! its gain over the baseline with a 95 % interval (`repeats.rs`). `--set` takes the settings keys of `neelab render --set` (README "Settings keys") and
-//! applies them to every render of the run, references included (a parameter study, e.g.
-//! `--set restir_candidates=4`; the report's header lists them).
+//! its gain over the baseline with a 95 % interval (`repeats.rs`). `--set` takes the settings
+//! keys of `neelab render --set` (README "Settings keys") and applies them to every render of
+//! the run, references included (a parameter study, e.g. `--set restir_candidates=4`; the
+//! report's header lists them).
 //!
 //! For every scene of the suite and every configuration (integrator × light sampler × triangle
 //! sampling × MIS heuristic, where each matters), one progressive render is snapshotted at
