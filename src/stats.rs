@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 use crate::output::Image;
+use crate::sampling::chi2::ln_gamma;
 
 /// Complementary error function (Numerical Recipes `erfcc`, fractional error < 1.2e-7).
 pub fn erfc(x: f64) -> f64 {
@@ -45,29 +46,6 @@ pub fn sidak_z_threshold(alpha: f64, tests: usize) -> f64 {
         }
     }
     0.5 * (lo + hi)
-}
-
-/// ln Γ(x) for x > 0 (Lanczos, g = 7, nine terms; tested to 1e-13 against exact values).
-fn ln_gamma(x: f64) -> f64 {
-    const C: [f64; 9] = [
-        0.999_999_999_999_809_9,
-        676.520_368_121_885_1,
-        -1_259.139_216_722_402_8,
-        771.323_428_777_653_1,
-        -176.615_029_162_140_6,
-        12.507_343_278_686_905,
-        -0.138_571_095_265_720_12,
-        9.984_369_578_019_572e-6,
-        1.505_632_735_149_311_6e-7,
-    ];
-    if x < 0.5 {
-        // Reflection: Γ(x) Γ(1 − x) = π / sin(πx).
-        return (std::f64::consts::PI / (std::f64::consts::PI * x).sin()).ln() - ln_gamma(1.0 - x);
-    }
-    let x = x - 1.0;
-    let t = x + 7.5;
-    let series = C[1..].iter().enumerate().fold(C[0], |acc, (i, c)| acc + c / (x + i as f64 + 1.0));
-    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + series.ln()
 }
 
 /// The regularised incomplete beta function I_x(a, b) (Numerical Recipes' continued fraction,
