@@ -330,9 +330,10 @@ gpu_struct! {
         pub flags: u32,
         /// sin θ_o = √(1 − cos² θ_o), precomputed: the importance needs it at every visit.
         pub sin_theta_o: f32,
-        /// Half the length of the bounds' diagonal (the importance's floor on the squared
-        /// distance, PBRT-v4's), precomputed for the same reason.
-        pub half_diagonal: f32,
+        /// The squared radius of the bounds' sphere, (|diagonal|/2)²: the angle under which
+        /// the node is seen and the floor of its distance term (`tree::distance_squared`)
+        /// both need it, precomputed for the same reason.
+        pub radius2: f32,
     }
 }
 
@@ -606,11 +607,16 @@ pub const MIN_SPHERICAL_SOLID_ANGLE: f32 = 0.05;
 pub const REJECTION_SOLID_ANGLE: f32 = 2.0;
 pub const REJECTION_TRIES: u32 = 32;
 
+/// The floor of the light tree's distance term, as a fraction of a node's squared radius
+/// (`lights::tree::distance_squared`).
+pub const LIGHT_TREE_DISTANCE_FLOOR: f32 = 0.01;
+
 /// Every float constant the shaders share, by GLSL name.
 pub const FLOAT_CONSTANTS: &[(&str, f32)] = &[
     ("MIN_SPHERICAL_SOLID_ANGLE", MIN_SPHERICAL_SOLID_ANGLE),
     ("REJECTION_SOLID_ANGLE", REJECTION_SOLID_ANGLE),
     ("MIN_GGX_ALPHA", crate::materials::MIN_GGX_ALPHA),
+    ("LIGHT_TREE_DISTANCE_FLOOR", LIGHT_TREE_DISTANCE_FLOOR),
 ];
 
 /// Every integer constant the shaders share, by GLSL name.

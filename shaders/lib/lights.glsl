@@ -32,15 +32,16 @@ float light_tree_importance(GpuLightTreeNode node, vec3 p, vec3 n) {
     vec3 lo = node.bounds_min, hi = node.bounds_max;
     precise vec3 pc = 0.5 * (lo + hi);
     precise vec3 to_p = p - pc;
-    precise float dist2 = dot(to_p, to_p);
-    precise float d2 = max(dist2, node.half_diagonal);
     precise float dist = length(to_p);
+    // tree::distance_squared: the geometric mean of the squared distances to the centre and
+    // to the box, floored at (r/10)² (a squared length: the same choices at every scale).
+    precise float dist_box = length(p - clamp(p, lo, hi));
+    precise float d2 = max(dist_box * dist, LIGHT_TREE_DISTANCE_FLOOR * node.radius2);
     precise vec3 wi = dist > 0.0 ? to_p / dist : vec3(0.0);
     precise float cos_theta_w = dist > 0.0 ? dot(node.w, wi) : 1.0;
     if ((node.flags & LIGHT_TREE_TWO_SIDED) != 0u) cos_theta_w = abs(cos_theta_w);
     precise float sin_theta_w = sqrt(max(1.0 - cos_theta_w * cos_theta_w, 0.0));
-    precise vec3 diag = hi - lo;
-    precise float radius2 = 0.25 * dot(diag, diag);
+    precise float radius2 = node.radius2;
     precise float cos_theta_b = (dist * dist < radius2 || dist == 0.0) ? -1.0 : sqrt(max(1.0 - radius2 / (dist * dist), 0.0));
     precise float sin_theta_b = sqrt(max(1.0 - cos_theta_b * cos_theta_b, 0.0));
     float cos_theta_x = light_tree_cos_sub_clamped(sin_theta_w, cos_theta_w, node.sin_theta_o, node.cos_theta_o);

@@ -20,7 +20,7 @@
 //! non-empty tree, each is chosen with probability 1/(K+1) and the tree with 1/(K+1)
 //! (PBRT-v4's rule), decided by the bounce's light-selection word.
 use super::Light;
-use crate::gpu_types::{GpuLightTreeNode, LIGHT_TREE_LEAF, LIGHT_TREE_TWO_SIDED};
+use crate::gpu_types::{GpuLightTreeNode, LIGHT_TREE_DISTANCE_FLOOR, LIGHT_TREE_LEAF, LIGHT_TREE_TWO_SIDED};
 use glam::{Quat, Vec3};
 
 /// Where the walk stops adding levels: deeper than this, nodes split at the median, so a
@@ -127,15 +127,17 @@ impl LightBounds {
         }
     }
 
-    /// An upper bound, up to a constant, of what the node's lights can send to a surface at
-    /// `p` with normal `n` (`n = 0`: a point in a medium); 0 only where none of them can
-    /// light it. Twin of `light_tree_importance` (PBRT-v4's `LightBounds::Importance`, with
-    /// a point at the node's centre given the whole cone rather than a NaN direction).
+    /// An estimate, up to a constant, of what the node's lights can send to a surface at `p`
+    /// with normal `n` (`n = 0`: a point in a medium); 0 only where none of them can light
+    /// it. Twin of `light_tree_importance` (PBRT-v4's `LightBounds::Importance`, with a point
+    /// at the node's centre given the whole cone rather than a NaN direction, and the
+    /// distance term of `distance_squared`).
     pub fn importance(&self, p: Vec3, n: Vec3) -> f32 {
         let pc = 0.5 * (self.lo + self.hi);
         let to_p = p - pc;
-        let d2 = to_p.length_squared().max(0.5 * (self.hi - self.lo).length());
         let dist = to_p.length();
+        let radius2 = 0.25 * (self.hi - self.lo).length_squared();
+        let d2 = distance_squared(dist, (p - p.clamp(self.lo, self.hi)).length(), radius2);
         // Direction from the node to p, and the angle it makes with the cone's axis.
         let (wi, mut cos_theta_w) = if dist > 0.0 { (to_p / dist, self.w.dot(to_p / dist)) } else { (Vec3::ZERO, 1.0) };
         if self.two_sided {
@@ -143,7 +145,6 @@ impl LightBounds {
         }
         let sin_theta_w = safe_sqrt(1.0 - cos_theta_w * cos_theta_w);
         // The directions in which the node's bounding sphere is seen from p.
-        let radius2 = 0.25 * (self.hi - self.lo).length_squared();
         let cos_theta_b =
             if dist * dist < radius2 || dist == 0.0 { -1.0 } else { safe_sqrt(1.0 - radius2 / (dist * dist)) };
         let sin_theta_b = safe_sqrt(1.0 - cos_theta_b * cos_theta_b);
@@ -192,6 +193,30 @@ impl LightBounds {
         let kr = if extent[axis] > 0.0 { extent.max_element() as f64 / extent[axis] as f64 } else { 1.0 };
         self.phi as f64 * m_omega * kr * area.max(1e-30)
     }
+}
+
+/// The squared distance the importance divides the node's power by, from the distances of p
+/// to the node's centre (`to_centre`) and to its box (`to_box`, 0 inside), and the squared
+/// radius r² of the box's bounding sphere: the geometric mean of the two squared distances,
+/// floored at `LIGHT_TREE_DISTANCE_FLOOR` × r² = (r/10)². Twin of the same lines in
+/// `light_tree_importance`.
+///
+/// The node's lights lie between its box's nearest point and its far side, so the light p
+/// receives from them lies between φ/(d_centre + r)² and φ/d_box². PBRT-v4 divides by
+/// d_centre² floored at |diagonal|/2, which fails twice. (1) The centre's distance
+/// underestimates a node that is wide and near: a wall point 2 cm below a ceiling of lamps is
+/// metres from the centre of the room's cluster but centimetres from its nearest lamps, so a
+/// smaller cluster farther away wins the walk, and BSDF rays then find the near, bright lamps
+/// with MIS weights near 1 — the rare bright paths of the 10k rooms. (2) The floor compares a
+/// squared distance with a length, so the walk's choices change with the scene's unit (a 4 m
+/// room's cluster is floored at 1.7 m in metres, at 5 cm in millimetres). Here every term is
+/// a squared length (the same choices at every scale: tested), and the geometric mean lies
+/// between the nearest and the central distance; inside the box d_box = 0 and the floor keeps
+/// the importance finite. Measured against PBRT-v4's term and other candidates in README,
+/// "Light selection": the NEE variance factor at the rooms' wall points under the lamps fell
+/// from 11.8 to 2.90 (1 is the ideal), the tree's relMSE on the rooms by a third.
+pub fn distance_squared(to_centre: f32, to_box: f32, radius2: f32) -> f32 {
+    (to_box * to_centre).max(LIGHT_TREE_DISTANCE_FLOOR * radius2)
 }
 
 /// The smallest cone holding two cones (axis, cos half-angle): PBRT-v4's `Union`.
@@ -277,7 +302,7 @@ fn node_of(b: &LightBounds, flags: u32, child_or_light: u32) -> GpuLightTreeNode
         flags: flags | if b.two_sided { LIGHT_TREE_TWO_SIDED } else { 0 },
         // The numbers `LightBounds::importance` computes from the bounds, the same way.
         sin_theta_o: safe_sqrt(1.0 - b.cos_theta_o * b.cos_theta_o),
-        half_diagonal: 0.5 * (b.hi - b.lo).length(),
+        radius2: 0.25 * (b.hi - b.lo).length_squared(),
     }
 }
 
@@ -692,6 +717,125 @@ mod tests {
         assert_eq!(tree.pmf(v0 + normal * 3.0, Vec3::ZERO, 0), 1.0);
         assert_eq!(tree.pmf(v0 - normal * 3.0, Vec3::ZERO, 0), 0.0);
         assert!(tree.sample(v0 - normal * 3.0, Vec3::ZERO, 0, || 0).is_none());
+    }
+
+    /// Light `l` scaled about the origin by `s`: positions by s, areas by s², radiance kept.
+    fn scaled(l: &Light, s: f32) -> Light {
+        match *l {
+            Light::Triangle { v0, v1, v2, normal, area, emission, instance, primitive, vertex_error } => {
+                Light::Triangle {
+                    v0: v0 * s,
+                    v1: v1 * s,
+                    v2: v2 * s,
+                    normal,
+                    area: area * s * s,
+                    emission,
+                    instance,
+                    primitive,
+                    vertex_error,
+                }
+            }
+            _ => l.clone(),
+        }
+    }
+
+    /// A scene drawn in other units is the same scene: with every length scaled by a power of
+    /// two (so that the arithmetic scales exactly) and the lights' powers by its square (their
+    /// radiance kept), the tree is built the same way and every pmf is the same bit for bit.
+    /// PBRT-v4's floor on the squared distance, |diagonal|/2, is a length: it fails this.
+    #[test]
+    fn the_tree_makes_the_same_choices_at_every_scale() {
+        let (all, _) = many_lights(300, 11);
+        let lights: Vec<Light> = all.into_iter().filter(|l| matches!(l, Light::Triangle { .. })).collect();
+        let power = |l: &Light| match l {
+            Light::Triangle { area, emission, .. } => (area * emission.x * std::f32::consts::PI) as f64,
+            _ => unreachable!(),
+        };
+        let powers: Vec<f64> = lights.iter().map(power).collect();
+        let tree = LightTree::build(&lights, &powers);
+        for s in [1024.0f32, 1.0 / 1024.0] {
+            let big: Vec<Light> = lights.iter().map(|l| scaled(l, s)).collect();
+            let big_powers: Vec<f64> = big.iter().map(power).collect();
+            let big_tree = LightTree::build(&big, &big_powers);
+            let mut rng = Rng::new(3, 1, 4);
+            for _ in 0..100 {
+                let (p, n) = random_point(&mut rng);
+                for i in 0..lights.len() {
+                    let (a, b) = (tree.pmf(p, n, i), big_tree.pmf(p * s, n, i));
+                    assert_eq!(a.to_bits(), b.to_bits(), "light {i} at {p}: pmf {a}, scaled by {s}: {b}");
+                }
+            }
+        }
+    }
+
+    /// Σ share² / pmf over the lights that light (p, n), the NEE variance factor of the
+    /// unshadowed light (1: pmf ∝ share).
+    fn variance_factor(tree: &LightTree, lights: &[Light], p: Vec3, n: Vec3) -> f64 {
+        let shares: Vec<f64> = lights
+            .iter()
+            .map(|l| {
+                let Light::Triangle { v0, v1, v2, normal, area, emission, .. } = l else { return 0.0 };
+                let d = (*v0 + *v1 + *v2) / 3.0 - p;
+                let w = d.normalize();
+                ((-w).dot(*normal).max(0.0) * w.dot(n).max(0.0) * emission.x * area / d.length_squared()) as f64
+            })
+            .collect();
+        let sum: f64 = shares.iter().sum();
+        shares
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| **s > 0.0)
+            .map(|(i, s)| (s / sum).powi(2) / tree.pmf(p, n, i) as f64)
+            .sum()
+    }
+
+    /// A room's ceiling of equal lamps (a 24 × 24 grid over 4 × 4 m, 1 cm below the ceiling,
+    /// facing down) and points on its walls within 20 cm of the ceiling: the nearest lamps
+    /// carry most of such a point's light, and the tree must find them. The mean factor is
+    /// 1.17 here (worst 1.65); PBRT-v4's distance term gives 4.71 (worst 14.7): the room's
+    /// clusters are metres from their centres and centimetres from their nearest lamps.
+    /// Deterministic (fixed points, exact pmfs), so the bound has no noise to allow for.
+    #[test]
+    fn points_next_to_a_ceiling_of_lamps_find_their_nearest_lamps() {
+        let mut lights = Vec::new();
+        for i in 0..24 {
+            for j in 0..24 {
+                let c = Vec3::new(-2.0 + (i as f32 + 0.5) / 6.0, 2.99, -2.0 + (j as f32 + 0.5) / 6.0);
+                let (v0, v1, v2) =
+                    (c + Vec3::new(-0.03, 0.0, -0.03), c + Vec3::new(0.03, 0.0, -0.03), c + Vec3::new(0.0, 0.0, 0.03));
+                let area = 0.5 * (v1 - v0).cross(v2 - v0).length();
+                lights.push(Light::Triangle {
+                    v0,
+                    v1,
+                    v2,
+                    normal: -Vec3::Y,
+                    area,
+                    emission: Vec3::ONE,
+                    instance: 0,
+                    primitive: 0,
+                    vertex_error: 0.0,
+                });
+            }
+        }
+        let powers = vec![1.0; lights.len()];
+        let tree = LightTree::build(&lights, &powers);
+        let mut rng = Rng::new(5, 6, 7);
+        let (mut sum, mut worst, count) = (0.0f64, 0.0f64, 200usize);
+        for k in 0..count {
+            let (u, y) = (4.0 * rng.next_f32() - 2.0, 2.97 - 0.2 * rng.next_f32());
+            let (p, n) = match k % 4 {
+                0 => (Vec3::new(-2.0, y, u), Vec3::X),
+                1 => (Vec3::new(2.0, y, u), -Vec3::X),
+                2 => (Vec3::new(u, y, -2.0), Vec3::Z),
+                _ => (Vec3::new(u, y, 2.0), -Vec3::Z),
+            };
+            let f = variance_factor(&tree, &lights, p, n);
+            sum += f;
+            worst = worst.max(f);
+        }
+        let mean = sum / count as f64;
+        eprintln!("variance factor next to the ceiling: mean {mean:.2}, worst {worst:.2}");
+        assert!(mean < 2.0, "mean variance factor {mean:.2}");
     }
 
     #[test]
