@@ -211,6 +211,65 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     assert!(bias.is_finite() && bias.abs() < 0.5, "the biased mode is off by {:.1} %", 100.0 * bias);
 }
 
+/// A small dim panel light 30 cm above a floor among bright small lamps higher up: at the
+/// floor below it the panel is most of the light and the light tree ranks it first, but the
+/// power sampler — ReSTIR's candidate source — draws it 0.8 % of the time. This is where the
+/// MIS proxy's cap (`restir_proxy_pmf`: the tree's pmf, at most M (k + 1) × the source's)
+/// binds: with M = 1 and k = 0 the proxy is the power pmf there, BSDF sampling keeps the
+/// panel, and both MIS sides must read the same capped proxy. Unbiased ReSTIR with those
+/// settings and with the defaults agrees with `mis` + `power` over the image and each
+/// quadrant (16 replicas, Student's t, Šidák over the 10 tests: 4.07). (Planted: the
+/// emitter-hit side reading the tree's pmf without the cap fails it at M = 1, z = −8.9.)
+#[test]
+fn the_mis_proxy_cap_keeps_restir_unbiased_next_to_a_dim_panel() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut obj = ObjWriter::default();
+    obj.object("floor", "grey");
+    obj.quad([[-2.0, 0.0, -2.0], [2.0, 0.0, -2.0], [2.0, 0.0, 2.0], [-2.0, 0.0, 2.0]], [0.0, 1.0, 0.0]);
+    let mut mtl = String::from("newmtl grey\nKd 0.6 0.6 0.6\nnewmtl panel\nKd 0 0 0\nKe 5 5 5\n");
+    obj.object("panel", "panel");
+    obj.quad([[-0.1, 0.3, -0.1], [-0.1, 0.3, 0.1], [0.1, 0.3, 0.1], [0.1, 0.3, -0.1]], [0.0, -1.0, 0.0]);
+    mtl.push_str("newmtl lamp\nKd 0 0 0\nKe 200 200 200\n");
+    for k in 0..40u32 {
+        let (x, z) = (-1.8 + 3.6 * (k % 8) as f64 / 7.0, -1.8 + 3.6 * (k / 8) as f64 / 4.0);
+        obj.object(&format!("lamp{k}"), "lamp");
+        let s = 0.04;
+        obj.triangle([[x - s, 2.0, z - s], [x + s, 2.0, z - s], [x, 2.0, z + s]]);
+    }
+    write(dir.path(), "panel.obj", &obj.finish("", "panel.mtl"));
+    write(dir.path(), "panel.mtl", &mtl);
+    let toml = write(
+        dir.path(),
+        "panel.toml",
+        "[camera]\nfrom = [0.0, 1.2, 2.2]\nto = [0.0, 0.0, 0.0]\nvfov = 55\n[[mesh]]\npath = \"panel.obj\"\n",
+    );
+    let scene = Scene::load(&toml).unwrap();
+    let replicas = 16;
+    let (reference, reference_se) = reference(&scene, 1);
+    let configs = [(1, 0), (RestirSettings::default().candidates, RestirSettings::default().neighbours)];
+    let per_test = 1.0 - 0.99f64.powf(1.0 / (5 * configs.len()) as f64);
+    let threshold = neelab::stats::student_t_two_sided_quantile(per_test, (replicas - 1) as f64);
+    let mut failures = Vec::new();
+    for (candidates, neighbours) in configs {
+        let s = RenderSettings {
+            restir: RestirSettings { candidates, neighbours, ..RestirSettings::default() },
+            ..settings(Integrator::Mis, LightSamplerKind::Restir, 16, 1)
+        };
+        let (mean, se) = replicated(&scene, s, replicas);
+        for k in 0..5 {
+            let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
+            eprintln!(
+                "panel, M {candidates}, k {neighbours}, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
+                mean[k], se[k], reference[k]
+            );
+            if z.abs() > threshold {
+                failures.push(format!("M {candidates}, k {neighbours}, region {k}: z = {z:.2}"));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "unbiased ReSTIR disagrees with mis + power (threshold {threshold:.2}): {failures:?}");
+}
+
 /// Temporal reuse follows a moving camera (the inspector's case): the first sample after a
 /// move finds each pixel's history where the old camera saw the same surface point, and stays
 /// unbiased. The camera dollies a quarter of the way towards its target, so every surface's

@@ -465,21 +465,33 @@ void restir_initial_phase(uvec2 pixel) {
 // The camera ray's hit at pixel_index, as the initial phase of this sample traced it.
 GpuPathPayload restir_primary_hit(uint pixel_index) { return restir_primary_hits[pixel_index]; }
 
-// The selection pmf of ReSTIR's MIS proxy density at (p, n): the light tree's, whatever
-// frame.restir_source and the later vertices' sampler are. The proxy must be a fixed function
-// of the shading point and the light — a normaliser estimated from the reservoir itself (its
-// w_sum / M) would correlate the weight with the sample and bias the sum — and of the fixed
-// ones the tree's is the nearest to where ReSTIR puts its samples; the power sampler's would
-// hand dim nearby lights to BSDF sampling (measured on the 10k rooms' direct light: 1.8× the
-// relMSE per sample of the tree's proxy).
+// The selection pmf of ReSTIR's MIS proxy density at (p, n): the light tree's, capped at
+// C = M × (k + 1) times the candidate source's pmf (M = frame.restir_candidates, k =
+// frame.restir_neighbours; no cap when the source is the tree). The proxy must be a fixed
+// function of the shading point and the light — a normaliser estimated from the reservoir
+// itself (its w_sum / M) would correlate the weight with the sample and bias the sum — and
+// of the fixed ones the tree's is the nearest to where ReSTIR puts its samples; the power
+// sampler's would hand dim nearby lights to BSDF sampling (measured on the 10k rooms' direct
+// light: 1.8× the relMSE per sample of the tree's proxy). The cap is why the tree's alone is
+// not enough: a reservoir holds what its source drew, and one sample's reservoir is made from
+// about M (k + 1) draws before temporal history, so a light the source rarely draws — a lamp
+// next to the point with little power, which the tree rightly ranks first — has a much smaller
+// density under ReSTIR than under the tree. Left to ReSTIR by a tree-sized proxy, such a light
+// comes as a rare sample with a huge W; with the cap, BSDF sampling keeps it. Measured on the
+// 10k rooms (64², 256 spp; README, "ReSTIR DI"): relMSE lower on each of 8 seeds of the direct
+// light and 6 of the full rooms, C = 16, 64, 256, 1024 within 3 % of each other.
 float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
-    return light < frame.light_count ? light_tree_pmf(light, p, n) : 0.0;
+    if (light >= frame.light_count) return 0.0;
+    float tree = light_tree_pmf(light, p, n);
+    if (frame.restir_source == LIGHT_SAMPLER_TREE) return tree;
+    float source = frame.restir_source == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(light) : light_alias[light].pmf;
+    return min(tree, float(frame.restir_candidates * (frame.restir_neighbours + 1u)) * source);
 }
 
 // MIS weight of ReSTIR's sample against BSDF sampling at the first hit (INTEGRATOR_MIS). ReSTIR's
 // own density is unknown, so the weights use a proxy: the density one NEE sample from the
-// light tree would have (selection pmf × the light's solid-angle pdf), exactly what the
-// emitter-hit side computes (previous_vertex_light_pmf). Any partition of unity keeps the sum
+// light tree would have (selection pmf, capped by restir_proxy_pmf, × the light's solid-angle
+// pdf), exactly what the emitter-hit side computes (previous_vertex_light_pmf). Any partition of unity keeps the sum
 // unbiased: W is an unbiased contribution weight, E[g(Y) W] = ∫ g for every g the reservoir's
 // target covers (Lin et al. 2022, GRIS), here g = weight × F.
 float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec3 wo_local, vec3 wi) {
