@@ -491,9 +491,9 @@ float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
 // MIS weight of ReSTIR's sample against BSDF sampling at the first hit (INTEGRATOR_MIS). ReSTIR's
 // own density is unknown, so the weights use a proxy: the density one NEE sample from the
 // light tree would have (selection pmf, capped by restir_proxy_pmf, × the light's solid-angle
-// pdf), exactly what the emitter-hit side computes (previous_vertex_light_pmf). Any partition of unity keeps the sum
-// unbiased: W is an unbiased contribution weight, E[g(Y) W] = ∫ g for every g the reservoir's
-// target covers (Lin et al. 2022, GRIS), here g = weight × F.
+// pdf), exactly what the emitter-hit side computes (previous_vertex_light_pmf). Any partition
+// of unity keeps the sum unbiased: W is an unbiased contribution weight, E[g(Y) W] = ∫ g for
+// every g the reservoir's target covers (Lin et al. 2022, GRIS), here g = weight × F.
 float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec3 wo_local, vec3 wi) {
 #ifdef INTEGRATOR_MIS
     GpuLight l = lights[r.light];

@@ -5,12 +5,12 @@
 //! Kulla 2018. Twin of `light_tree_*` in `shaders/lib/lights.glsl`.
 //!
 //! Sampling walks from the root: at an interior node the two children's importances at the
-//! shading point (`LightBounds::importance`: power over clamped squared distance, times the
-//! bounded cosines at the light and at the surface) give the probability of each child. So
-//! that the pmf is exact — the probability with which the walk really picks a light, not an
-//! approximation of it — each child probability is quantised to a multiple of 2⁻²⁴ (a child
-//! with positive importance keeps at least 2⁻²⁴) and each level draws a fresh 24-bit number
-//! compared against it; the pmf of a light is the product of the quantised probabilities on
+//! shading point (`LightBounds::importance`: power over a squared distance — `distance_squared`
+//! — times the bounded cosines at the light and at the surface) give the probability of each
+//! child. So that the pmf is exact — the probability with which the walk really picks a
+//! light, not an approximation of it — each child probability is quantised to a multiple of
+//! 2⁻²⁴ (a child with positive importance keeps at least 2⁻²⁴) and each level draws a fresh
+//! 24-bit number compared against it; the pmf of a light is the product of the quantised probabilities on
 //! its path, and `pmf()` computes it by walking the same path (the light's bit trail) with
 //! the same arithmetic, so NEE and the MIS weight of a BSDF hit read the same number.
 //! (PBRT-v4 remaps one uniform number from level to level instead; 24 bits run out after a
