@@ -131,6 +131,31 @@ fn replicated(scene: &Scene, s: RenderSettings, replicas: u32) -> ([f64; 5], [f6
     (mean, se)
 }
 
+/// The Šidák threshold on |z| for `tests` two-sided tests at 1 % family-wise, z following
+/// Student's t with `replicas` − 1 degrees of freedom (the standard error comes from replicas).
+fn sidak_threshold(tests: usize, replicas: u32) -> f64 {
+    let per_test = 1.0 - 0.99f64.powf(1.0 / tests as f64);
+    neelab::stats::student_t_two_sided_quantile(per_test, (replicas - 1) as f64)
+}
+
+/// Compares replica region means with the reference's, prints every z and records in
+/// `failures` those past `threshold`, each named by `label` and its region.
+fn check_regions(
+    label: &str,
+    (mean, se): ([f64; 5], [f64; 5]),
+    (reference, reference_se): ([f64; 5], [f64; 5]),
+    threshold: f64,
+    failures: &mut Vec<String>,
+) {
+    for k in 0..5 {
+        let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
+        eprintln!("{label}, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}", mean[k], se[k], reference[k]);
+        if z.abs() > threshold {
+            failures.push(format!("{label}, region {k}: z = {z:.2}"));
+        }
+    }
+}
+
 /// Unbiased ReSTIR agrees with `mis` + `power` over the whole image and each quadrant — with
 /// `mis` for direct light (candidates from the power sampler, and from the tree), and with
 /// `nee` and the tree after the first hit for two bounces, at the auto radius (1.5 px here);
@@ -157,8 +182,7 @@ fn unbiased_restir_agrees_with_mis_and_power() {
     // sided). The standard error comes from 16 replicas, so z follows Student's t with 15
     // degrees of freedom (the reference's error is 3–10× smaller): 4.70, where the normal's 3.63
     // would fail a correct estimator about one run in 10, not one in 100.
-    let per_test = 1.0 - 0.99f64.powf(1.0 / (5 * configs.len()) as f64);
-    let threshold = neelab::stats::student_t_two_sided_quantile(per_test, (replicas - 1) as f64);
+    let threshold = sidak_threshold(5 * configs.len(), replicas);
     let mut failures = Vec::new();
     let mut references = std::collections::HashMap::new();
     for (integrator, bounces, source, radius, weights, visibility) in configs {
@@ -168,27 +192,15 @@ fn unbiased_restir_agrees_with_mis_and_power() {
             restir: RestirSettings { source, radius, weights, visibility, ..RestirSettings::default() },
             ..settings(integrator, LightSamplerKind::Restir, 16, 1)
         };
-        let (mean, se) = replicated(&scene, s, replicas);
         let source = neelab::cli::keys::value_name(source);
         let weights = neelab::cli::keys::value_name(weights);
         let visibility = neelab::cli::keys::value_name(visibility);
         let radius = radius.map_or("auto".to_string(), |r| format!("{r} px"));
-        for k in 0..5 {
-            let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
-            eprintln!(
-                "{} + restir unbiased from {source}, weights {weights}, visibility {visibility}, radius {radius}, {bounces} bounces, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
-                integrator.name(),
-                mean[k],
-                se[k],
-                reference[k]
-            );
-            if z.abs() > threshold {
-                failures.push(format!(
-                    "{} from {source}, weights {weights}, visibility {visibility}, radius {radius}, region {k}: z = {z:.2}",
-                    integrator.name()
-                ));
-            }
-        }
+        let label = format!(
+            "{} + restir unbiased from {source}, weights {weights}, visibility {visibility}, radius {radius}, {bounces} bounces",
+            integrator.name()
+        );
+        check_regions(&label, replicated(&scene, s, replicas), (reference, reference_se), threshold, &mut failures);
     }
     assert!(failures.is_empty(), "unbiased ReSTIR disagrees with mis + power (threshold {threshold:.2}): {failures:?}");
 
@@ -245,27 +257,18 @@ fn the_mis_proxy_cap_keeps_restir_unbiased_next_to_a_dim_panel() {
     );
     let scene = Scene::load(&toml).unwrap();
     let replicas = 16;
-    let (reference, reference_se) = reference(&scene, 1);
-    let configs = [(1, 0), (RestirSettings::default().candidates, RestirSettings::default().neighbours)];
-    let per_test = 1.0 - 0.99f64.powf(1.0 / (5 * configs.len()) as f64);
-    let threshold = neelab::stats::student_t_two_sided_quantile(per_test, (replicas - 1) as f64);
+    let reference = reference(&scene, 1);
+    let default = RestirSettings::default();
+    let configs = [(1, 0), (default.candidates, default.neighbours)];
+    let threshold = sidak_threshold(5 * configs.len(), replicas);
     let mut failures = Vec::new();
     for (candidates, neighbours) in configs {
         let s = RenderSettings {
-            restir: RestirSettings { candidates, neighbours, ..RestirSettings::default() },
+            restir: RestirSettings { candidates, neighbours, ..default },
             ..settings(Integrator::Mis, LightSamplerKind::Restir, 16, 1)
         };
-        let (mean, se) = replicated(&scene, s, replicas);
-        for k in 0..5 {
-            let z = (mean[k] - reference[k]) / (se[k].powi(2) + reference_se[k].powi(2)).sqrt();
-            eprintln!(
-                "panel, M {candidates}, k {neighbours}, region {k}: {:.5} ± {:.5} against {:.5}: z = {z:.2}",
-                mean[k], se[k], reference[k]
-            );
-            if z.abs() > threshold {
-                failures.push(format!("M {candidates}, k {neighbours}, region {k}: z = {z:.2}"));
-            }
-        }
+        let label = format!("panel, M {candidates}, k {neighbours}");
+        check_regions(&label, replicated(&scene, s, replicas), reference, threshold, &mut failures);
     }
     assert!(failures.is_empty(), "unbiased ReSTIR disagrees with mis + power (threshold {threshold:.2}): {failures:?}");
 }
