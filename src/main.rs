@@ -236,7 +236,36 @@ fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<(
         if scene.camera.is_none() { " (framed automatically)" } else { "" }
     )?;
     writeln!(out, "shader features: {}", ShaderFeatures::of(scene).enabled_defines().join(" "))?;
+    // Numeric extremes (README, "Precision"): where f32 holds the scene, and where it does not.
+    let geometry = neelab::scene::numeric::Extremes::of(scene);
+    let light_extremes = neelab::lights::limits::LightExtremes::of(scene, &lights);
+    writeln!(
+        out,
+        "numeric extremes: extent {:.3e}, farthest coordinate {:.3e} (f32 step there {:.3e}), smallest triangle edge {:.3e}",
+        geometry.extent,
+        geometry.farthest_coordinate,
+        geometry.resolution_at_farthest(),
+        geometry.smallest_edge
+    )?;
+    if let Some(l) = &geometry.largest {
+        writeln!(
+            out,
+            "  largest triangle: edge {:.3e}, hit error bound (ray offset) at its centroid {:.3e}",
+            l.longest_edge, l.centroid_error
+        )?;
+    }
+    if let Some((hi, lo)) = light_extremes.power_range {
+        writeln!(
+            out,
+            "  light power: largest {hi:.3e}, smallest {lo:.3e} (the tree scales them by 2^{} into f32)",
+            lights.tree_power_scale.factor.log2()
+        )?;
+    }
+    writeln!(out, "  brightest emission value: {:.3e}", light_extremes.brightest_emission)?;
     for w in &scene.stats.warnings {
+        writeln!(out, "warning: {w}")?;
+    }
+    for w in neelab::lights::limits::numeric_warnings(&lights, &geometry, &light_extremes) {
         writeln!(out, "warning: {w}")?;
     }
     Ok(())

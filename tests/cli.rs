@@ -261,6 +261,47 @@ fn info_reports_lights_by_type_and_features() {
     }
 }
 
+/// `info` prints the numeric extremes, and warns where a limit is crossed: a lamp 2 above a
+/// ground of ±1e9 made of two triangles (whose surface f32 places only to ±656 at its middle),
+/// a light lying in that ground, a light of 1e38 (beyond the variance's 2^64) — and none of
+/// this for the default box.
+#[test]
+fn info_reports_numeric_extremes_and_warns_past_the_limits() {
+    let dir = tempfile::tempdir().unwrap();
+    let default = neelab(dir.path(), &["info"]);
+    let out = String::from_utf8_lossy(&default.stdout);
+    assert!(out.contains("numeric extremes: extent 3.464e0"), "{out}");
+    assert!(out.contains("largest triangle: edge 2.828e0, hit error bound (ray offset) at its centroid"), "{out}");
+    assert!(!out.contains("warning:"), "the default box crosses no limit:\n{out}");
+    write(dir.path(), "g.mtl", "newmtl a\nKd 0.5 0.5 0.5\n");
+    write(
+        dir.path(),
+        "g.obj",
+        "mtllib g.mtl\nusemtl a\nv -1e9 0 -1e9\nv 1e9 0 -1e9\nv 1e9 0 1e9\nv -1e9 0 1e9\nf 1 4 3 2\n",
+    );
+    write(
+        dir.path(),
+        "g.toml",
+        "[camera]\nfrom = [0.7, 1, -0.4]\nto = [0.7, 0, -0.4]\nup = [0, 0, -1]\nvfov = 10\n[[mesh]]\npath = \"g.obj\"\n\
+         [[light]]\ntype = \"point\"\nposition = [1, 2, 3]\nintensity = [1e38, 1e38, 1e38]\n\
+         [[light]]\ntype = \"point\"\nposition = [1e8, 0, 5e8]\nintensity = [1, 1, 1]\n",
+    );
+    let o = neelab(dir.path(), &["info", "g.toml"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    for line in [
+        "largest triangle: edge 2.828e9, hit error bound (ray offset) at its centroid 6.557e2",
+        "light power: largest 1.257e39, smallest 1.257e1",
+        "warning: point light 0 (and 1 more) is",
+        "whose surface f32 places only to ±6.557e2 near its middle",
+        "warning: a light's emission reaches 1.000e38, beyond 1.845e19",
+        "warning: light powers span 1.257e39 to 1.257e1",
+        "warning: 2 point/spot light(s) lie in a surface",
+    ] {
+        assert!(out.contains(line), "missing '{line}' in:\n{out}");
+    }
+}
+
 #[test]
 fn aovs_command_lists_every_layer() {
     let dir = tempfile::tempdir().unwrap();

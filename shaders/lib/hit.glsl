@@ -3,6 +3,13 @@
 // the ray-query kernels (trace_bench.comp.glsl), which see the same hit through other builtins.
 // Needs common.glsl.
 
+// γ7 × the largest axis of Σ|b_i||p_i| (a_i = |p_i|): the isotropic per-term bound on the
+// rounding of b·(p0, p1, p2). Twin of `neelab::scene::numeric::hit_error_bound`.
+float hit_error_bound(vec3 b, vec3 a0, vec3 a1, vec3 a2) {
+    vec3 s = abs(b.x) * a0 + abs(b.y) * a1 + abs(b.z) * a2;
+    return gamma_bound(7.0) * max(s.x, max(s.y, s.z));
+}
+
 GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics, mat4x3 object_to_world,
                         mat4x3 world_to_object) {
     GpuPathPayload payload;
@@ -15,14 +22,18 @@ GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics,
     vec3 p2 = positions.v[tri.z];
     vec3 b = vec3(1.0 - barycentrics.x - barycentrics.y, barycentrics.x, barycentrics.y);
 
-    // Rounding bound of the rebuilt hit point, isotropic: pbrt-v4 bounds the interpolation
-    // per axis by γ7 Σ|b_i p_i|, which is 0 along an axis where every vertex is 0 (a floor at
-    // y = 0) — enough for pbrt's own watertight intersector, not for the device's, whose
-    // error scales with the triangle's coordinates on every axis (lavapipe re-hit a floor
-    // from 1e-45 above it). So: γ7 × the largest vertex coordinate.
+    // Rounding bound of the rebuilt hit point: pbrt-v4's per-term bound γ7 Σ|b_i p_i| (the
+    // interpolation's error grows with the terms it sums, so a point near a small vertex of a
+    // huge triangle is as precise as a point of a small one), but isotropic: pbrt takes it per
+    // axis, which is 0 along an axis where every vertex is 0 (a floor at y = 0) — enough for
+    // pbrt's own watertight intersector, not for the device's, whose error in t lives on the
+    // ray's dominant axis, any of the three for rays leaving the surface (lavapipe re-hit a
+    // floor from 1e-45 above it). So: γ7 × the largest axis of Σ|b_i||p_i|. (It was γ7 × the
+    // largest vertex coordinate: on a ground plane of ±1e9 that is 420 units wherever the hit,
+    // and the edge margin below then moved a point under a lamp 2 m above it hundreds of
+    // metres; README, "Precision".)
     vec3 a0 = abs(p0), a1 = abs(p1), a2 = abs(p2);
-    float largest = max(max(max(a0.x, a0.y), max(a0.z, a1.x)), max(max(a1.y, a1.z), max(a2.x, max(a2.y, a2.z))));
-    float error_bound = gamma_bound(7.0) * largest;
+    float error_bound = hit_error_bound(b, a0, a1, a2);
     // Keep the point off the triangle's edges by twice that bound (barycentric b_i is the
     // distance to the opposite edge over the altitude h_i): a point rounded onto the far side
     // of an edge can lie outside the neighbouring face, and a path leaving it escapes a
@@ -33,6 +44,8 @@ GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics,
     if (all(lessThan(margin, vec3(0.25)))) {
         b = max(b, margin);
         b /= b.x + b.y + b.z;
+        // The bound of the point actually rebuilt (the margin only raised small terms).
+        error_bound = max(error_bound, hit_error_bound(b, a0, a1, a2));
     }
 
     // The hit point from the vertices (more accurate than origin + t·dir), and normals

@@ -144,21 +144,13 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
     }
 #endif
 
-    // --- shadow ray: from the offset origin towards the light point (aimed from the origin,
-    // so the offset cannot carry it past the light). Exact end (default): a point or spot
-    // light at its distance, a triangle light's point pushed off the light towards the
-    // shading point by its error bound; relative: distance × (1 − tmax_epsilon). ---
+    // --- shadow ray (shadow_ray_to_light: the one rule NEE and ReSTIR share) ---
     vec3 origin = offset_ray_origin(hit.position, hit.position_error, ng);
-    vec3 shadow_dir = ls.wi;
-    float tmax = RAY_TMAX;
-    if (ls.distance < RAY_TMAX) {
-        vec3 target = ls.point;
-        if (frame.shadow_end == SHADOW_END_EXACT && lights[index].kind == LIGHT_TRIANGLE)
-            target = offset_ray_origin_error_bound(ls.point, ls.point_error, lights[index].normal);
-        vec3 to_light = target - origin;
-        float len = length(to_light);
-        shadow_dir = to_light / len;
-        tmax = frame.shadow_end == SHADOW_END_RELATIVE ? len * (1.0 - frame.tmax_epsilon) : len;
+    vec3 shadow_dir;
+    float tmax;
+    if (!shadow_ray_to_light(lights[index], origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax)) {
+        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+        return vec3(0.0);
     }
     rays += 1u;
     bool visible = trace_unoccluded(origin, shadow_dir, tmax);

@@ -256,6 +256,31 @@ struct LightSample {
     vec3 point_error; // bound on the rounding of `point` (triangle lights; 0 otherwise)
 };
 
+// The shadow ray from `origin` (the shading point already offset off its surface) to light
+// `l`'s point `y` (`y_error`: its rounding bound, triangle lights; `distance` ≥ RAY_TMAX: a
+// light at infinity in direction `wi`). The one rule for NEE and ReSTIR (README, "Shadow rays"):
+// aimed from the offset origin, so the offset cannot carry the ray past the light. Exact end
+// (default): a triangle light's point is pushed off the light towards the shading point by its
+// error bound; a point or spot light's ray stops γ4 × its length short of it, the rounding of
+// t at that distance (a light that lies in a surface was moved off it at load, lights/contact.rs,
+// so no surface through the light itself is left for the cut to clear). Relative:
+// length × (1 − tmax_epsilon). false: the origin is at the light (nothing to trace).
+bool shadow_ray_to_light(GpuLight l, vec3 origin, vec3 y, vec3 y_error, vec3 wi, float distance, out vec3 dir,
+                         out float tmax) {
+    dir = wi;
+    tmax = RAY_TMAX;
+    if (!(distance < RAY_TMAX)) return true;
+    bool exact = frame.shadow_end == SHADOW_END_EXACT;
+    vec3 target = (exact && l.kind == LIGHT_TRIANGLE) ? offset_ray_origin_error_bound(y, y_error, l.normal) : y;
+    vec3 to_light = target - origin;
+    float len = length(to_light);
+    if (!(len > 0.0)) return false;
+    dir = to_light / len;
+    if (!exact) tmax = len * (1.0 - frame.tmax_epsilon);
+    else tmax = l.kind == LIGHT_TRIANGLE ? len : len * (1.0 - gamma_bound(4.0));
+    return true;
+}
+
 // The glTF spot falloff (twin of lights::spot_attenuation).
 float spot_attenuation(float cos_angle, float cos_inner, float cos_outer) {
     float scale = 1.0 / max(cos_inner - cos_outer, 1e-3);
@@ -281,11 +306,20 @@ float triangle_light_pdf_solid_angle(GpuLight l, vec3 x, vec3 y) {
     return pdf_area_to_solid_angle(pdf_triangle_area(l.p0, l.p1, l.p2), dist2, cos_light, frame.min_light_cos);
 }
 
-// Bound on the rounding of a point on triangle light `l`, isotropic as the hit points' (see
-// closest_hit.rchit.glsl), plus how far its vertices can be from the traced triangle's.
+// Bound on the rounding of a point on triangle light `l` anywhere on it (the largest vertex
+// coordinate's: the per-term bound at its worst), plus how far its vertices can be from the
+// traced triangle's. Points of known barycentrics take triangle_point_error_at.
 vec3 triangle_point_error(GpuLight l) {
     vec3 m = max(abs(l.p0), max(abs(l.p1), abs(l.p2)));
     return vec3(gamma_bound(7.0) * max(m.x, max(m.y, m.z)) + l.vertex_error);
+}
+
+// The same for the point of barycentrics (1 − b.x − b.y, b.x, b.y): the hit points' isotropic
+// per-term bound (hit_error_bound in lib/hit.glsl), so a point near a small vertex of a huge
+// emitter is pushed off it by its own rounding, not by the far vertices'.
+vec3 triangle_point_error_at(GpuLight l, vec2 b) {
+    vec3 s = abs(1.0 - b.x - b.y) * abs(l.p0) + b.x * abs(l.p1) + b.y * abs(l.p2);
+    return vec3(gamma_bound(7.0) * max(s.x, max(s.y, s.z)) + l.vertex_error);
 }
 
 // Emitted radiance of triangle light l at its point `y`: the emission factor, times the
@@ -332,7 +366,7 @@ bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
     float pdf_area;
     vec3 y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf_area);
     s.point = y;
-    s.point_error = triangle_point_error(l);
+    s.point_error = triangle_point_error_at(l, bary);
     s.radiance = triangle_light_radiance(l, y);
     vec3 d = y - x;
     float dist2 = dot(d, d);

@@ -167,18 +167,10 @@ bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
     float dist, dist2;
     restir_light_direction(l, r.position, y, wi, dist, dist2);
     vec3 origin = offset_ray_origin(r.position, r.position_error, r.normal);
-    vec3 dir = wi;
-    float tmax = RAY_TMAX;
-    if (dist < RAY_TMAX) {
-        vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
-        if (frame.shadow_end == SHADOW_END_EXACT && l.kind == LIGHT_TRIANGLE)
-            target = offset_ray_origin_error_bound(y, triangle_point_error(l), l.normal);
-        vec3 to_light = target - origin;
-        float len = length(to_light);
-        if (!(len > 0.0)) return false;
-        dir = to_light / len;
-        tmax = frame.shadow_end == SHADOW_END_RELATIVE ? len * (1.0 - frame.tmax_epsilon) : len;
-    }
+    vec3 target = l.kind == LIGHT_TRIANGLE ? y : l.p0;
+    vec3 dir;
+    float tmax;
+    if (!shadow_ray_to_light(l, origin, target, triangle_point_error(l), wi, dist, dir, tmax)) return false;
     rays += 1u;
     return trace_unoccluded(origin, dir, tmax);
 }

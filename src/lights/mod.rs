@@ -3,21 +3,32 @@
 //! selection and environment-map importance sampling. CPU twins of `shaders/lib/lights.glsl`.
 #![forbid(unsafe_code)]
 
+mod contact;
 mod environment;
+pub mod limits;
 mod selection;
 mod tree;
 
+pub use contact::SurfaceContact;
 pub use environment::{uv_to_direction, EnvironmentDistribution};
 pub use selection::{LightSamplerKind, LightSelection, ShadingContext};
-pub use tree::{split_ticks, LightBounds, LightTree, NOT_IN_TREE};
+pub use tree::{power_scale, split_ticks, LightBounds, LightTree, PowerScale, NOT_IN_TREE};
 
 use crate::gpu_types::{GpuLight, LIGHT_DIRECTIONAL, LIGHT_ENVIRONMENT, LIGHT_POINT, LIGHT_SPOT, LIGHT_TRIANGLE};
+pub use crate::scene::numeric::{gamma_bound, transform_error_bound};
 use crate::scene::{Environment, Scene, TriangleFilter};
 use glam::{Mat3, Vec3};
 use std::f64::consts::PI;
 
 /// Rec. 709 luminance.
 pub fn luminance(c: Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
+/// Rec. 709 luminance in f64: the lights' powers are computed in f64 throughout, so no finite
+/// input overflows on the way (the tree then scales them into f32's range; `tree.rs`).
+pub fn luminance_f64(c: Vec3) -> f64 {
+    let c = c.as_dvec3();
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
@@ -117,26 +128,6 @@ impl Light {
     }
 }
 
-/// γ(n) = n·u / (1 − n·u), u = 2^-24: the bound on n successive f32 roundings (pbrt-v4).
-pub fn gamma_bound(n: f32) -> f32 {
-    let u = f32::EPSILON * 0.5;
-    n * u / (1.0 - n * u)
-}
-
-/// How far `transform · p` computed in f32 (as the ray tracer applies instance transforms)
-/// can be from its exact value, plus half an ulp for our own rounding of it: the largest
-/// component of γ3 (|M| |p| + |t|) + u |M p| (pbrt-v4's transform error).
-pub fn transform_error_bound(transform: &glam::Mat4, p: Vec3) -> f32 {
-    let abs = glam::Mat3::from_cols(
-        transform.x_axis.truncate().abs(),
-        transform.y_axis.truncate().abs(),
-        transform.z_axis.truncate().abs(),
-    );
-    let hw = gamma_bound(3.0) * (abs * p.abs() + transform.w_axis.truncate().abs());
-    let ours = transform.transform_point3(p).abs() * (f32::EPSILON * 0.5);
-    (hw + ours).max_element()
-}
-
 /// The glTF (KHR_lights_punctual) spot falloff: t = clamp((cos − cos_outer) / (cos_inner −
 /// cos_outer), 0, 1), attenuation t². Twin of `spot_attenuation` in the shaders.
 pub fn spot_attenuation(cos_angle: f32, cos_inner: f32, cos_outer: f32) -> f32 {
@@ -162,6 +153,11 @@ pub struct LightList {
     pub environment: Option<EnvironmentDistribution>,
     /// Emissive triangles left out because their world-space area is degenerate.
     pub dropped_zero_area: usize,
+    /// Point and spot lights that lay in a surface (within its rounding) and were moved off it
+    /// (`contact.rs`): (index in `lights`, what happened).
+    pub surface_contacts: Vec<(usize, SurfaceContact)>,
+    /// How the light tree takes `powers` into f32 (`tree::power_scale`).
+    pub tree_power_scale: PowerScale,
 }
 
 impl LightList {
@@ -207,7 +203,7 @@ impl LightList {
                 let material = &scene.materials[mesh.material_ids[t] as usize];
                 let mean =
                     emission_scale_mean(scene, material, mesh.uvs.as_ref().map(|uvs| tri.map(|i| uvs[i as usize])));
-                powers.push(area as f64 * luminance(emission * mean) as f64 * PI);
+                powers.push(area as f64 * luminance_f64(emission * mean) * PI);
                 lights.push(Light::Triangle {
                     v0,
                     v1,
@@ -222,18 +218,30 @@ impl LightList {
             }
             triangle_light_ids.push(ids);
         }
-        for p in &scene.point_lights {
+        // Punctual lights, each moved off any surface it lies in (contact.rs).
+        let mut positions: Vec<Vec3> =
+            scene.point_lights.iter().map(|p| p.position).chain(scene.spot_lights.iter().map(|s| s.position)).collect();
+        let moved = contact::move_off_surfaces(scene, &mut positions);
+        let mut surface_contacts = Vec::new();
+        let (point_positions, spot_positions) = positions.split_at(scene.point_lights.len());
+        for (k, (p, &position)) in scene.point_lights.iter().zip(point_positions).enumerate() {
             if p.intensity.max_element() > 0.0 {
-                powers.push(4.0 * PI * luminance(p.intensity) as f64);
-                lights.push(Light::Point { position: p.position, intensity: p.intensity });
+                powers.push(4.0 * PI * luminance_f64(p.intensity));
+                if let Some(c) = moved[k] {
+                    surface_contacts.push((lights.len(), c));
+                }
+                lights.push(Light::Point { position, intensity: p.intensity });
             }
         }
-        for s in &scene.spot_lights {
+        for (k, (s, &position)) in scene.spot_lights.iter().zip(spot_positions).enumerate() {
             if s.intensity.max_element() > 0.0 {
                 let (cos_inner, cos_outer) = (s.inner_cone_angle.cos(), s.outer_cone_angle.cos());
-                powers.push(2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer) as f64) * luminance(s.intensity) as f64);
+                powers.push(2.0 * PI * (1.0 - 0.5 * (cos_inner + cos_outer) as f64) * luminance_f64(s.intensity));
+                if let Some(c) = moved[scene.point_lights.len() + k] {
+                    surface_contacts.push((lights.len(), c));
+                }
                 lights.push(Light::Spot {
-                    position: s.position,
+                    position,
                     direction: s.direction,
                     intensity: s.intensity,
                     cos_inner,
@@ -243,13 +251,13 @@ impl LightList {
         }
         for d in &scene.directional_lights {
             if d.irradiance.max_element() > 0.0 {
-                powers.push(PI * radius * radius * luminance(d.irradiance) as f64);
+                powers.push(PI * radius * radius * luminance_f64(d.irradiance));
                 lights.push(Light::Directional { direction: d.direction, irradiance: d.irradiance });
             }
         }
         let (environment, env_power) = match &scene.environment {
             Environment::Color(c) if c.max_element() > 0.0 => {
-                (Some(EnvironmentDistribution::constant(*c)), 4.0 * PI * luminance(*c) as f64)
+                (Some(EnvironmentDistribution::constant(*c)), 4.0 * PI * luminance_f64(*c))
             }
             Environment::Map { map, scale } if *scale > 0.0 => {
                 let dist = EnvironmentDistribution::from_map(map, *scale);
@@ -263,12 +271,22 @@ impl LightList {
             lights.push(Light::Environment);
             lights.len() - 1
         });
-        LightList { lights, powers, triangle_light_ids, environment_index, environment, dropped_zero_area }
+        let tree_power_scale = power_scale(&lights, &powers);
+        LightList {
+            lights,
+            powers,
+            triangle_light_ids,
+            environment_index,
+            environment,
+            dropped_zero_area,
+            surface_contacts,
+            tree_power_scale,
+        }
     }
 
     /// The light selection for every `--light-sampler` (alias table and light tree).
     pub fn selection(&self) -> LightSelection {
-        LightSelection::with_tree(&self.lights, &self.powers)
+        LightSelection::with_tree_scaled(&self.lights, &self.powers, self.tree_power_scale)
     }
 
     /// Index of the first infinite light (directional, environment): the list holds every

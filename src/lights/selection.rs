@@ -129,7 +129,15 @@ impl LightSelection {
 
     /// `new` plus the light tree over `lights` (the light list, in order).
     pub fn with_tree(lights: &[super::Light], powers: &[f64]) -> LightSelection {
-        LightSelection { tree: Some(super::LightTree::build(lights, powers)), ..LightSelection::new(powers) }
+        Self::with_tree_scaled(lights, powers, super::power_scale(lights, powers))
+    }
+
+    /// `with_tree` with the tree's power scale given (`LightList::tree_power_scale`).
+    pub fn with_tree_scaled(lights: &[super::Light], powers: &[f64], scale: super::PowerScale) -> LightSelection {
+        LightSelection {
+            tree: Some(super::LightTree::build_scaled(lights, powers, scale)),
+            ..LightSelection::new(powers)
+        }
     }
 
     pub fn light_count(&self) -> usize {

@@ -273,6 +273,43 @@ pub fn split_ticks(i0: f32, i1: f32) -> (u32, u32) {
     (t, ONE)
 }
 
+/// How the lights' powers (f64) enter the tree's f32 nodes: φ·`factor`, raised to at least
+/// `floor`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PowerScale {
+    pub factor: f64,
+    pub floor: f64,
+}
+
+/// Powers are computed in f64 and can exceed f32 (a point light of intensity 1e38 has power
+/// 4π·1e38; an interior node sums its lights' powers): once a node's φ is infinite, its
+/// importance is ∞ or ∞·0 = NaN, and a sibling's lights lose their share (under `tree`, a unit
+/// light beside one of 1e38 lost 22 % of its light). Only ratios of importances matter, so the
+/// powers are scaled, exactly, by the power of two that takes the brightest light's φ / ℓ² to
+/// about 1 (ℓ the diagonal of the lights' box, so the importance φ·cos/d² of a light seen from
+/// across the scene is about 1 too): every scene that fit f32 before gets bit-identical node
+/// values up to that power of two, and so bit-identical pmfs; one that did not now fits. A light
+/// dimmer than 2⁻⁶⁴ of the brightest is raised to that (its pmf stays positive, where f32 would
+/// have rounded its φ, or its importance, to 0 and NEE would never have chosen it; being sampled
+/// a little more than its power says costs nothing in bias). README, "Precision".
+pub fn power_scale(lights: &[Light], powers: &[f64]) -> PowerScale {
+    let brightest = powers.iter().copied().filter(|p| p.is_finite() && *p > 0.0).fold(0.0f64, f64::max);
+    if !(brightest > 0.0) {
+        return PowerScale { factor: 1.0, floor: 0.0 };
+    }
+    let (mut lo, mut hi) = (glam::DVec3::INFINITY, glam::DVec3::NEG_INFINITY);
+    for (light, &phi) in lights.iter().zip(powers) {
+        if let Some(b) = LightBounds::of(light, if phi > 0.0 { 1.0 } else { 0.0 }) {
+            lo = lo.min(b.lo.as_dvec3());
+            hi = hi.max(b.hi.as_dvec3());
+        }
+    }
+    let extent2 = if lo.x <= hi.x { (hi - lo).length_squared() } else { 0.0 };
+    let per_area = if extent2 > 0.0 && extent2.is_finite() { brightest / extent2 } else { brightest };
+    let factor = 2f64.powi(-(per_area.log2().round() as i32));
+    PowerScale { factor, floor: brightest * factor * 2f64.powi(-64) }
+}
+
 /// The tree, flattened depth-first (a node's first child follows it), and each light's
 /// bit trail (bit k = which child at depth k).
 #[derive(Debug, Clone, PartialEq)]
@@ -398,12 +435,19 @@ impl Builder<'_> {
 }
 
 impl LightTree {
-    /// Builds the tree over the bounded lights of `lights` with their `powers`.
+    /// Builds the tree over the bounded lights of `lights` with their `powers` (f64, any
+    /// finite size: `power_scale` takes them into f32's range first).
     pub fn build(lights: &[Light], powers: &[f64]) -> LightTree {
+        Self::build_scaled(lights, powers, power_scale(lights, powers))
+    }
+
+    /// `build` with the powers scaled by `scale` (tests plant an unscaled one).
+    pub fn build_scaled(lights: &[Light], powers: &[f64], scale: PowerScale) -> LightTree {
         let mut infinite = Vec::new();
         let mut bounded = Vec::new();
         let mut bounds = Vec::with_capacity(lights.len());
         for (i, (light, &phi)) in lights.iter().zip(powers).enumerate() {
+            let phi = if phi > 0.0 && phi.is_finite() { (phi * scale.factor).max(scale.floor) } else { phi };
             match LightBounds::of(light, phi) {
                 Some(b) => {
                     bounded.push(i as u32);
@@ -766,6 +810,61 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// Powers beyond f32 (4π·1e38 and their sums are infinite there) give the tree the same
+    /// pmfs, bit for bit, as the same lights at powers 2¹²⁰ times smaller: the tree sees the
+    /// powers only through `power_scale`'s exact power of two. Without it (φ as f32 straight),
+    /// a node's φ is infinite and the light beside it loses its share.
+    #[test]
+    fn powers_beyond_f32_are_scaled_exactly() {
+        let (lights, powers) = many_lights(60, 5);
+        let small: Vec<f64> = powers.iter().map(|p| p * 2f64.powi(-120)).collect();
+        let huge: Vec<f64> = powers.iter().map(|p| p * 2f64.powi(120)).collect();
+        assert!(huge.iter().any(|&p| p as f32 == f32::INFINITY), "the huge powers overflow f32");
+        let (a, b) = (LightTree::build(&lights, &small), LightTree::build(&lights, &huge));
+        let mut rng = Rng::new(5, 6, 7);
+        for _ in 0..50 {
+            let (p, n) = random_point(&mut rng);
+            for i in 0..lights.len() {
+                assert_eq!(a.pmf(p, n, i).to_bits(), b.pmf(p, n, i).to_bits(), "light {i} at {p}");
+            }
+        }
+        // Every node's φ is finite and positive in f32.
+        assert!(b.nodes.iter().all(|n| n.phi.is_finite() && n.phi > 0.0));
+        // A unit point light beside one of intensity 3e38, both lighting p: the unit light's
+        // pmf is its share of the importance (here, of the power: both at the same distance).
+        let pair = [
+            Light::Point { position: Vec3::new(1.0, 1.0, 0.0), intensity: Vec3::ONE },
+            Light::Point { position: Vec3::new(-1.0, 1.0, 0.0), intensity: Vec3::splat(3e38) },
+        ];
+        let four_pi = 4.0 * std::f64::consts::PI;
+        let tree = LightTree::build(&pair, &[four_pi, four_pi * 3e38]);
+        let pmf = tree.pmf(Vec3::ZERO, Vec3::Y, 0);
+        assert_eq!(pmf, 1.0 / ONE as f32, "the unit light keeps the one tick its share rounds up to");
+        assert!((tree.pmf(Vec3::ZERO, Vec3::Y, 1) - (1.0 - pmf)).abs() < 1e-7);
+    }
+
+    /// A light 1e-60 as bright as another keeps a positive pmf (scaled with the brightest, its
+    /// φ would round to 0 in f32): raised to 2⁻⁶⁴ of the brightest. Where the bright one cannot
+    /// light the point (below its surface), the dim one has it all.
+    #[test]
+    fn a_light_far_dimmer_than_f32_can_hold_keeps_a_pmf() {
+        let pair = [
+            Light::Point { position: Vec3::new(0.0, 1.0, 0.0), intensity: Vec3::splat(1e-30) },
+            Light::Point { position: Vec3::new(0.0, 1.0, 0.5), intensity: Vec3::splat(1e30) },
+        ];
+        let powers = [4.0 * std::f64::consts::PI * 1e-30, 4.0 * std::f64::consts::PI * 1e30];
+        let scale = power_scale(&pair, &powers);
+        assert_eq!(scale.factor.log2().fract(), 0.0, "a power of two");
+        let tree = LightTree::build(&pair, &powers);
+        let pmf = tree.pmf(Vec3::ZERO, Vec3::Y, 0);
+        assert!(pmf > 0.0, "the dim light can be chosen");
+        let tree_one_sided = LightTree::build(
+            &[pair[0].clone(), Light::Point { position: Vec3::new(0.0, -1.0, 0.0), intensity: Vec3::splat(1e30) }],
+            &powers,
+        );
+        assert_eq!(tree_one_sided.pmf(Vec3::ZERO, Vec3::Y, 0), 1.0);
     }
 
     /// Σ share² / pmf over the lights that light (p, n), the NEE variance factor of the

@@ -203,10 +203,21 @@ impl Renderer {
         settings: RenderSettings,
         sources: ShaderSources,
     ) -> Result<Renderer, RenderError> {
+        Self::with_light_list(device, scene, &LightList::build(scene), settings, sources)
+    }
+
+    /// `new` with the light list given (tests plant errors in one: a light left in the surface
+    /// it lies in, the tree's powers unscaled).
+    pub fn with_light_list(
+        device: &Arc<Device>,
+        scene: &Scene,
+        light_list: &LightList,
+        settings: RenderSettings,
+        sources: ShaderSources,
+    ) -> Result<Renderer, RenderError> {
         settings.validate().map_err(RenderError::Settings)?;
         Self::check_device_support(device, &settings)?;
-        let light_list = LightList::build(scene);
-        let gpu = GpuScene::upload(device, scene, &light_list)?;
+        let gpu = GpuScene::upload(device, scene, light_list)?;
         let bindings: Vec<_> = BINDINGS.iter().map(|&(_, b, k)| (b, k)).collect();
         let layout = DescriptorLayout::with_textures(
             device,

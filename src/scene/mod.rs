@@ -9,6 +9,7 @@ mod gltf_loader;
 mod gltf_validate;
 pub mod input;
 mod mesh;
+pub mod numeric;
 mod obj;
 mod obj_writer;
 mod scene_file;
