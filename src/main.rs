@@ -207,11 +207,16 @@ fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<(
             m.emission.to_array()
         )?;
     }
-    let texel_bytes: usize = scene.textures.iter().flat_map(|t| &t.levels).map(|l| l.texels.len() * 4).sum();
+    // Each decoded image once, however many texture slots read it.
+    let mut chains: Vec<&[neelab::scene::texture::MipLevel]> = scene.textures.iter().map(|t| &t.levels[..]).collect();
+    chains.sort_by_key(|c| c.as_ptr());
+    chains.dedup_by_key(|c| c.as_ptr());
+    let texel_bytes: usize = chains.iter().flat_map(|c| c.iter()).map(|l| l.texels.len() * 4).sum();
     writeln!(
         out,
-        "textures: {} ({:.1} MiB of texels with mips)",
+        "textures: {} ({} images, {:.1} MiB of texels with mips)",
         scene.textures.len(),
+        chains.len(),
         texel_bytes as f64 / (1 << 20) as f64
     )?;
     for t in scene.textures.iter().take(LISTED) {

@@ -5,55 +5,10 @@
 //! 1, a message naming the file and the problem, and no panic.
 mod common;
 
-use common::glb;
+use common::{glb, run_limited};
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
-
-/// The address space `neelab info` may use (KiB): far below any of the allocations the
-/// hostile files used to ask for (51 GB, several GB), far above what a refusal needs.
-const MEMORY_LIMIT_KIB: u64 = 2 << 20;
-const TIME_LIMIT: Duration = Duration::from_secs(20);
-
-struct Outcome {
-    code: Option<i32>,
-    stdout: String,
-    stderr: String,
-}
-
-/// Runs `neelab <args>` in `dir` under the memory and time limits.
-fn run_limited(dir: &Path, args: &[&str]) -> Outcome {
-    let mut child = Command::new("sh")
-        .arg("-c")
-        .arg(format!("ulimit -v {MEMORY_LIMIT_KIB}; exec \"$0\" \"$@\""))
-        .arg(env!("CARGO_BIN_EXE_neelab"))
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawn neelab");
-    let start = Instant::now();
-    loop {
-        if let Some(_status) = child.try_wait().expect("wait") {
-            break;
-        }
-        if start.elapsed() > TIME_LIMIT {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("neelab {args:?} ran past {TIME_LIMIT:?} (a hang)");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    let out = child.wait_with_output().expect("output");
-    Outcome {
-        code: out.status.code(),
-        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
-        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
-    }
-}
 
 /// A hostile case: files to write, the file to load, the file the message must name and
 /// fragments it must contain.

@@ -577,3 +577,51 @@ fn restir_shades_with_the_textured_surface() {
     let t = block_z_test(&restir.estimate(), &mis.estimate(), 8, 0.01);
     assert!(t.passed(), "restir vs mis: max |z| {:.2} ≥ {:.2}", t.max_abs_z(), t.threshold);
 }
+
+/// Light power of textured emitters against a brute-force integral (the emission at LOD 0 on
+/// a 512 × 512 barycentric grid per triangle): on small footprints (≤ 16 texels along the
+/// longest side: level 0, two points per texel) within 1 %, on large ones (read on a coarser
+/// mip) within 3 %, a texture repeated 25 times over a triangle (its 1 × 1 level: the
+/// texture's mean) within 2 %. (The cost bound is `tests/hostile_textures.rs`'s: panels of
+/// thousands of triangles load within its time limit.)
+#[test]
+fn textured_emitter_power_matches_a_brute_force_integral() {
+    let dir = tempfile::tempdir().unwrap();
+    // A smooth-ish but varied texture: sRGB ramps and stripes.
+    let texel =
+        |i: u32, j: u32| [((i * 37 + j * 11) % 256) as u8, ((i * 5) % 256) as u8, ((j * 9 + 40) % 256) as u8, 255];
+    for (size, uv_scale, tolerance) in
+        [(8u32, 1.0f64, 0.01), (16, 0.7, 0.01), (16, 1.0, 0.03), (256, 1.0, 0.03), (4, 25.0, 0.02)]
+    {
+        let texels: Vec<[u8; 4]> = (0..size * size).map(|k| texel(k % size, k / size)).collect();
+        write_png(dir.path(), "e.png", size, size, &texels);
+        // Two triangles of other shapes: a quad split on its diagonal and a sliver.
+        let s = uv_scale;
+        let obj = format!(
+            "mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0\nv 3 0.2 0\nv 2.1 1 0\n\
+             vt 0 0\nvt {s} 0\nvt {s} {s}\nvt 0 {s}\nvt 0.1 0.05\nvt {} 0.3\nvt 0.2 {}\nusemtl e\nf 1/1 2/2 3/3 4/4\nf 5/5 6/6 7/7\n",
+            0.9 * s,
+            0.8 * s
+        );
+        write(dir.path(), "t.obj", &obj);
+        write(dir.path(), "m.mtl", "newmtl e\nKd 0 0 0\nKe 1 1 1\nmap_Ke e.png\n");
+        let scene = Scene::load(&dir.path().join("t.obj")).unwrap();
+        let lights = LightList::build(&scene);
+        let texture = &scene.textures[0];
+        let mesh = &scene.meshes[0];
+        let uvs = mesh.uvs.as_ref().unwrap();
+        for (t, tri) in mesh.indices.iter().enumerate() {
+            let uv = tri.map(|i| uvs[i as usize]);
+            let exact = neelab::lights::mean_over_triangle(uv, 512, |p| texture.eval_level0(p).truncate());
+            let neelab::lights::Light::Triangle { area, .. } = lights.lights[t] else { unreachable!() };
+            let power = lights.powers[t];
+            let mean = power / (area as f64 * std::f64::consts::PI);
+            let lum = neelab::lights::luminance_f64(exact);
+            assert!(
+                (mean / lum - 1.0).abs() < tolerance,
+                "{size}² texture ×{uv_scale}, triangle {t}: power mean {mean} vs brute force {lum} ({:+.2e})",
+                mean / lum - 1.0
+            );
+        }
+    }
+}

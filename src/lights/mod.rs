@@ -168,6 +168,7 @@ impl LightList {
         let mut powers = Vec::new();
         let mut triangle_light_ids = Vec::new();
         let mut dropped_zero_area = 0;
+        let mut power_memo = std::collections::HashMap::new();
         for (instance_index, inst) in scene.instances.iter().enumerate() {
             let mesh = &scene.meshes[inst.mesh];
             let emissive = |t: usize| scene.materials[mesh.material_ids[t] as usize].emission;
@@ -200,9 +201,8 @@ impl LightList {
                 // An emissive texture (and an alpha mask's holes) scale the emission point by
                 // point: power integrates them over the triangle's footprint, evaluated at
                 // LOD 0 as the shaders do.
-                let material = &scene.materials[mesh.material_ids[t] as usize];
-                let mean =
-                    emission_scale_mean(scene, material, mesh.uvs.as_ref().map(|uvs| tri.map(|i| uvs[i as usize])));
+                let uv = mesh.uvs.as_ref().map(|uvs| tri.map(|i| uvs[i as usize]));
+                let mean = emission_scale_mean(scene, mesh.material_ids[t], uv, &mut power_memo);
                 powers.push(area as f64 * luminance_f64(emission * mean) * PI);
                 lights.push(Light::Triangle {
                     v0,
@@ -311,11 +311,32 @@ impl LightList {
     }
 }
 
-/// The mean over a triangle (texture coordinates `uv`, `None`: the shaders' uv (0, 0)
-/// everywhere) of what multiplies `material`'s emission: its emissive texture, and 0 in the
-/// holes of an alpha mask — both at LOD 0 through their UV transforms, as the shaders read them.
-fn emission_scale_mean(scene: &Scene, material: &crate::materials::Material, uv: Option<[glam::Vec2; 3]>) -> Vec3 {
+/// The mean, over a triangle with texture coordinates `uv`, of what scales its emission point
+/// by point: the emissive texture at LOD 0 (as the shaders read it) and an alpha mask's holes.
+///
+/// The cost is bounded by the texels the triangle covers, not a fixed grid per triangle (the
+/// old one took up to 65 536 lookups per triangle, and 2 000 triangles tiling a 256² texture
+/// did not load in 20 s): the emissive texture is integrated on the finest mip level on which
+/// the footprint's longest side spans at most `POWER_TEXELS_PER_EDGE` texels (level 0 for
+/// small footprints, where the mean is the level-0 integral; coarser for larger ones, where
+/// the box-filtered mip holds the same mean over whole texels; the 1 × 1 level, the texture's
+/// mean, for a texture repeated many times over the triangle), with two points per texel of
+/// that level, at most `MAX_POWER_GRID`² points. A mask (a threshold: no mip holds its mean)
+/// is read at level 0 on the same grid; where that grid is coarser than two points per texel
+/// and it found only holes, the mean is floored at 1e-3 of the unmasked one so that NEE still
+/// samples the solid parts it may have missed. The mean is only the light's selection weight
+/// (`power`, `tree`): an approximation costs variance, never bias, and a pmf of 0 is kept for
+/// a triangle that truly emits nothing (a black texel region of a checkerboard). `memo` holds
+/// the means per (material, uv triangle): a panel of thousands of triangles mapping the same
+/// uvs computes one.
+fn emission_scale_mean(
+    scene: &Scene,
+    material_id: u32,
+    uv: Option<[glam::Vec2; 3]>,
+    memo: &mut std::collections::HashMap<(u32, [u32; 6]), Vec3>,
+) -> Vec3 {
     use crate::materials::AlphaMode;
+    let material = &scene.materials[material_id as usize];
     let texture = |r: &crate::materials::TextureRef| (&scene.textures[r.texture as usize], r.transform);
     let emissive = material.emissive_texture.as_ref().map(texture);
     let mask = match material.alpha_mode {
@@ -325,38 +346,71 @@ fn emission_scale_mean(scene: &Scene, material: &crate::materials::Material, uv:
     if emissive.is_none() && mask.is_none() {
         return Vec3::ONE;
     }
-    let value = |p: glam::Vec2| {
-        if let Some((alpha_texture, cutoff)) = &mask {
-            let a = material.base_alpha * alpha_texture.map_or(1.0, |(t, tr)| t.eval_level0(tr.apply(p)).w);
-            if a < *cutoff {
-                return Vec3::ZERO;
-            }
-        }
-        emissive.map_or(Vec3::ONE, |(t, tr)| t.eval_level0(tr.apply(p)).truncate())
+    // Solid (not a hole) at uv p, and the emission factor there on mip level `level`.
+    let solid_at = |p: glam::Vec2| {
+        mask.is_none_or(|(t, cutoff)| {
+            material.base_alpha * t.map_or(1.0, |(t, tr)| t.eval_level0(tr.apply(p)).w) >= cutoff
+        })
     };
-    match uv {
-        None => value(glam::Vec2::ZERO),
-        Some(uv) => {
-            let texels = |t: &crate::scene::texture::Texture, tr: &crate::scene::texture::UvTransform| {
-                let size = glam::Vec2::new(t.width() as f32, t.height() as f32);
-                let [a, b, c] = uv.map(|p| tr.apply(p) * size);
-                [(b - a), (c - b), (a - c)].iter().map(|e| e.length()).fold(0.0f32, f32::max)
-            };
-            let extent = emissive
-                .map_or(0.0, |(t, tr)| texels(t, &tr))
-                .max(mask.and_then(|(a, _)| a).map_or(0.0, |(t, tr)| texels(t, &tr)));
-            mean_over_triangle(uv, extent, value)
-        }
+    let emission_on =
+        |level: usize, p: glam::Vec2| emissive.map_or(Vec3::ONE, |(t, tr)| t.eval_level(level, tr.apply(p)).truncate());
+    let Some(uv) = uv else {
+        // No texture coordinates: every point reads uv (0, 0).
+        let p = glam::Vec2::ZERO;
+        return if solid_at(p) { emission_on(0, p) } else { Vec3::ZERO };
+    };
+    let key = (material_id, [uv[0].x, uv[0].y, uv[1].x, uv[1].y, uv[2].x, uv[2].y].map(f32::to_bits));
+    if let Some(&m) = memo.get(&key) {
+        return m;
     }
+    // The footprint's longest side in level-0 texels of a texture.
+    let footprint = |t: &crate::scene::texture::Texture, tr: &crate::scene::texture::UvTransform| {
+        let size = glam::Vec2::new(t.width() as f32, t.height() as f32);
+        let [a, b, c] = uv.map(|p| tr.apply(p) * size);
+        [(b - a), (c - b), (a - c)].iter().map(|e| e.length()).fold(0.0f32, f32::max)
+    };
+    // The emissive texture's level, and the footprint in that level's texels.
+    let (level, emissive_texels) = emissive.map_or((0, 0.0), |(t, tr)| {
+        let mut level = 0;
+        let mut texels = footprint(t, &tr);
+        while texels > POWER_TEXELS_PER_EDGE && level + 1 < t.levels.len() {
+            level += 1;
+            texels *= 0.5;
+        }
+        (level, texels)
+    });
+    let mask_texels = mask.and_then(|(a, _)| a).map_or(0.0, |(t, tr)| footprint(t, &tr));
+    let wanted = (2.0 * emissive_texels.max(mask_texels)).ceil();
+    let k = (wanted as usize).clamp(4, MAX_POWER_GRID);
+    let emission_at = |p: glam::Vec2| emission_on(level, p);
+    // A 1 × 1 level is one value everywhere (a texture repeated over the triangle many times,
+    // read at its mean): without a mask, that is the mean, exactly, with no grid at all.
+    if mask.is_none() && emissive.is_some_and(|(t, _)| t.levels[level].width == 1 && t.levels[level].height == 1) {
+        let mean = emission_at(uv[0]);
+        memo.insert(key, mean);
+        return mean;
+    }
+    let mut mean = mean_over_triangle(uv, k, |p| if solid_at(p) { emission_at(p) } else { Vec3::ZERO });
+    if mean == Vec3::ZERO && mask.is_some() && wanted > k as f32 {
+        // The grid is coarser than the mask's texels and found only holes: keep a small
+        // weight, so NEE can still choose the solid parts between its points.
+        mean = 1e-3 * mean_over_triangle(uv, k, emission_at);
+    }
+    memo.insert(key, mean);
+    mean
 }
+
+/// Power integration: the emissive texture is read on the finest mip level on which the
+/// triangle's footprint spans at most this many texels along its longest side.
+pub const POWER_TEXELS_PER_EDGE: f32 = 16.0;
+/// Power integration: at most this many points per side of the barycentric grid (k² points).
+pub const MAX_POWER_GRID: usize = 32;
 
 /// The mean of `f` (a function of texture coordinates) over a triangle with texture
 /// coordinates `uv`: the average of its values at the centroids of the k² congruent
-/// sub-triangles of a regular barycentric grid, k chosen for at least two points per texel
-/// along the footprint's longest side, `longest_texels` (4 ≤ k ≤ 256).
-pub fn mean_over_triangle(uv: [glam::Vec2; 3], longest_texels: f32, f: impl Fn(glam::Vec2) -> Vec3) -> Vec3 {
+/// sub-triangles of a regular barycentric grid.
+pub fn mean_over_triangle(uv: [glam::Vec2; 3], k: usize, f: impl Fn(glam::Vec2) -> Vec3) -> Vec3 {
     let [a, b, c] = uv;
-    let k = ((2.0 * longest_texels).ceil() as usize).clamp(4, 256);
     let at = |u: f64, v: f64| {
         let p = a + (b - a) * u as f32 + (c - a) * v as f32;
         f(p).as_dvec3()

@@ -17,6 +17,11 @@ pub const MIN_GGX_ALPHA: f32 = 1e-3;
 /// 7 without `Ni`).
 pub const DEFAULT_IOR: f32 = 1.5;
 
+/// The largest absorption coefficient σ of a medium (per world unit; KHR_materials_volume):
+/// 1e30, light gone within 1e-30 units. Beyond it σ·distance overflows f32 on the way to
+/// exp(−σ·distance); such a value is refused at load (the material and field named).
+pub const MAX_ABSORPTION: f64 = 1e30;
+
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum MaterialKind {
     /// Diffuse with albedo `base_color`.

@@ -3,7 +3,7 @@
 use crate::gpu_types::{GpuInstance, GpuLight, GpuMaterial};
 use crate::lights::{EnvironmentDistribution, LightList};
 use crate::materials::AlphaMode;
-use crate::scene::texture::{Encoding, Texture, Wrap};
+use crate::scene::texture::{Encoding, MipLevel, Texture, Wrap};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
     build_blases, build_tlas, AccelerationStructure, BlasGeometry, Buffer, BufferUsage, Device, ImageLevel,
@@ -24,11 +24,15 @@ struct MeshBuffers {
 }
 
 /// The scene's textures on the device (a 1×1 white one when it has none: Vulkan needs a
-/// descriptor in every array slot), each with its sampler.
+/// descriptor in every array slot): one image per mip chain (texture slots that share one,
+/// an image read through several samplers, share its upload), and per slot its image and its
+/// sampler.
 pub struct GpuTextures {
     pub images: Vec<SampledImage>,
     pub samplers: Vec<Sampler>,
-    /// Per image, its index in `samplers`.
+    /// Per texture slot, its index in `images`.
+    pub image_of: Vec<usize>,
+    /// Per texture slot, its index in `samplers`.
     pub sampler_of: Vec<usize>,
 }
 
@@ -43,48 +47,61 @@ impl GpuTextures {
         };
         let mut samplers = Vec::new();
         let mut by_info: HashMap<SamplerInfo, usize> = HashMap::new();
-        let (mut images, mut sampler_of) = (Vec::new(), Vec::new());
+        let (mut images, mut image_of, mut sampler_of) = (Vec::new(), Vec::new(), Vec::new());
+        // Slots that share a mip chain (one image under several samplers) share its upload.
+        let mut by_chain: HashMap<*const MipLevel, usize> = HashMap::new();
         let address = |w: Wrap| match w {
             Wrap::Repeat => SamplerAddressMode::REPEAT,
             Wrap::ClampToEdge => SamplerAddressMode::CLAMP_TO_EDGE,
             Wrap::MirroredRepeat => SamplerAddressMode::MIRRORED_REPEAT,
         };
         for t in textures {
-            // sRGB textures go up decoded to linear half floats: the device then filters in
-            // linear light as R8G8B8A8_SRGB would, without its decoder's error (lavapipe's is
-            // up to 2 % near black; half floats keep 2^-11 relative everywhere).
-            let decoded: Vec<Vec<[u16; 4]>> = match t.encoding {
-                Encoding::Srgb => {
-                    t.levels.iter().map(|l| l.texels.iter().map(|&c| srgb_texel_to_half(c)).collect()).collect()
-                }
-                Encoding::Linear => Vec::new(),
-            };
-            let (format, levels): (Format, Vec<ImageLevel>) = match t.encoding {
-                Encoding::Srgb => (
-                    Format::R16G16B16A16_SFLOAT,
-                    t.levels
-                        .iter()
-                        .zip(&decoded)
-                        .map(|(l, d)| ImageLevel { width: l.width, height: l.height, texels: bytemuck::cast_slice(d) })
-                        .collect(),
-                ),
-                Encoding::Linear => (
-                    Format::R8G8B8A8_UNORM,
-                    t.levels
-                        .iter()
-                        .map(|l| ImageLevel {
-                            width: l.width,
-                            height: l.height,
-                            texels: bytemuck::cast_slice(&l.texels),
-                        })
-                        .collect(),
-                ),
-            };
-            images.push(SampledImage::upload(device, format, &levels, &t.name)?);
+            let chain = t.levels.as_ptr();
+            if let Some(&i) = by_chain.get(&chain) {
+                image_of.push(i);
+            } else {
+                // sRGB textures go up decoded to linear half floats: the device then filters in
+                // linear light as R8G8B8A8_SRGB would, without its decoder's error (lavapipe's is
+                // up to 2 % near black; half floats keep 2^-11 relative everywhere).
+                let decoded: Vec<Vec<[u16; 4]>> = match t.encoding {
+                    Encoding::Srgb => {
+                        t.levels.iter().map(|l| l.texels.iter().map(|&c| srgb_texel_to_half(c)).collect()).collect()
+                    }
+                    Encoding::Linear => Vec::new(),
+                };
+                let (format, levels): (Format, Vec<ImageLevel>) = match t.encoding {
+                    Encoding::Srgb => (
+                        Format::R16G16B16A16_SFLOAT,
+                        t.levels
+                            .iter()
+                            .zip(&decoded)
+                            .map(|(l, d)| ImageLevel {
+                                width: l.width,
+                                height: l.height,
+                                texels: bytemuck::cast_slice(d),
+                            })
+                            .collect(),
+                    ),
+                    Encoding::Linear => (
+                        Format::R8G8B8A8_UNORM,
+                        t.levels
+                            .iter()
+                            .map(|l| ImageLevel {
+                                width: l.width,
+                                height: l.height,
+                                texels: bytemuck::cast_slice(&l.texels),
+                            })
+                            .collect(),
+                    ),
+                };
+                images.push(SampledImage::upload(device, format, &levels, &t.name)?);
+                by_chain.insert(chain, images.len() - 1);
+                image_of.push(images.len() - 1);
+            }
             let info = SamplerInfo {
                 nearest: t.sampler.nearest,
                 mip_nearest: t.sampler.mip_nearest,
-                level0_only: t.levels.len() == 1,
+                level0_only: !t.sampler.mipmapped || t.levels.len() == 1,
                 address_u: address(t.sampler.wrap_u),
                 address_v: address(t.sampler.wrap_v),
             };
@@ -98,20 +115,21 @@ impl GpuTextures {
             };
             sampler_of.push(k);
         }
-        Ok(GpuTextures { images, samplers, sampler_of })
+        Ok(GpuTextures { images, samplers, image_of, sampler_of })
     }
 
     /// (image, sampler) per texture slot, in order.
     pub fn bindings(&self) -> Vec<(&SampledImage, &Sampler)> {
-        self.images.iter().zip(&self.sampler_of).map(|(i, &s)| (i, &self.samplers[s])).collect()
+        self.image_of.iter().zip(&self.sampler_of).map(|(&i, &s)| (&self.images[i], &self.samplers[s])).collect()
     }
 
+    /// Texture slots (descriptors).
     pub fn len(&self) -> u32 {
-        self.images.len() as u32
+        self.image_of.len() as u32
     }
 
     pub fn is_empty(&self) -> bool {
-        self.images.is_empty()
+        self.image_of.is_empty()
     }
 }
 

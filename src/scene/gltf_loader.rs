@@ -7,8 +7,12 @@
 //! or GLB buffer views; samplers; KHR_texture_transform) are read through `GltfTextures`.
 use super::gltf_validate;
 use super::input::{read_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES};
-use super::texture::{Encoding, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES};
+use super::texture::{
+    check_magnitude, Encoding, ImageSource, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_NORMAL_SCALE,
+    MAX_TEXTURE_FILE_BYTES,
+};
 use super::{Camera, DirectionalLight, Instance, Mesh, PointLight, Scene, SceneError, SpotLight};
+use crate::materials::MAX_ABSORPTION;
 use crate::materials::{AlphaMode, Material, MaterialKind, DEFAULT_IOR};
 use glam::{DMat4, DVec3, Vec2, Vec3, Vec4, Vec4Swizzles};
 use std::collections::HashMap;
@@ -19,12 +23,19 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     let bytes = read_bounded(path, "glTF", MAX_MODEL_BYTES)?;
     let (json_bytes, blob) =
         if bytes.starts_with(b"glTF") { gltf_validate::split_glb(&bytes).map_err(err)? } else { (&bytes[..], None) };
-    let root: gltf::json::Root =
-        gltf::json::deserialize::from_slice(json_bytes).map_err(|e| err(format!("glTF JSON: {e}")))?;
+    gltf_validate::check_integers_fit_u32(json_bytes).map_err(err)?;
+    let root: gltf::json::Root = super::input::guarded("the glTF JSON reader", || {
+        gltf::json::deserialize::from_slice(json_bytes).map_err(|e| format!("glTF JSON: {e}"))
+    })
+    .and_then(|r| r)
+    .map_err(err)?;
     gltf_validate::check_before_validation(&root).map_err(err)?;
-    let document = gltf::Document::from_json(root).map_err(|e| err(format!("invalid glTF: {e}")))?;
+    let document = super::input::guarded("the glTF validator", || gltf::Document::from_json(root))
+        .map_err(err)?
+        .map_err(|e| err(format!("invalid glTF: {e}")))?;
     gltf_validate::check_accessors(document.as_json()).map_err(err)?;
     gltf_validate::check_values(document.as_json()).map_err(err)?;
+    gltf_validate::check_images(document.as_json()).map_err(err)?;
     let buffers = gltf_validate::load_buffers(document.as_json(), path, blob)?;
     drop(bytes);
 
@@ -36,9 +47,10 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
     gltf_validate::check_node_graph(document.as_json(), root_scene.index()).map_err(err)?;
 
     // Everything above guarantees the gltf crate's readers stay in range; should one still
-    // panic on bytes nobody foresaw, the file is named instead of the process dying.
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| convert(scene, path, &document, root_scene, &buffers)))
-        .unwrap_or_else(|_| Err(err("the glTF reader failed on this file (a neelab bug: please report it)".into())))
+    // panic on bytes nobody foresaw, the file is named instead of the process dying, and
+    // nothing is printed.
+    super::input::guarded("the glTF reader", || convert(scene, path, &document, root_scene, &buffers))
+        .unwrap_or_else(|m| Err(err(m)))
 }
 
 fn convert(
@@ -179,8 +191,9 @@ fn label(node: &gltf::Node) -> String {
     node.name().map_or_else(|| format!("#{}", node.index()), |n| format!("#{} '{n}'", node.index()))
 }
 
-/// The images of one glTF file, decoded on first use into `Scene::textures`: one texture per
-/// (image, encoding, sampler), so an image used as both colour and data is decoded twice.
+/// The textures of one glTF file, made on first use into `Scene::textures`: one texture slot
+/// per (image, encoding, sampler), the image itself decoded once per encoding for all of its
+/// samplers (`Scene::texture_cache`).
 struct GltfTextures<'a> {
     path: &'a Path,
     buffers: &'a [Vec<u8>],
@@ -205,6 +218,9 @@ impl GltfTextures<'_> {
             Some((t, set)) => (t, set.unwrap_or(tex_coord)),
             None => (UvTransform::default(), tex_coord),
         };
+        transform.check().map_err(|m| {
+            SceneError::new(self.path, format!("material '{material}': {slot}'s KHR_texture_transform: {m}"))
+        })?;
         if tex_coord != 0 {
             scene.stats.warnings.push(format!(
                 "{}: material '{material}': {slot} reads TEXCOORD_{tex_coord}; only TEXCOORD_0 is loaded, so it is ignored",
@@ -220,34 +236,44 @@ impl GltfTextures<'_> {
         }
         let what = format!("image {} ({slot} of material '{material}')", image.index());
         let fail = |m: String| SceneError::new(self.path, format!("{what}: {m}"));
-        let (bytes, name): (Vec<u8>, String) = match image.source() {
-            gltf::image::Source::View { view, .. } => {
-                let data = &self.buffers[view.buffer().index()];
-                // In range: check_accessors checked every view against its buffer.
-                let bytes = data[view.offset()..view.offset() + view.length()].to_vec();
-                (bytes, format!("{what} of {}", self.path.display()))
-            }
-            gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
-                let Some((_, payload)) = uri.split_once(";base64,") else {
-                    return Err(fail("a data URI that is not base64".into()));
-                };
-                let bytes = gltf_validate::decode_base64(payload).map_err(|m| fail(format!("data URI: {m}")))?;
-                (bytes, format!("{what} of {}", self.path.display()))
-            }
-            gltf::image::Source::Uri { uri, .. } => {
+        // Decoded once per image and encoding whatever its samplers (the scene's cache);
+        // files by their canonical path.
+        let (source, name) = match image.source() {
+            gltf::image::Source::Uri { uri, .. } if !uri.starts_with("data:") => {
                 let file = self.path.parent().unwrap_or(Path::new(".")).join(gltf_validate::percent_decode(uri));
-                let role = format!("texture, {what} of {}", self.path.display());
-                let bytes = read_bounded(&file, &role, MAX_TEXTURE_FILE_BYTES)?;
-                (bytes, file.display().to_string())
+                (ImageSource::file(&file), file.display().to_string())
+            }
+            _ => (ImageSource::embedded(self.path, image.index()), format!("{what} of {}", self.path.display())),
+        };
+        let read = || -> Result<Vec<u8>, SceneError> {
+            match image.source() {
+                gltf::image::Source::View { view, .. } => {
+                    let data = &self.buffers[view.buffer().index()];
+                    // In range: check_accessors checked every view against its buffer.
+                    Ok(data[view.offset()..view.offset() + view.length()].to_vec())
+                }
+                gltf::image::Source::Uri { uri, .. } if uri.starts_with("data:") => {
+                    let Some((_, payload)) = uri.split_once(";base64,") else {
+                        return Err(fail("a data URI that is not base64".into()));
+                    };
+                    gltf_validate::decode_base64(payload).map_err(|m| fail(format!("data URI: {m}")))
+                }
+                gltf::image::Source::Uri { .. } => {
+                    let role = format!("texture, {what} of {}", self.path.display());
+                    read_bounded(Path::new(&name), &role, MAX_TEXTURE_FILE_BYTES)
+                }
             }
         };
-        let texture = Texture::decode(&bytes, &name, encoding, sampler).map_err(|m| {
-            if name.starts_with(&what) {
+        let embedded = matches!(source, ImageSource::Embedded(..));
+        let decode_error = |m: String| {
+            if embedded {
                 fail(m)
             } else {
                 SceneError::new(Path::new(&name), format!("texture ({what} of {}): {m}", self.path.display()))
             }
-        })?;
+        };
+        let levels = scene.texture_cache.get_or_decode(source, encoding, read, decode_error)?;
+        let texture = Texture { name: name.clone(), encoding, sampler, levels };
         scene.textures.push(texture);
         let index = (scene.textures.len() - 1) as u32;
         self.cache.insert(key, index);
@@ -319,7 +345,9 @@ fn convert_material(
                 normal_transform_of(&n).map_err(|e| SceneError::new(path, format!("material '{name}': {e}")))?;
             let t =
                 textures.get(scene, n.texture(), n.tex_coord(), transform, Encoding::Linear, &name, "normalTexture")?;
-            (t, n.scale())
+            let scale = check_magnitude("normalTexture.scale", n.scale(), MAX_NORMAL_SCALE)
+                .map_err(|m| SceneError::new(path, format!("material '{name}': {m}")))?;
+            (t, scale)
         }
         None => (None, 1.0),
     };
@@ -388,8 +416,23 @@ fn convert_material(
     }
     if let Some(v) = m.volume() {
         // Beer–Lambert: attenuationColor is what white light becomes after attenuationDistance.
-        let d = v.attenuation_distance();
-        material.absorption = Vec3::from_array(v.attenuation_color()).map(|c| -c.max(1e-30).ln() / d);
+        let d = v.attenuation_distance() as f64;
+        // σ = −ln(c)/d per channel, in f64 (c floored at 1e-30: black is "absorbs within
+        // 69 d"), and it must fit f32: attenuationDistance 1e-45, or 1e-38 with a zero colour,
+        // made it infinite.
+        let sigma = glam::DVec3::from_array(v.attenuation_color().map(|c| c as f64)).map(|c| -c.max(1e-30).ln() / d);
+        if !(sigma.max_element() <= MAX_ABSORPTION) {
+            return Err(SceneError::new(
+                path,
+                format!(
+                    "material '{}': KHR_materials_volume absorption −ln(attenuationColor)/attenuationDistance = {:.3e} \
+                     per unit exceeds {MAX_ABSORPTION:e} (attenuationDistance {d:e})",
+                    material.name,
+                    sigma.max_element()
+                ),
+            ));
+        }
+        material.absorption = sigma.as_vec3();
     }
     Ok(material)
 }
@@ -519,6 +562,13 @@ fn convert_mesh(
                 let t: Vec<Vec2> = t.into_f32().map(Vec2::from).collect();
                 if t.len() != n || t.iter().any(|v| !v.is_finite()) {
                     return Err(SceneError::new(path, format!("{}: TEXCOORD_0 is malformed or not finite", where_())));
+                }
+                let limit = super::texture::MAX_UV_COORDINATE;
+                if let Some(v) = t.iter().find(|v| v.abs().max_element() > limit) {
+                    return Err(SceneError::new(
+                        path,
+                        format!("{}: TEXCOORD_0 {v} is beyond ±{limit:e} (uv areas would overflow f32)", where_()),
+                    ));
                 }
                 uvs.extend(t);
                 any_uvs = true;

@@ -46,6 +46,81 @@ pub fn split_glb(bytes: &[u8]) -> Result<(&[u8], Option<&[u8]>), String> {
     }
 }
 
+/// Every integer of the glTF JSON outside `extras` must fit 32 bits: gltf-json reads indices
+/// (and counts, offsets, lengths) as u32 and truncates larger ones silently, so a texture
+/// source of 2³² would mean image 0. No field neelab accepts can exceed 2³² − 1 (buffers are
+/// capped at 2 GiB each), so any larger integer is refused, by its path in the JSON
+/// (`textures[0].source`). Streams through the JSON (memory grows with its depth, not its size).
+pub fn check_integers_fit_u32(json: &[u8]) -> Result<(), String> {
+    use serde::de::{DeserializeSeed, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
+    use std::fmt;
+
+    struct Walk<'p>(&'p str);
+
+    impl<'de> DeserializeSeed<'de> for Walk<'_> {
+        type Value = ();
+        fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<(), D::Error> {
+            d.deserialize_any(self)
+        }
+    }
+
+    impl<'de> Visitor<'de> for Walk<'_> {
+        type Value = ();
+        fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+            f.write_str("JSON")
+        }
+        fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<(), E> {
+            if v > u32::MAX as u64 {
+                return Err(E::custom(format!("{}: {v} does not fit 32 bits (gltf-json would truncate it)", self.0)));
+            }
+            Ok(())
+        }
+        fn visit_i64<E: serde::de::Error>(self, _: i64) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_f64<E: serde::de::Error>(self, _: f64) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_bool<E: serde::de::Error>(self, _: bool) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_str<E: serde::de::Error>(self, _: &str) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_unit<E: serde::de::Error>(self) -> Result<(), E> {
+            Ok(())
+        }
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<(), A::Error> {
+            let mut i = 0usize;
+            loop {
+                let path = format!("{}[{i}]", self.0);
+                if seq.next_element_seed(Walk(&path))?.is_none() {
+                    return Ok(());
+                }
+                i += 1;
+            }
+        }
+        fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<(), A::Error> {
+            while let Some(key) = map.next_key::<String>()? {
+                if key == "extras" {
+                    map.next_value::<IgnoredAny>()?;
+                } else {
+                    let path = if self.0.is_empty() { key } else { format!("{}.{key}", self.0) };
+                    map.next_value_seed(Walk(&path))?;
+                }
+            }
+            Ok(())
+        }
+    }
+
+    let mut de = serde_json::Deserializer::from_slice(json);
+    Walk("").deserialize(&mut de).map_err(|e| {
+        let text = e.to_string();
+        // serde_json appends " at line L column C": keep it, the path comes first.
+        format!("glTF JSON: {text}")
+    })
+}
+
 /// Checks what gltf-json's validation indexes without checking (the POSITION accessor of
 /// every primitive): run before `gltf::Document::from_json`.
 pub fn check_before_validation(root: &json::Root) -> Result<(), String> {
@@ -384,6 +459,44 @@ pub fn check_node_graph(root: &json::Root, scene: usize) -> Result<(), String> {
 }
 
 /// Every number neelab reads from the JSON against the range the glTF spec gives it.
+/// Each image has exactly one source, and one in a buffer view says what it is (the gltf
+/// crate's `Image::source` unwraps both: it panicked on an image with neither a `uri` nor a
+/// `bufferView`, and on a `bufferView` without `mimeType`); the view exists.
+pub fn check_images(root: &json::Root) -> Result<(), String> {
+    for (i, image) in root.images.iter().enumerate() {
+        let label = match image.name.as_deref() {
+            Some(n) => format!("image {i} '{n}'"),
+            None => format!("image {i}"),
+        };
+        match (&image.uri, &image.buffer_view) {
+            (Some(_), Some(_)) => return Err(format!("{label}: has both a uri and a bufferView (glTF allows one)")),
+            (None, None) => return Err(format!("{label}: has neither a uri nor a bufferView")),
+            (None, Some(view)) => {
+                match image.mime_type.as_ref().map(|m| m.0.as_str()) {
+                    Some("image/png" | "image/jpeg") => {}
+                    Some(other) => {
+                        return Err(format!(
+                            "{label}: mimeType '{other}' (a bufferView image is image/png or image/jpeg)"
+                        ))
+                    }
+                    None => {
+                        return Err(format!("{label}: a bufferView image needs a mimeType (image/png or image/jpeg)"))
+                    }
+                }
+                if view.value() >= root.buffer_views.len() {
+                    return Err(format!(
+                        "{label}: bufferView {} (the file has {})",
+                        view.value(),
+                        root.buffer_views.len()
+                    ));
+                }
+            }
+            (Some(_), None) => {}
+        }
+    }
+    Ok(())
+}
+
 pub fn check_values(root: &json::Root) -> Result<(), String> {
     let unit = |what: String, values: &[f32]| -> Result<(), String> {
         match values.iter().find(|v| !(v.is_finite() && (0.0..=1.0).contains(*v))) {
@@ -492,6 +605,20 @@ mod tests {
         assert_eq!(percent_decode("my%20file.bin"), "my file.bin");
         assert_eq!(percent_decode("100%"), "100%");
         assert_eq!(percent_decode("a%2"), "a%2");
+    }
+
+    #[test]
+    fn integers_beyond_32_bits_are_refused_by_path() {
+        assert!(check_integers_fit_u32(br#"{"textures": [{"source": 4294967295}]}"#).is_ok());
+        let e = check_integers_fit_u32(br#"{"textures": [{"sampler": 0}, {"source": 4294967296}]}"#).unwrap_err();
+        assert!(e.contains("textures[1].source: 4294967296 does not fit 32 bits"), "{e}");
+        let e = check_integers_fit_u32(
+            br#"{"meshes": [{"primitives": [{"attributes": {"POSITION": 1e0, "TEXCOORD_0": 18446744073709551615}}]}]}"#,
+        )
+        .unwrap_err();
+        assert!(e.contains("meshes[0].primitives[0].attributes.TEXCOORD_0"), "{e}");
+        // User data may hold any number.
+        assert!(check_integers_fit_u32(br#"{"nodes": [{"extras": {"id": 123456789012345}}]}"#).is_ok());
     }
 
     #[test]

@@ -102,8 +102,8 @@ pub fn read_rgb_exr(path: &Path, role: &str) -> Result<(usize, usize, Vec<[f32; 
         }
     }
     // The decoder is a dependency: should it panic on bytes the checks above let through,
-    // the file is named instead of the process dying.
-    let decoded = std::panic::catch_unwind(|| {
+    // the file is named instead of the process dying (and nothing is printed).
+    let decoded = guarded("the EXR decoder", || {
         read()
             .no_deep_data()
             .largest_resolution_level()
@@ -117,10 +117,51 @@ pub fn read_rgb_exr(path: &Path, role: &str) -> Result<(usize, usize, Vec<[f32; 
             .all_attributes()
             .from_buffered(std::io::Cursor::new(&bytes[..]))
     })
-    .map_err(|_| err("the EXR decoder failed on this file (a neelab bug: please report it)".into()))?
+    .map_err(err)?
     .map_err(|e| err(format!("cannot read EXR: {e}")))?;
     let size = decoded.layer_data.size;
     Ok((size.width(), size.height(), decoded.layer_data.channel_data.pixels.1))
+}
+
+/// Runs a dependency's decoder (`what` names it: "the PNG/JPEG decoder") on untrusted bytes:
+/// should it panic on bytes the checks before it let through, the panic becomes an error
+/// (its message kept, the caller names the file) and nothing is printed — the default panic
+/// hook's "thread … panicked at …" text is for neelab's own bugs, not for a malformed file.
+/// The one guard every decoder runs behind (png and jpeg through `image`, the gltf crate,
+/// exr, tobj). Guards nest; a panic outside one still reaches the default hook.
+pub fn guarded<T>(what: &str, decode: impl FnOnce() -> T) -> Result<T, String> {
+    use std::cell::{Cell, RefCell};
+    thread_local! {
+        static DEPTH: Cell<u32> = const { Cell::new(0) };
+        static MESSAGE: RefCell<Option<String>> = const { RefCell::new(None) };
+    }
+    static QUIET_HOOK: std::sync::Once = std::sync::Once::new();
+    QUIET_HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            if DEPTH.with(Cell::get) > 0 {
+                let payload = info.payload();
+                let text = payload
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| payload.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "no message".into());
+                MESSAGE.with(|m| *m.borrow_mut() = Some(text));
+            } else {
+                default(info)
+            }
+        }));
+    });
+    DEPTH.with(|d| d.set(d.get() + 1));
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode));
+    DEPTH.with(|d| d.set(d.get() - 1));
+    result.map_err(|_| {
+        let message = MESSAGE.with(|m| m.borrow_mut().take()).unwrap_or_else(|| "no message".into());
+        format!(
+            "{what} failed on this file ({message}): it is malformed in a way neelab does not check yet (a neelab \
+             bug: please report it)"
+        )
+    })
 }
 
 /// A finite number, or an error naming `what`.
@@ -144,6 +185,16 @@ pub fn in_range_f32(what: &str, v: f32, lo: f32, hi: f32) -> Result<f32, String>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_guarded_panic_is_an_error_with_its_message() {
+        let e = guarded("the test decoder", || -> u32 { panic!("index out of range") }).unwrap_err();
+        assert!(e.starts_with("the test decoder failed on this file (index out of range)"), "{e}");
+        assert_eq!(guarded("x", || 7), Ok(7));
+        // Nested: the inner guard's panic stays inside it.
+        let outer = guarded("outer", || guarded("inner", || -> u8 { panic!("{}", 42) }));
+        assert!(outer.unwrap().unwrap_err().contains("inner failed on this file (42)"));
+    }
 
     #[test]
     fn devices_folders_and_oversized_files_are_refused() {

@@ -133,6 +133,9 @@ pub struct Scene {
     /// scene far from the origin keeps the precision of one at it (README, "Precision").
     pub origin: DVec3,
     origin_fixed: bool,
+    /// Every image the loaders have decoded (once each, by source and encoding) and the
+    /// memory they take, held to `texture::MAX_SCENE_TEXTURE_BYTES`.
+    pub texture_cache: texture::TextureCache,
 }
 
 impl Scene {
@@ -154,6 +157,7 @@ impl Scene {
             stats: LoadStats::default(),
             origin: DVec3::ZERO,
             origin_fixed: false,
+            texture_cache: texture::TextureCache::default(),
         }
     }
 

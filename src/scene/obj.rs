@@ -21,7 +21,9 @@
 //! coordinates have v up the image (OBJ), so v is flipped at load to glTF's v-down convention.
 //! Other texture statements (`map_Ks`, `map_d`, `disp`, …) are ignored with a warning.
 use super::input::{read_bounded, read_text_bounded, MAX_MESH_ELEMENTS, MAX_MODEL_BYTES, MAX_MTL_BYTES};
-use super::texture::{Encoding, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES};
+use super::texture::{
+    Encoding, ImageSource, SamplerDesc, Texture, TextureRef, UvTransform, Wrap, MAX_TEXTURE_FILE_BYTES,
+};
 use super::{Instance, Scene, SceneError};
 use crate::materials::{Material, DEFAULT_IOR};
 use glam::{DVec3, Mat4, Vec2, Vec3};
@@ -77,8 +79,13 @@ pub fn load_into(scene: &mut Scene, path: &Path) -> Result<(), SceneError> {
         }
     };
     let options = tobj::LoadOptions { triangulate: true, single_index: true, ..Default::default() };
-    let (models, _) = tobj::load_obj_buf(&mut canonical.text.as_bytes(), &options, loader)
-        .map_err(|e| SceneError::new(path, format!("OBJ: {e}")))?;
+    // tobj reads the canonical text neelab has already checked line by line; the guard is
+    // for whatever that check did not foresee.
+    let (models, _) = super::input::guarded("the OBJ reader", || {
+        tobj::load_obj_buf(&mut canonical.text.as_bytes(), &options, loader)
+    })
+    .map_err(|m| SceneError::new(path, m))?
+    .map_err(|e| SceneError::new(path, format!("OBJ: {e}")))?;
     if let Some(e) = failure.into_inner() {
         return Err(e);
     }
@@ -215,6 +222,12 @@ fn canonical_obj(text: &str) -> Result<CanonicalObj, String> {
             }
             "vt" => {
                 let t = numbers(words, line_no, "texture coordinate", &[1, 2, 3])?;
+                if let Some(x) = t.iter().find(|x| x.abs() > super::texture::MAX_UV_COORDINATE as f64) {
+                    return Err(format!(
+                        "line {line_no}: texture coordinate {x:e} is beyond ±{:e} (uv areas would overflow f32)",
+                        super::texture::MAX_UV_COORDINATE
+                    ));
+                }
                 let _ = writeln!(out, "vt {} {}", t[0], t.get(1).copied().unwrap_or(0.0));
                 n_vt += 1;
             }
@@ -417,6 +430,16 @@ impl MtlTexture {
         if i >= args.len() {
             return Err(format!("line {line_no}: {keyword} without a file name"));
         }
+        // What keeps every derived value finite (README, "Input limits"): `-o`/`-s` as any
+        // texture transform (1 − s − o, the v flip, overflowed for ±3e38), `-bm` as a normal scale.
+        let limit = |what: &str, v: f32, max: f32| {
+            super::texture::check_magnitude(&format!("{keyword} {what}"), v, max)
+                .map_err(|m| format!("line {line_no}: {m}"))
+        };
+        for (what, v) in [("-o u", t.offset.x), ("-o v", t.offset.y), ("-s u", t.scale.x), ("-s v", t.scale.y)] {
+            limit(what, v, super::texture::MAX_UV_TRANSFORM)?;
+        }
+        limit("-bm", t.bump_multiplier, super::texture::MAX_NORMAL_SCALE)?;
         // The rest is the file name (it may contain spaces).
         t.file = args[i..].join(" ");
         Ok(t)
@@ -452,12 +475,17 @@ impl MtlMaterial {
                     None => {
                         let role =
                             format!("texture (line {} of {}, material '{}')", t.line, self.source.display(), self.name);
-                        let bytes = read_bounded(&file, &role, MAX_TEXTURE_FILE_BYTES)?;
                         let wrap = if t.clamp { Wrap::ClampToEdge } else { Wrap::Repeat };
                         let sampler = SamplerDesc { wrap_u: wrap, wrap_v: wrap, ..SamplerDesc::default() };
-                        let texture = Texture::decode(&bytes, &file.display().to_string(), encoding, sampler)
-                            .map_err(|m| SceneError::new(&file, format!("{role}: {m}")))?;
-                        scene.textures.push(texture);
+                        // Decoded once per file (canonical path) and encoding, scene-wide.
+                        let levels = scene.texture_cache.get_or_decode(
+                            ImageSource::file(&file),
+                            encoding,
+                            || read_bounded(&file, &role, MAX_TEXTURE_FILE_BYTES),
+                            |m| SceneError::new(&file, format!("{role}: {m}")),
+                        )?;
+                        let name = file.display().to_string();
+                        scene.textures.push(Texture { name, encoding, sampler, levels });
                         let i = (scene.textures.len() - 1) as u32;
                         cache.insert(key, i);
                         i

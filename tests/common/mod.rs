@@ -9,7 +9,9 @@ use neelab::shaders::ShaderSources;
 use neelab::vk::{Device, DeviceOptions};
 use serde_json::json;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::sync::Arc;
+use std::time::{Duration, Instant};
 
 pub fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     let p = dir.join(name);
@@ -223,4 +225,50 @@ pub fn quad_scene(
             2.0 * 0.5f64.atan().to_degrees()
         ),
     )
+}
+
+// --- `neelab` as a process under limits (the hostile-input tests) ---
+
+/// The address space `neelab info` may use (KiB): far below any of the allocations the
+/// hostile files used to ask for (51 GB, several GB), far above what a refusal needs.
+pub const MEMORY_LIMIT_KIB: u64 = 2 << 20;
+pub const TIME_LIMIT: Duration = Duration::from_secs(20);
+
+pub struct Outcome {
+    pub code: Option<i32>,
+    pub stdout: String,
+    pub stderr: String,
+}
+
+/// Runs `neelab <args>` in `dir` under the memory and time limits.
+pub fn run_limited(dir: &Path, args: &[&str]) -> Outcome {
+    let mut child = Command::new("sh")
+        .arg("-c")
+        .arg(format!("ulimit -v {MEMORY_LIMIT_KIB}; exec \"$0\" \"$@\""))
+        .arg(env!("CARGO_BIN_EXE_neelab"))
+        .args(args)
+        .current_dir(dir)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn neelab");
+    let start = Instant::now();
+    loop {
+        if let Some(_status) = child.try_wait().expect("wait") {
+            break;
+        }
+        if start.elapsed() > TIME_LIMIT {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("neelab {args:?} ran past {TIME_LIMIT:?} (a hang)");
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let out = child.wait_with_output().expect("output");
+    Outcome {
+        code: out.status.code(),
+        stdout: String::from_utf8_lossy(&out.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
+    }
 }

@@ -21,6 +21,7 @@
 mod analysis;
 mod plot;
 mod repeats;
+mod textured_lights;
 
 use analysis::{fit_slope, tail_slope, time_to, value_at_equal_time, verdict, Point, TimeTo, Verdict};
 use anyhow::{bail, Context, Result};
@@ -954,8 +955,9 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
         lights.push(json!({ "emissive_triangles": scene.emissive_triangle_count(), "ms_per_spp": per_sampler, "memory": r.scene_memory() }));
         eprintln!("  {} emissive triangles: {:?}", scene.emissive_triangle_count(), per_sampler);
     }
+    let textured = textured_lights::measure(&dir)?;
     let _ = std::fs::remove_dir_all(&dir);
-    Ok(json!({ "triangles": triangles, "instanced": instanced, "emissive": lights }))
+    Ok(json!({ "triangles": triangles, "instanced": instanced, "emissive": lights, "textured_emitters": textured }))
 }
 
 pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
@@ -1133,6 +1135,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
                 l["memory"]["light_bytes"].as_f64().unwrap_or(0.0) / 1e3,
             );
         }
+        textured_lights::markdown(&s["textured_emitters"], &mut md);
     }
     let mut summary = String::from("\n## Winners\n\n| scene | |\n|---|---|\n");
     for h in &headline {
