@@ -115,11 +115,13 @@ impl Png {
 const WINDOW: &str = "560x360";
 
 fn shot(x: &Xvfb, dir: &Path, name: &str, extra: &[&str]) -> (Png, Summary) {
-    let mut args = vec!["view", "--frames", "12", "--window", WINDOW, "--set", "spp=1", "--screenshot", name];
+    // Until the 1-spp target is in, however many frames that takes on this machine (on a busy
+    // 2-core machine 12 frames were not always enough).
+    let mut args = vec!["view", "--until-spp", "1", "--window", WINDOW, "--set", "spp=1", "--screenshot", name];
     args.extend_from_slice(extra);
     let o = x.neelab(dir, &args);
     let s = summary(&o);
-    assert_eq!(s.spp, 1, "the 1-spp target is reached within the frames: {}", String::from_utf8_lossy(&o.stdout));
+    assert_eq!(s.spp, 1, "the 1-spp target is reached: {}", String::from_utf8_lossy(&o.stdout));
     (png(&dir.join(name)), s)
 }
 

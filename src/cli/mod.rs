@@ -320,7 +320,12 @@ pub struct ViewArgs {
     /// Run this many frames and exit (headless checks; with --screenshot, --probe-json).
     #[arg(long)]
     pub frames: Option<u32>,
-    /// With --frames: save the last frame as a PNG (overlay included).
+    /// Headless: run until the render has N samples per pixel (and --frames frames, if
+    /// given), then exit — a stop that does not depend on the machine's speed. N must not
+    /// exceed the render's spp.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+    pub until_spp: Option<u32>,
+    /// With --frames or --until-spp: save the last frame as a PNG (overlay included).
     #[arg(long, value_name = "PATH")]
     pub screenshot: Option<PathBuf>,
     /// Probe this pixel of the render (X,Y in render pixels) as if clicked.

@@ -41,6 +41,9 @@ impl Drop for Running {
     }
 }
 
+/// A headless run waiting for `--until-spp` gives up (an error) after this many frames.
+const MAX_HEADLESS_FRAMES: u32 = 100_000;
+
 pub(super) struct App {
     startup: Option<Startup>,
     running: Option<Running>,
@@ -50,6 +53,8 @@ pub(super) struct App {
     frame_total: Duration,
     frame_max: Duration,
     frame_limit: Option<u32>,
+    /// `--until-spp`: a headless run also waits for this many samples per pixel.
+    until_spp: Option<u32>,
     resize_at: Vec<(u32, (u32, u32))>,
     screenshot_at_end: Option<std::path::PathBuf>,
     probe_json: Option<std::path::PathBuf>,
@@ -59,6 +64,7 @@ impl App {
     pub(super) fn new(startup: Startup) -> App {
         App {
             frame_limit: startup.args.frames,
+            until_spp: startup.args.until_spp,
             resize_at: startup.args.resize_at.clone(),
             screenshot_at_end: startup.args.screenshot.clone(),
             probe_json: startup.args.probe_json.clone(),
@@ -167,8 +173,6 @@ impl App {
     fn frame(&mut self) -> Result<bool, ViewError> {
         self.frames += 1;
         self.resize_hooks();
-        let last = self.frame_limit.is_some_and(|n| self.frames >= n);
-        let screenshot_at_end = if last { self.screenshot_at_end.clone() } else { None };
         let Some(r) = self.running.as_mut() else { return Ok(true) };
         let start = Instant::now();
         // The last frame's display pass read the accumulation buffers that this frame's
@@ -179,6 +183,19 @@ impl App {
         let budget =
             FRAME_TARGET.saturating_sub(r.inspector.frame_overhead).mul_f64(0.85).max(Duration::from_millis(5));
         let step = r.inspector.step(budget).map_err(ViewError::from_render)?;
+        // A headless run ends after `--frames` frames and once `--until-spp` samples per pixel
+        // are in: a stop that does not depend on how fast the machine is.
+        let spp = r.inspector.a.totals().spp;
+        let headless = self.frame_limit.is_some() || self.until_spp.is_some();
+        let last =
+            headless && self.frame_limit.is_none_or(|n| self.frames >= n) && self.until_spp.is_none_or(|n| spp >= n);
+        if self.until_spp.is_some_and(|n| spp < n) && self.frames >= MAX_HEADLESS_FRAMES {
+            return Err(ViewError::new(format!(
+                "--until-spp {}: the render reached {spp} spp in {MAX_HEADLESS_FRAMES} frames",
+                self.until_spp.unwrap_or(0)
+            )));
+        }
+        let screenshot_at_end = if last { self.screenshot_at_end.clone() } else { None };
         let insp = &mut r.inspector;
         if insp.wants_stats() || last {
             insp.update_stats().map_err(ViewError::from_render)?;

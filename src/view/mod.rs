@@ -235,13 +235,20 @@ fn prepare(args: ViewArgs) -> Result<Startup, ViewError> {
     {
         return Err(ViewError::new(format!("--screenshot: folder {} does not exist", dir.display())));
     }
-    if args.screenshot.is_some() && args.frames.is_none() {
-        return Err(ViewError::new("--screenshot needs --frames N".into()));
+    if args.screenshot.is_some() && args.frames.is_none() && args.until_spp.is_none() {
+        return Err(ViewError::new("--screenshot needs --frames N or --until-spp N".into()));
+    }
+    if let Some(n) = args.until_spp.filter(|&n| n > settings.spp) {
+        return Err(ViewError::new(format!(
+            "--until-spp {n}: the render stops at {} spp (raise it with --set spp={n})",
+            settings.spp
+        )));
     }
     Ok(Startup { args, scene, settings, settings_b, camera, view, fixed_size, reference, sources, out_dir })
 }
 
-/// Opens the inspector and runs until the window closes (or `--frames` frames have run).
+/// Opens the inspector and runs until the window closes (or a headless run's `--frames` and
+/// `--until-spp` are reached).
 pub fn run(args: ViewArgs) -> Result<(), ViewError> {
     let startup = prepare(args)?;
     let event_loop = winit::event_loop::EventLoop::new()

@@ -176,7 +176,8 @@ mod tests {
     fn the_scenes_hold_their_emitters() {
         let dir = tempfile::tempdir().unwrap();
         let rows = super::measure(dir.path()).unwrap();
-        let counts: Vec<u64> = rows.as_array().unwrap().iter().map(|r| r["emissive_triangles"].as_u64().unwrap()).collect();
+        let counts: Vec<u64> =
+            rows.as_array().unwrap().iter().map(|r| r["emissive_triangles"].as_u64().unwrap()).collect();
         assert_eq!(counts, [2000, 20000, 20000]);
     }
 }
