@@ -8,7 +8,7 @@
 //!
 //! With `--denom`, the denominator is D's instead of the reference's: scoring one part of the
 //! light (e.g. the direct light against its own reference) in the units of the whole image's
-//! relMSE (README, "Many lights": how much of the error is the first hit's direct light).
+//! relMSE (docs/benchmarks/notebook-2026-12.md, "Many lights": how much of the error is the first hit's direct light).
 //! Nothing here subtracts the reference's own noise, as the bench does.
 use std::path::Path;
 use std::process::ExitCode;

@@ -6,7 +6,7 @@
 //! of that ideal for the same shadow rays. Occlusion is left out: it is not the selection's job.
 //!
 //! `cargo run --release --example tree_variance -- SCENE.toml X0,Y0,Z0 X1,Y1,Z1 [POINTS]`
-//! (README, "Light selection (`--light-sampler`)": the 10k rooms' middle room is
+//! (docs/next-event-estimation.md, "Light selection (`--light-sampler`)": the 10k rooms' middle room is
 //! `-2,0,-2 2,3,2`).
 use glam::Vec3;
 use neelab::lights::{luminance, Light, LightList, LightTree};

@@ -45,6 +45,7 @@ layout(set = 0, binding = BINDING_PROBE_LIGHT_STATS, scalar) buffer ProbeLightSt
 layout(buffer_reference, scalar, buffer_reference_align = 16) buffer Vec4Buffer { vec4 v[]; };
 #define accumulation Vec4Buffer(frame.accumulation).v
 #define aov_accumulation Vec4Buffer(frame.aov_accumulation).v
+#define half_accumulation Vec4Buffer(frame.half_accumulation).v
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

@@ -164,6 +164,11 @@ gpu_struct! {
         pub history_camera_forward: [f32; 3],
         /// `RESTIR_VISIBILITY_*`: visibility reuse, or visibility at shading only.
         pub restir_visibility: u32,
+        /// 1: the samples form two independent halves (`RenderSettings::error_estimate`):
+        /// half 0's mean is accumulated at `half_accumulation` (one vec4 per pixel: mean, n).
+        pub error_estimate: u32,
+        pub _reserved: u32,
+        pub half_accumulation: u64,
     }
 }
 

@@ -85,13 +85,19 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
 
     let progress = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(settings.spp as u64) };
     progress.set_style(
-        ProgressStyle::with_template("{bar:40} {pos}/{len} spp  {elapsed_precise} (eta {eta})")
+        ProgressStyle::with_template("{bar:40} {pos}/{len} spp  {elapsed_precise} (eta {eta}) {msg}")
             .expect("static template"),
     );
-    while !renderer.is_complete() {
-        let taken = renderer.render_pass()?;
-        progress.inc(taken as u64);
-    }
+    let rule = neelab::render::stop::StopRule {
+        target_error: args.target_error,
+        time_limit: args.time_limit.map(std::time::Duration::from_secs_f64),
+    };
+    let (stopped_by, estimate) = neelab::render::stop::render_until(&mut renderer, &rule, |spp, estimate| {
+        progress.set_position(spp as u64);
+        if let Some(e) = estimate {
+            progress.set_message(format!("estimated relMSE {:.3e}", e.rel_mse));
+        }
+    })?;
     progress.finish_and_clear();
     let image = renderer.image()?;
     let totals = renderer.totals();
@@ -135,6 +141,11 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         rays_traced: totals.rays_traced,
         nonfinite_samples: totals.nonfinite_samples,
         shader_features: renderer.features().enabled_defines().iter().map(|s| s.to_string()).collect(),
+        estimated_rel_mse: estimate.map(|e| e.rel_mse),
+        stopped_by: serde_json::to_value(stopped_by)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default(),
     };
     if let Some(path) = &args.stats_json {
         batch.stage(path, stats.json_writer())?;
@@ -241,7 +252,7 @@ fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<(
         if scene.camera.is_none() { " (framed automatically)" } else { "" }
     )?;
     writeln!(out, "shader features: {}", ShaderFeatures::of(scene).enabled_defines().join(" "))?;
-    // Numeric extremes (README, "Precision"): where f32 holds the scene, and where it does not.
+    // Numeric extremes (docs/next-event-estimation.md, "Precision"): where f32 holds the scene, and where it does not.
     let geometry = neelab::scene::numeric::Extremes::of(scene);
     let light_extremes = neelab::lights::limits::LightExtremes::of(scene, &lights);
     writeln!(

@@ -107,7 +107,7 @@ fn every_aov_and_scene_feature_agrees_through_both_backends() {
 fn the_light_tree_and_restir_agree_through_both_backends() {
     // ReSTIR's phases run in both entry points; the tree's walk in both integrators. (Off a
     // CPU device the 4-standard-error check is loose for ReSTIR: its samples are correlated,
-    // so the per-pixel variance understates its error — README, "ReSTIR DI".)
+    // so the per-pixel variance understates its error — docs/next-event-estimation.md, "ReSTIR DI".)
     let scene = common::suite_scene("many_lights_1k");
     for light_sampler in [LightSamplerKind::Tree, LightSamplerKind::Restir] {
         let settings =

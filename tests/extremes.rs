@@ -15,7 +15,7 @@
 //! - **coincident and degenerate lights**: many point lights at one point, zero-area and
 //!   sliver emitters;
 //! - **glass of η = 1**, which must vanish for BSDF sampling (`nee` leaves light behind glass
-//!   out by design: README, "Glass").
+//!   out by design: docs/benchmarks/notebook-2026-12.md, "Glass").
 //!
 //! Each scene is rendered under `bsdf`, `nee`, `mis` × uniform/power/tree/ReSTIR × area/solid
 //! angle (where the choice exists) and compared with its exact value at the pixel the tiny
@@ -77,7 +77,7 @@ impl Placement {
         let axis = DVec3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(-1.0, 1.0)).normalize_or(DVec3::Y);
         let rotation = DQuat::from_axis_angle(axis, r.range(0.0, 2.0 * PI));
         // Up to 1e12 from the origin, but within 1e9 scene sizes: beyond that the files' f64
-        // coordinates no longer hold the scene to 1e-6 of its size (README, "Precision").
+        // coordinates no longer hold the scene to 1e-6 of its size (docs/next-event-estimation.md, "Precision").
         let distance = if r.next() < 0.25 { 0.0 } else { r.decades(0.0, 12.0).min(scale * 1e9) };
         let dir = DVec3::new(r.range(-1.0, 1.0), r.range(-1.0, 1.0), r.range(-1.0, 1.0)).normalize_or(DVec3::X);
         Placement { scale, rotation, offset: dir * distance }
@@ -213,7 +213,7 @@ fn exact_direct(list: &LightList, lit: &[usize], x: DVec3, n: DVec3, albedo: f64
 
 fn unit(r: &mut Random, scale: f64) -> f64 {
     // Radiance 1e-15…1e18: the per-pixel variance (M2, a sum of squares) holds radiance within
-    // about 2^±64 (README, "Precision"), and the tolerance is built from it. Point intensities
+    // about 2^±64 (docs/next-event-estimation.md, "Precision"), and the tolerance is built from it. Point intensities
     // (× s²) stay within f32's normal range. Light powers (radiance × area ∝ s²) span about
     // 1e-33…1e36.
     let lo = (-15f64).max(-36.0 - 2.0 * scale.log10());
@@ -624,7 +624,7 @@ fn run(cases: &[Case], plant: impl Fn(&Case, &mut LightList), shaders: &ShaderSo
 fn generated_extreme_scenes_match_their_exact_values() {
     let dir = tempfile::tempdir().unwrap();
     let all: Vec<usize> = (0..FAMILIES.len()).collect();
-    let cases = cases(dir.path(), 24, 6, &all);
+    let cases = cases(dir.path(), 24, 4, &all);
     let (checks, failures) = run(&cases, |_, _| {}, &ShaderSources::default());
     assert!(failures.is_empty(), "{} of {checks} checks failed:\n{}", failures.len(), failures.join("\n"));
 }

@@ -218,7 +218,7 @@ fn the_default_box_renders_the_same_at_every_scale_and_far_from_the_origin() {
         let s = settings(24, if integrator == Integrator::Bsdf { 1024 } else { 64 }, 6, integrator);
         let unit = render_with_variance(&transformed_default_box(dir.path(), 1.0, 0.0), s.clone());
         let (u, u_se) = image_mean_and_error(&unit, 1);
-        // The cases, and the limits measured (README, "Precision").
+        // The cases, and the limits measured (docs/next-event-estimation.md, "Precision").
         for (scale, offset) in [(1e4, 0.0), (1e-4, 0.0), (1.0, 1e4), (1.0, 1e5), (1e-9, 0.0), (1e9, 0.0), (1.0, 1e9)] {
             let r = render_with_variance(&transformed_default_box(dir.path(), scale, offset), s.clone());
             let (m, se) = image_mean_and_error(&r, 1);

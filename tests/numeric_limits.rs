@@ -1,4 +1,4 @@
-//! Exact values at the edges of the numeric limits of issue 24 (README, "Precision"), one
+//! Exact values at the edges of the numeric limits of issue 24 (docs/next-event-estimation.md, "Precision"), one
 //! group per class that failed: hit points on huge triangles (the per-term error bound), point
 //! lights lying in a surface (moved off it at load; the shadow ray's end), powers beyond f32
 //! (the tree's power scale). `tests/extremes.rs` generates more of the same at random.

@@ -31,7 +31,7 @@ GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics,
     // floor from 1e-45 above it). So: γ7 × the largest axis of Σ|b_i||p_i|. (It was γ7 × the
     // largest vertex coordinate: on a ground plane of ±1e9 that is 420 units wherever the hit,
     // and the edge margin below then moved a point under a lamp 2 m above it hundreds of
-    // metres; README, "Precision".)
+    // metres; docs/next-event-estimation.md, "Precision".)
     vec3 a0 = abs(p0), a1 = abs(p1), a2 = abs(p2);
     float error_bound = hit_error_bound(b, a0, a1, a2);
     // Keep the point off the triangle's edges by twice that bound (barycentric b_i is the

@@ -32,7 +32,7 @@ vec3 camera_ray_direction(vec2 pixel_position) {
     return normalize(d);
 }
 
-// The ray cone's spread: the angle one pixel subtends at the camera (README "Textures").
+// The ray cone's spread: the angle one pixel subtends at the camera (docs/scenes.md "Textures").
 float camera_cone_spread() { return 2.0 * frame.tan_half_vfov / float(frame.height); }
 
 // The material at `hit` with its textures applied (at the ray-cone LOD for `cone_width`, the
@@ -404,6 +404,15 @@ void integrate_pixel(uvec2 pixel) {
             mean += delta / n;
             m2 += delta * (l - mean);
             aov_commit_sample(pixel_index);
+#ifndef PROBE
+            // Half 0's own running mean (frame.error_estimate; the sampler made the halves).
+            if (frame.error_estimate != 0u && error_estimate_half(sample_index) == 0u) {
+                vec4 h = half_accumulation[pixel_index];
+                h.w += 1.0;
+                h.rgb += (l - h.rgb) / h.w;
+                half_accumulation[pixel_index] = h;
+            }
+#endif
         }
     }
 #ifndef PROBE

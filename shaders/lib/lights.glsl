@@ -258,7 +258,7 @@ struct LightSample {
 
 // The shadow ray from `origin` (the shading point already offset off its surface) to light
 // `l`'s point `y` (`y_error`: its rounding bound, triangle lights; `distance` ≥ RAY_TMAX: a
-// light at infinity in direction `wi`). The one rule for NEE and ReSTIR (README, "Shadow rays"):
+// light at infinity in direction `wi`). The one rule for NEE and ReSTIR (docs/next-event-estimation.md, "Shadow rays"):
 // aimed from the offset origin, so the offset cannot carry the ray past the light. Exact end
 // (default): a triangle light's point is pushed off the light towards the shading point by its
 // error bound; a point or spot light's ray stops γ4 × its length short of it, the rounding of

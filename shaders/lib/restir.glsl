@@ -470,7 +470,7 @@ GpuPathPayload restir_primary_hit(uint pixel_index) { return restir_primary_hits
 // next to the point with little power, which the tree rightly ranks first — has a much smaller
 // density under ReSTIR than under the tree. Left to ReSTIR by a tree-sized proxy, such a light
 // comes as a rare sample with a huge W; with the cap, BSDF sampling keeps it. Measured on the
-// 10k rooms (64², 256 spp; README, "ReSTIR DI"): relMSE lower on each of 8 seeds of the direct
+// 10k rooms (64², 256 spp; docs/next-event-estimation.md, "ReSTIR DI"): relMSE lower on each of 8 seeds of the direct
 // light and 6 of the full rooms, C = 16, 64, 256, 1024 within 3 % of each other.
 float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
     if (light >= frame.light_count) return 0.0;

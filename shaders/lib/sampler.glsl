@@ -1,6 +1,6 @@
 // The path's random numbers (`--sampler`, frame.sampler_kind): independent PCG32 numbers, or an
 // Owen-scrambled, index-shuffled Sobol sequence padded per dimension (Burley 2020). Twin of
-// src/sampling/sobol.rs, bit for bit; README "Samplers" gives the dimension budget:
+// src/sampling/sobol.rs, bit for bit; docs/next-event-estimation.md "Samplers" gives the dimension budget:
 //   dimension 0                    camera jitter (2-D)
 //   1 + 5b + SLOT_LIGHT_SELECT     bounce b: which light (32 bits)
 //   1 + 5b + SLOT_LIGHT_POINT      bounce b: the point on the light (2-D)
@@ -17,7 +17,35 @@ struct PathSampler {
     uint bounce;
 };
 
+// With frame.error_estimate the samples form two independent halves: sample s belongs to
+// half (c & 1) of block c = s / B (B = 1, or ReSTIR's chain length, so that a chain's samples
+// stay in one half), and takes index (c >> 1)·B + s mod B of its half's own sequence under its
+// own seed — two independent renders of half the samples each, whose difference estimates the
+// error (Renderer::error_estimate). Without it: the sample's own index and the render's seed.
+// The block of samples kept in one half: a ReSTIR chain (its samples depend on each other
+// through the history), or one sample.
+uint error_estimate_block() {
+#ifdef RESTIR
+    return frame.restir_chain;
+#else
+    return 1u;
+#endif
+}
+
+// The half (0 or 1) sample `sample_index` belongs to.
+uint error_estimate_half(uint sample_index) {
+    return ((sample_index + frame.restir_chain_offset) / error_estimate_block()) & 1u;
+}
+
 PathSampler path_sampler_new(uint pixel, uint sample_index, uint seed) {
+    if (frame.error_estimate != 0u) {
+        uint block = error_estimate_block();
+        uint s = sample_index + frame.restir_chain_offset;
+        uint c = s / block;
+        sample_index = (c >> 1u) * block + s % block;
+        // Half 1's seed: an independent scramble and independent random streams.
+        if ((c & 1u) != 0u) seed = pcg_hash(seed ^ 0x68bc21ebu);
+    }
     return PathSampler(rng_new(pixel, sample_index, seed), pcg_hash(pixel ^ pcg_hash(seed ^ 0x5851f42du)), sample_index,
                        0u);
 }

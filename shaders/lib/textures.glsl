@@ -1,6 +1,6 @@
 // Texture lookups: a material's textures by index into the scene's sampler array (the index
 // varies per invocation: nonuniformEXT), at an explicit level of detail — ray-tracing stages
-// have no derivatives. Needs common.glsl. README "Textures" gives the decisions:
+// have no derivatives. Needs common.glsl. docs/scenes.md "Textures" gives the decisions:
 // - colour, metallic-roughness and normal textures at the ray-cone LOD of the hit (the cone
 //   grows by the camera's pixel spread angle per unit length along the whole path; a hit's
 //   footprint is its width over |cos θ|, in texels by the triangle's uv-to-world area ratio);

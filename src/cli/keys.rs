@@ -13,7 +13,7 @@
 //! `mis_heuristic` (power | balance), `offset_mode` (error-bound | fixed | robust),
 //! `shadow_offset`, `shadow_end` (exact | relative), `tmax_epsilon`, `samples_per_pass`,
 //! `rr_start`, `debug_light_pdf_scale`, `backend` (auto | pipeline | query),
-//! `sampler` (independent | sobol), `all_features`,
+//! `sampler` (independent | sobol), `all_features`, `error_estimate`,
 //! `camera_from`, `camera_to`, `camera_up` (x,y,z), `vfov` (degrees).
 use crate::lights::LightSamplerKind;
 use crate::render::{Backend, Integrator, OffsetMode, RenderSettings, ShadowEnd, TriangleSampling};
@@ -43,6 +43,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
     ("rr_start", "Russian roulette after this many scattering events"),
     ("debug_light_pdf_scale", "planted MIS bug: the BSDF-hit side uses S × the light pdf (1 = correct)"),
     ("all_features", "debugging: compile every scene feature in (true | false)"),
+    ("error_estimate", "two independent halves of the samples, for a reference-free error estimate (true | false)"),
     ("backend", "auto | pipeline | query (ray queries in a compute shader)"),
     ("sampler", "independent | sobol (Owen-scrambled Sobol)"),
     ("restir_mode", "light_sampler restir: unbiased (weights with visibility) | biased (1/M)"),
@@ -52,6 +53,7 @@ pub const RENDER_KEYS: &[(&str, &str)] = &[
         "light_sampler restir: reuse (reservoirs keep what their surface sees) | shading (one shadow ray, at shading)",
     ),
     ("restir_candidates", "light_sampler restir: initial candidates per pixel and sample"),
+    ("restir_source", "light_sampler restir: uniform | power | tree, where the initial candidates come from"),
     ("restir_neighbours", "light_sampler restir: spatial neighbours (0 = none, at most 8)"),
     ("restir_radius", "light_sampler restir: spatial radius, pixels | auto (4 % of the smaller side)"),
     ("restir_history", "light_sampler restir: temporal history clamp × M (0 = no temporal reuse)"),
@@ -115,6 +117,14 @@ fn choice<T: ValueEnum>(key: &str, value: &str) -> Result<T, String> {
     })
 }
 
+fn boolean(key: &str, value: &str) -> Result<bool, String> {
+    match value.trim() {
+        "true" => Ok(true),
+        "false" => Ok(false),
+        _ => Err(format!("{key}: '{value}' is not true or false")),
+    }
+}
+
 fn vector(key: &str, value: &str) -> Result<Vec3, String> {
     let parts: Vec<&str> = value.trim().trim_matches(|c| c == '[' || c == ']').split(',').collect();
     if parts.len() != 3 {
@@ -166,13 +176,8 @@ pub fn apply_render_key(
         "shadow_offset" => s.ray_offset = finite(k, value)?,
         "tmax_epsilon" => s.tmax_epsilon = finite(k, value)?,
         "debug_light_pdf_scale" => s.debug_light_pdf_scale = finite(k, value)?,
-        "all_features" => {
-            s.all_features = match value.trim() {
-                "true" => true,
-                "false" => false,
-                _ => return Err(format!("{k}: '{value}' is not true or false")),
-            }
-        }
+        "all_features" => s.all_features = boolean(k, value)?,
+        "error_estimate" => s.error_estimate = boolean(k, value)?,
         "camera_from" => camera.from = Some(vector(k, value)?),
         "camera_to" => camera.to = Some(vector(k, value)?),
         "camera_up" => camera.up = Some(vector(k, value)?),
@@ -213,6 +218,7 @@ pub fn render_assignments(s: &RenderSettings, camera: &Camera) -> Vec<(&'static 
         ("debug_light_pdf_scale", format!("{:?}", s.debug_light_pdf_scale)),
         ("backend", value_name(s.backend)),
         ("sampler", value_name(s.sampler)),
+        ("error_estimate", s.error_estimate.to_string()),
         ("restir_mode", value_name(s.restir.mode)),
         ("restir_weights", value_name(s.restir.weights)),
         ("restir_visibility", value_name(s.restir.visibility)),
@@ -244,7 +250,13 @@ pub fn shell_quote(text: &str) -> String {
 pub fn render_command_line(scene: &Path, s: &RenderSettings, camera: &Camera) -> String {
     let mut out = format!("neelab render {}", shell_quote(&scene.display().to_string()));
     for (key, value) in render_assignments(s, camera) {
-        out.push_str(&format!(" --{} {}", key.replace('_', "-"), shell_quote(&value)));
+        let flag = key.replace('_', "-");
+        // A switch (`--error-estimate`) is a flag without a value: present when true.
+        match value.as_str() {
+            "true" => out.push_str(&format!(" --{flag}")),
+            "false" => {}
+            _ => out.push_str(&format!(" --{flag} {}", shell_quote(&value))),
+        }
     }
     out
 }

@@ -124,7 +124,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum)]
     pub backend: Option<Backend>,
     /// The path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled
-    /// Sobol, padded per dimension; README "Samplers") [default: sobol].
+    /// Sobol, padded per dimension; docs/next-event-estimation.md "Samplers") [default: sobol].
     #[arg(long, value_enum)]
     pub sampler: Option<crate::sampling::sobol::SamplerKind>,
     /// --light-sampler restir: unbiased (weights that account for visibility) or biased (1/M)
@@ -193,9 +193,33 @@ pub struct RenderArgs {
     /// Read shaders from DIR instead of the embedded copies.
     #[arg(long, value_name = "DIR")]
     pub shader_dir: Option<PathBuf>,
+    /// Two independent halves of the samples, so the render estimates its own error (relMSE,
+    /// no reference needed): printed in the summary and `--stats-json`. Changes the sample
+    /// sequence (the images are not bit-identical to a render without it).
+    #[arg(long)]
+    pub error_estimate: bool,
+    /// Render until the estimated relMSE is at most E (implies --error-estimate; --spp, when
+    /// given, stays an upper bound, 65536 otherwise). The estimate is first consulted at
+    /// 8 spp (twice ReSTIR's chain), then whenever the count has grown by a quarter.
+    #[arg(long, value_name = "E", value_parser = parse_positive)]
+    pub target_error: Option<f64>,
+    /// Stop once the sample passes have taken S seconds.
+    #[arg(long, value_name = "S", value_parser = parse_positive)]
+    pub time_limit: Option<f64>,
     /// No progress bar.
     #[arg(short, long)]
     pub quiet: bool,
+}
+
+/// The sample count `--target-error` renders up to when `--spp` does not say.
+pub const TARGET_ERROR_MAX_SPP: u32 = 65_536;
+
+/// A finite number > 0.
+fn parse_positive(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("'{text}' is not a positive number")),
+    }
 }
 
 impl RenderArgs {
@@ -229,6 +253,10 @@ impl RenderArgs {
         put("camera_up", self.camera_up.map(v3));
         put("vfov", self.vfov.map(|v| v.to_string()));
         put("all_features", self.all_features.then(|| "true".to_string()));
+        put("error_estimate", (self.error_estimate || self.target_error.is_some()).then(|| "true".to_string()));
+        if self.target_error.is_some() && self.spp.is_none() {
+            put("spp", Some(TARGET_ERROR_MAX_SPP.to_string()));
+        }
         put("backend", self.backend.map(value_name));
         put("sampler", self.sampler.map(value_name));
         put("restir_mode", self.restir_mode.map(value_name));
@@ -304,7 +332,7 @@ pub struct ViewArgs {
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
     /// Set a render or view setting, e.g. `--set integrator=bsdf`, `--set b.integrator=nee+bsdf`
-    /// (compare mode's B), `--set view=nee`. Keys: README, "The inspector".
+    /// (compare mode's B), `--set view=nee`. Keys: docs/inspector.md.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// A reference EXR: the render resolution becomes its size, and the overlay shows the
@@ -334,7 +362,7 @@ pub struct ViewArgs {
     /// Samples the probe records vertex by vertex (1..=64) [default: 8].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=64))]
     pub probe_samples: Option<u32>,
-    /// Write the probe (README, "Path probe") as JSON when the window closes.
+    /// Write the probe (docs/inspector.md, "Path probe") as JSON when the window closes.
     #[arg(long, value_name = "PATH")]
     pub probe_json: Option<PathBuf>,
     /// Test hook: resize the window at a frame (FRAME:WxH; 0x0 = minimise). Repeatable.
@@ -387,6 +415,7 @@ mod tests {
             offset_mode: OffsetMode::Robust,
             tmax_epsilon: 2.5e-6,
             debug_light_pdf_scale: 1.5,
+            error_estimate: true,
             ..Default::default()
         };
         let camera = Camera {

@@ -1,4 +1,4 @@
-//! Point and spot lights that lie in a surface (README, "Shadow rays").
+//! Point and spot lights that lie in a surface (docs/next-event-estimation.md, "Shadow rays").
 //!
 //! A shadow ray to a point light ends at the light. When the light lies in a surface — a lamp
 //! placed exactly on a floor, or within the floor's rounding of it — the device intersects

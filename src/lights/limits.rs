@@ -1,4 +1,4 @@
-//! The numeric limits a scene's lights and geometry sit near, for `neelab info` (README,
+//! The numeric limits a scene's lights and geometry sit near, for `neelab info` (docs/next-event-estimation.md,
 //! "Precision" lists each limit and what happens past it).
 use super::{Light, LightList};
 use crate::scene::numeric::{closer_than, Extremes};

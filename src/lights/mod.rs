@@ -47,7 +47,7 @@ pub enum Light {
         primitive: u32,
         /// Bound on how far the vertices (rounded to f32 here) can be from the triangle the
         /// ray tracer intersects (the same vertices through the instance transform, rounded
-        /// there): shadow rays end that much in front of the light (README, "Shadow rays").
+        /// there): shadow rays end that much in front of the light (docs/next-event-estimation.md, "Shadow rays").
         vertex_error: f32,
     },
     Point {

@@ -169,7 +169,7 @@ impl LightBounds {
             // can contribute, and stops spending NEE samples on lights behind the surface: on
             // the floor and walls of the 10k rooms' middle room, the NEE variance factor
             // Σ share² / pmf of the unshadowed contributions (1 is the ideal) fell from a mean
-            // of 7.41 to 3.15 (`examples/tree_variance.rs`; README, "Light selection").
+            // of 7.41 to 3.15 (`examples/tree_variance.rs`; docs/next-event-estimation.md, "Light selection").
             let cos_theta_i = if dist > 0.0 { -wi.dot(n) } else { 1.0 };
             let sin_theta_i = safe_sqrt(1.0 - cos_theta_i * cos_theta_i);
             importance *= cos_sub_clamped(sin_theta_i, cos_theta_i, sin_theta_b, cos_theta_b);
@@ -212,8 +212,8 @@ impl LightBounds {
 /// room's cluster is floored at 1.7 m in metres, at 5 cm in millimetres). Here every term is
 /// a squared length (the same choices at every scale: tested), and the geometric mean lies
 /// between the nearest and the central distance; inside the box d_box = 0 and the floor keeps
-/// the importance finite. Measured against PBRT-v4's term and other candidates in README,
-/// "Light selection": the NEE variance factor at the rooms' wall points under the lamps fell
+/// the importance finite. Measured against PBRT-v4's term and other candidates in
+/// docs/next-event-estimation.md, "Light selection": the NEE variance factor at the rooms' wall points under the lamps fell
 /// from 11.8 to 2.90 (1 is the ideal), the tree's relMSE on the rooms by a third.
 pub fn distance_squared(to_centre: f32, to_box: f32, radius2: f32) -> f32 {
     (to_box * to_centre).max(LIGHT_TREE_DISTANCE_FLOOR * radius2)
@@ -291,7 +291,7 @@ pub struct PowerScale {
 /// values up to that power of two, and so bit-identical pmfs; one that did not now fits. A light
 /// dimmer than 2⁻⁶⁴ of the brightest is raised to that (its pmf stays positive, where f32 would
 /// have rounded its φ, or its importance, to 0 and NEE would never have chosen it; being sampled
-/// a little more than its power says costs nothing in bias). README, "Precision".
+/// a little more than its power says costs nothing in bias). docs/next-event-estimation.md, "Precision".
 pub fn power_scale(lights: &[Light], powers: &[f64]) -> PowerScale {
     let brightest = powers.iter().copied().filter(|p| p.is_finite() && *p > 0.0).fold(0.0f64, f64::max);
     if !(brightest > 0.0) {

@@ -31,7 +31,7 @@ pub enum MaterialKind {
     /// glTF metallic-roughness: GGX specular (α = roughness²) with Schlick Fresnel over a
     /// Lambert base, mixed by `metallic` (glTF 2.0 spec, Appendix B). With
     /// KHR_materials_transmission, the share `transmission` of the dielectric base is a smooth
-    /// dielectric of index `ior` (roughness does not blur it: see README "Glass").
+    /// dielectric of index `ior` (roughness does not blur it: see docs/benchmarks/notebook-2026-12.md "Glass").
     MetalRough,
     /// Smooth dielectric (glass): exact Fresnel reflection tinted by `specular` and refraction
     /// tinted by `transmittance`, index `ior` behind the front face and 1 in front of it (OBJ

@@ -288,12 +288,22 @@ pub struct RenderStats {
     pub rays_traced: u64,
     pub nonfinite_samples: u64,
     pub shader_features: Vec<String>,
+    /// `--error-estimate`: the render's own estimate of its relMSE (no reference).
+    pub estimated_rel_mse: Option<f64>,
+    /// What ended the render: `sample-count`, `target-error` or `time-limit`.
+    pub stopped_by: String,
 }
 
 impl RenderStats {
     pub fn summary_line(&self) -> String {
+        let estimate = self.estimated_rel_mse.map_or(String::new(), |e| format!(" | estimated relMSE {e:.3e}"));
+        let stopped = if self.stopped_by == "sample-count" {
+            String::new()
+        } else {
+            format!(" (stopped by {})", self.stopped_by)
+        };
         format!(
-            "{} | {}×{} × {} spp | {} ({}) | setup {:.2} s, render {:.2} s | {:.3} M samples/s, {:.3} M rays/s | non-finite samples: {}",
+            "{} | {}×{} × {} spp{stopped} | {} ({}) | setup {:.2} s, render {:.2} s | {:.3} M samples/s, {:.3} M rays/s | non-finite samples: {}{estimate}",
             self.device,
             self.width,
             self.height,

@@ -12,6 +12,7 @@ mod gpu_scene;
 pub mod probe;
 mod renderer;
 mod settings;
+pub mod stop;
 mod variants;
 
 pub use aov::{Aov, AovLayer};
@@ -23,4 +24,5 @@ pub use settings::{
     Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, RestirMode, RestirSettings, RestirVisibility,
     RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, RESTIR_MAX_NEIGHBOURS,
 };
+pub use stop::ErrorEstimate;
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

@@ -270,7 +270,7 @@ impl Probe {
         v
     }
 
-    /// The JSON written by `--probe-json` (fields documented in README, "Path probe").
+    /// The JSON written by `--probe-json` (fields documented in docs/inspector.md, "Path probe").
     /// `material_names[i]` names material i; `light_pmfs[i]` is light i's selection pmf.
     pub fn to_json(&self, material_names: &[String], light_pmfs: &[f32]) -> Value {
         let total: f32 = self.lights.iter().map(ProbeLight::contribution).sum();

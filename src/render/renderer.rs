@@ -173,6 +173,8 @@ pub struct Renderer {
     pipelines: HashMap<VariantKey, Arc<Kernel>>,
     frame_params: Buffer,
     accumulation: Buffer,
+    /// `error_estimate`: half 0's mean and count per pixel (16 bytes otherwise).
+    half_accumulation: Buffer,
     aov_accumulation: Buffer,
     /// ReSTIR's reservoirs (three planes of `GpuReservoir` per pixel) while it runs; 16
     /// bytes otherwise.
@@ -284,6 +286,7 @@ impl Renderer {
             frame_params: host_buffer(std::mem::size_of::<GpuFrameParams>(), "frame params")?,
             counters: host_buffer(std::mem::size_of::<GpuCounters>(), "counters")?,
             accumulation: Self::make_accumulation(device, &settings)?,
+            half_accumulation: Self::make_half_accumulation(device, &settings)?,
             aov_accumulation: Self::make_aov_accumulation(device, &settings)?,
             reservoirs: Self::make_reservoirs(device, &settings)?,
             primary_hits: Self::make_primary_hits(device, &settings)?,
@@ -352,6 +355,18 @@ impl Renderer {
             16
         };
         Buffer::new(device, size, BufferUsage::STORAGE_BUFFER, MemoryLocation::GpuOnly, "ReSTIR primary hits")
+    }
+
+    /// `error_estimate`: one vec4 per pixel (half 0's running mean of L, its n).
+    fn make_half_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
+        let size = if s.error_estimate { s.width as u64 * s.height as u64 * 16 } else { 16 };
+        Buffer::new(
+            device,
+            size,
+            BufferUsage::STORAGE_BUFFER | BufferUsage::TRANSFER_DST | BufferUsage::TRANSFER_SRC,
+            MemoryLocation::GpuOnly,
+            "half accumulation",
+        )
     }
 
     fn make_accumulation(device: &Arc<Device>, s: &RenderSettings) -> Result<Buffer, VkError> {
@@ -475,6 +490,9 @@ impl Renderer {
         let aov_resized = resized || super::aov::slots(&self.settings.aovs).len() != super::aov::slots(&old.aovs).len();
         if resized {
             self.accumulation = Self::make_accumulation(&self.device, &self.settings)?;
+        }
+        if resized || self.settings.error_estimate != old.error_estimate {
+            self.half_accumulation = Self::make_half_accumulation(&self.device, &self.settings)?;
         }
         if aov_resized {
             self.aov_accumulation = Self::make_aov_accumulation(&self.device, &self.settings)?;
@@ -662,6 +680,9 @@ impl Renderer {
             restir_chain_offset: self.restir_chain_offset,
             history_camera_forward: history_forward.to_array(),
             restir_visibility: s.restir.visibility.gpu_value(),
+            error_estimate: s.error_estimate as u32,
+            _reserved: 0,
+            half_accumulation: self.half_accumulation.address(),
         }
     }
 
@@ -703,8 +724,10 @@ impl Renderer {
     /// Clears accumulation and totals.
     fn clear_accumulation(&mut self) -> Result<(), RenderError> {
         let (accumulation, aovs, light_stats) = (&self.accumulation, &self.aov_accumulation, &self.light_stats);
+        let half = &self.half_accumulation;
         self.device.submit_and_wait(|rec| {
             rec.fill_buffer(accumulation, 0);
+            rec.fill_buffer(half, 0);
             rec.fill_buffer(aovs, 0);
             rec.fill_buffer(light_stats, 0);
         })?;
@@ -1010,6 +1033,23 @@ impl Renderer {
         }
         let (w, h) = (self.settings.width, self.settings.height);
         Ok((Image { width: w, height: h, pixels: mean }, Image { width: w, height: h, pixels: err }))
+    }
+
+    /// The render's own estimate of its relMSE (the bench's measure: mean over pixels and
+    /// channels of (x − ref)² / (ref² + 0.01)), without a reference: from the two independent
+    /// halves of `error_estimate`, whose means m0, m1 (n0, n1 samples) differ by what the
+    /// noise of each makes them differ; Var(mean) ≈ (m0 − m1)² n0 n1 / n², divided by the
+    /// mean's square + 0.01. Holds for Sobol and ReSTIR (their halves are independent as whole
+    /// sequences and chains, though their samples are not), and assumes no bias. `None` without
+    /// `error_estimate`, or while no pixel has samples in both halves (pixels without are
+    /// left out).
+    pub fn error_estimate(&self) -> Result<Option<super::stop::ErrorEstimate>, RenderError> {
+        if !self.settings.error_estimate {
+            return Ok(None);
+        }
+        let main: Vec<[f32; 4]> = self.accumulation.read()?;
+        let half: Vec<[f32; 4]> = self.half_accumulation.read()?;
+        Ok(super::stop::ErrorEstimate::from_halves(main.chunks_exact(2).map(|p| p[0]).zip(half)))
     }
 
     /// Every AOV of the settings, normalised (see `aov::Normalization`), in `Aov` order.

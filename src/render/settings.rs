@@ -8,7 +8,7 @@ pub enum Integrator {
     #[serde(rename = "bsdf")]
     Bsdf,
     /// NEE at every non-delta vertex; emission found by BSDF rays is never counted after the
-    /// camera vertex (NEE-NOTES "Solution 1"): biased, misses mirror reflections of lights.
+    /// camera vertex (the classic "count emission only at the camera vertex" fix of double counting): biased, misses mirror reflections of lights.
     #[value(name = "nee")]
     #[serde(rename = "nee")]
     Nee,
@@ -65,10 +65,10 @@ pub enum OffsetMode {
     /// moves along the geometric normal by exactly that bound (then one float further).
     /// Right at every scale; the default.
     ErrorBound,
-    /// p + n × shadow offset (world units): NEE-NOTES' recipe.
+    /// p + n × shadow offset (world units): the textbook fixed epsilon.
     Fixed,
     /// Wächter & Binder (Ray Tracing Gems, ch. 6): 256 ulps along n, or 1/65536 absolute
-    /// within 1/32 of the origin. Kept to compare with; not scale-free (README, "Shadow rays").
+    /// within 1/32 of the origin. Kept to compare with; not scale-free (docs/next-event-estimation.md, "Shadow rays").
     Robust,
 }
 
@@ -85,7 +85,7 @@ pub enum ShadowEnd {
     Relative,
 }
 
-/// `--restir-mode`: how ReSTIR weights the reservoirs it combines (README, "ReSTIR DI").
+/// `--restir-mode`: how ReSTIR weights the reservoirs it combines (docs/next-event-estimation.md, "ReSTIR DI").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RestirMode {
@@ -106,7 +106,7 @@ impl RestirMode {
 }
 
 /// `--restir-weights`: the unbiased mode's resampling MIS weights, the share m(y) each combined
-/// reservoir gets of a sample y (README, "ReSTIR DI"). Both count only the reservoirs that
+/// reservoir gets of a sample y (docs/next-event-estimation.md, "ReSTIR DI"). Both count only the reservoirs that
 /// could have produced y (target > 0 and y visible from their surface: the same shadow rays),
 /// so both are unbiased; they differ in variance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
@@ -130,7 +130,7 @@ impl RestirWeights {
     }
 }
 
-/// `--restir-visibility`: where visibility enters ReSTIR (README, "ReSTIR DI").
+/// `--restir-visibility`: where visibility enters ReSTIR (docs/next-event-estimation.md, "ReSTIR DI").
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RestirVisibility {
@@ -175,7 +175,7 @@ pub struct RestirSettings {
     /// many times the new reservoir's (0: no temporal reuse).
     pub history: u32,
     /// Samples per independent chain: the history is dropped every this many samples, so
-    /// chains are independent of each other (README says what this does to the statistics).
+    /// chains are independent of each other (docs/next-event-estimation.md, "ReSTIR DI", says what this does to the statistics).
     pub chain: u32,
     /// The light sampler of the vertices after the first (uniform, power or tree).
     pub secondary: crate::lights::LightSamplerKind,
@@ -183,7 +183,7 @@ pub struct RestirSettings {
 
 impl RestirSettings {
     /// The auto radius as a share of the image's smaller side. Measured on the 10k rooms'
-    /// direct light (README, "Many lights"): the best radius grows with the resolution, 1.5–3 px
+    /// direct light (docs/benchmarks/notebook-2026-12.md, "Many lights"): the best radius grows with the resolution, 1.5–3 px
     /// at 64², 3–6 px at 128², and a radius past it costs more than one below it (at 64², 20 px
     /// doubles relMSE per sample against 3 px); 4 % lands in both ranges and gives 43 px at
     /// 1080p, near Bitterli et al.'s 30 px there.
@@ -412,7 +412,7 @@ pub struct RenderSettings {
     /// Russian roulette applies after this many scattering events.
     pub rr_start_bounce: u32,
     /// Ray origin offset along the geometric normal in world units (`OffsetMode::Fixed`).
-    /// Absolute, as NEE-NOTES states it: an offset is a length, and its bias is one too —
+    /// Absolute, as the textbook epsilon is: an offset is a length, and its bias is one too —
     /// BSDF rays leaving from 1e-3 above a floor see a light 1 m overhead 0.2% larger
     /// (tests/nee.rs measured exactly that with an extent-relative offset). Scenes at other
     /// scales set it, or use `OffsetMode::Robust`.
@@ -437,10 +437,17 @@ pub struct RenderSettings {
     pub all_features: bool,
     /// The trace path (`Backend`).
     pub backend: Backend,
-    /// The path's random numbers (`--sampler`; README "Samplers").
+    /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
     pub sampler: crate::sampling::sobol::SamplerKind,
     /// `--light-sampler restir`'s parameters.
     pub restir: RestirSettings,
+    /// Split the samples into two independent halves (independent seeds; under ReSTIR, whole
+    /// chains alternate) and accumulate one half's mean besides the whole's, so the render
+    /// can estimate its own error without a reference (`Renderer::error_estimate`;
+    /// docs/next-event-estimation.md, "Samplers"). Off by default: the halves change the
+    /// sample sequence (a Sobol render becomes two independent Sobol sequences of half the
+    /// length), so images are not bit-identical to a render without it.
+    pub error_estimate: bool,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -573,6 +580,7 @@ impl Default for RenderSettings {
             backend: Backend::Auto,
             sampler: crate::sampling::sobol::SamplerKind::Sobol,
             restir: RestirSettings::default(),
+            error_estimate: false,
         }
     }
 }

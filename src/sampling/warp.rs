@@ -30,8 +30,8 @@ pub fn pdf_cosine_hemisphere_solid_angle(w: Vec3) -> f32 {
     w.z.max(0.0) * FRAC_1_PI
 }
 
-/// Uniform point on triangle (v0, v1, v2) with the square-root parametrisation of
-/// NEE-NOTES: y = (1-√ξ1) v0 + √ξ1 (1-ξ2) v1 + √ξ1 ξ2 v2. Returns (point, barycentrics
+/// Uniform point on triangle (v0, v1, v2) with the square-root parametrisation (Turk, Graphics
+/// Gems 1990; Shirley & Chiu 1997): y = (1-√ξ1) v0 + √ξ1 (1-ξ2) v1 + √ξ1 ξ2 v2. Returns (point, barycentrics
 /// (b1, b2) of v1 and v2, pdf per unit area = 1 / area).
 pub fn sample_triangle_area(u: [f32; 2], v0: Vec3, v1: Vec3, v2: Vec3) -> (Vec3, [f32; 2], f32) {
     let s = u[0].sqrt();
@@ -61,8 +61,8 @@ pub fn invert_triangle_area(b: [f32; 2]) -> [f32; 2] {
 
 /// Converts a density per unit area at a light point into a density per steradian seen from
 /// the shading point: p_ω = p_A · r² / |cos θ_light|. Returns 0 when `cos_light` is below
-/// `min_cos` — grazing light points whose solid-angle pdf would overflow to ∞ (NEE-NOTES:
-/// "degenerate case … clamp"); such points carry no energy worth the NaN risk.
+/// `min_cos` — grazing light points whose solid-angle pdf would overflow to ∞ (the degenerate
+/// grazing case, clamped); such points carry no energy worth the NaN risk.
 pub fn pdf_area_to_solid_angle(pdf_area: f32, distance_sq: f32, cos_light: f32, min_cos: f32) -> f32 {
     let c = cos_light.abs();
     if c < min_cos {

@@ -1,4 +1,4 @@
-//! Lat-long environment maps (conventions in README, "Scene files"): row 0 is +Y,
+//! Lat-long environment maps (conventions in docs/scenes.md): row 0 is +Y,
 //! u = fract(atan2(d.x, −d.z) / 2π), v = acos(d.y) / π, piecewise constant per texel.
 use super::SceneError;
 use glam::Vec3;

@@ -2,7 +2,7 @@
 //! `/dev/zero` or a FIFO is refused before it is opened, so nothing blocks or reads forever),
 //! each read bounded by a documented cap checked against the file's own length first, and
 //! the limits that every loader checks a file's claims against before it allocates
-//! (README, "Input limits").
+//! (docs/scenes.md, "Input limits").
 use super::SceneError;
 use std::io::Read;
 use std::path::Path;
@@ -58,7 +58,7 @@ pub fn read_text_bounded(path: &Path, role: &str, cap: u64) -> Result<String, Sc
 fn check_size(len: u64, cap: u64) -> Result<(), String> {
     if len > cap {
         Err(format!(
-            "{len} bytes is more than the {} MiB this kind of file may have (README, \"Input limits\")",
+            "{len} bytes is more than the {} MiB this kind of file may have (docs/scenes.md, \"Input limits\")",
             cap / MIB
         ))
     } else {

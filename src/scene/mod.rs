@@ -1,5 +1,5 @@
 //! Scenes: what the renderer draws, loaded from OBJ + MTL, glTF 2.0 (.gltf/.glb) or a TOML
-//! scene file that composes them (conventions in README, "Scene files"). No Vulkan here.
+//! scene file that composes them (conventions in docs/scenes.md). No Vulkan here.
 #![forbid(unsafe_code)]
 
 mod camera;
@@ -130,7 +130,7 @@ pub struct Scene {
     /// transforms), camera and lights are all held relative to it, in f32. Zero unless the
     /// first model file's bounds lie farther from the world origin than `REBASE_DISTANCE`
     /// times their own diagonal; then it is their centre, computed from f64 coordinates, so a
-    /// scene far from the origin keeps the precision of one at it (README, "Precision").
+    /// scene far from the origin keeps the precision of one at it (docs/next-event-estimation.md, "Precision").
     pub origin: DVec3,
     origin_fixed: bool,
     /// Every image the loaders have decoded (once each, by source and encoding) and the

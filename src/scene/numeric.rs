@@ -1,5 +1,5 @@
 //! f32 rounding bounds shared by the loaders, the light list and `neelab info`, and the
-//! numeric extremes of a scene (README, "Precision": what each limit is and what happens past
+//! numeric extremes of a scene (docs/next-event-estimation.md, "Precision": what each limit is and what happens past
 //! it). The shaders' twins are in `shaders/lib/hit.glsl` (`hit_error_bound`).
 use super::Scene;
 use glam::{DVec3, Vec3};

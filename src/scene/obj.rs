@@ -430,7 +430,7 @@ impl MtlTexture {
         if i >= args.len() {
             return Err(format!("line {line_no}: {keyword} without a file name"));
         }
-        // What keeps every derived value finite (README, "Input limits"): `-o`/`-s` as any
+        // What keeps every derived value finite (docs/scenes.md, "Input limits"): `-o`/`-s` as any
         // texture transform (1 − s − o, the v flip, overflowed for ±3e38), `-bm` as a normal scale.
         let limit = |what: &str, v: f32, max: f32| {
             super::texture::check_magnitude(&format!("{keyword} {what}"), v, max)

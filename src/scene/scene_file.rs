@@ -1,4 +1,4 @@
-//! The TOML scene file (schema and conventions: README, "Scene files"). Unknown keys are
+//! The TOML scene file (schema and conventions: docs/scenes.md). Unknown keys are
 //! errors, so a typo never silently renders something else.
 use super::{Camera, DirectionalLight, Environment, PointLight, RenderConfig, Scene, SceneError, SpotLight};
 use crate::materials::MaterialKind;

@@ -3,7 +3,7 @@
 //! here (`render::gpu_scene` uploads them); the CPU evaluation (`Texture::eval_level0`) is the
 //! twin of the device's `textureLod(…, 0)` that light power is integrated with.
 //!
-//! Decisions (README, "Textures"):
+//! Decisions (docs/scenes.md, "Textures"):
 //! - PNG and JPEG, decoded by the `image` crate under limits (`MAX_TEXTURE_DIMENSION`,
 //!   `MAX_TEXTURE_PIXELS`) checked from the header before any pixel is decoded.
 //! - sRGB or linear per the role (glTF: base colour and emissive sRGB, metallic-roughness and

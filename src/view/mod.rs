@@ -1,4 +1,4 @@
-//! `neelab view`: the interactive NEE inspector (README, "The inspector").
+//! `neelab view`: the interactive NEE inspector (docs/inspector.md).
 //!
 //! - [`inspector`]: the state and per-frame step, without a window: renderers A and B,
 //!   settings applied as their variants finish compiling in the background, frame budget,

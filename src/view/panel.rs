@@ -26,10 +26,17 @@ pub struct Actions {
 const RED: Color32 = Color32::from_rgb(255, 90, 90);
 const WEIGHT_TOLERANCE: f32 = 1e-4;
 
+/// An enum's values as radio buttons, at most three to a row: a grid cell's height is the
+/// height its content asks for only when the rows are explicit — `horizontal_wrapped` in a
+/// grid cell wrapped "restir" onto the next row, over "triangle sampling".
 fn radio_enum<T: ValueEnum + PartialEq + Copy>(ui: &mut egui::Ui, value: &mut T) {
-    ui.horizontal_wrapped(|ui| {
-        for v in T::value_variants() {
-            ui.radio_value(value, *v, value_name(*v));
+    ui.vertical(|ui| {
+        for row in T::value_variants().chunks(3) {
+            ui.horizontal(|ui| {
+                for v in row {
+                    ui.radio_value(value, *v, value_name(*v));
+                }
+            });
         }
     });
 }

@@ -3,7 +3,7 @@
 //! [--baseline LABEL]`: what accuracy costs in time. `--repeats` renders everything N times
 //! (seeds 1…N) and adds each configuration's equal-time relMSE with its standard error and
 //! its gain over the baseline with a 95 % interval (`repeats.rs`). `--set` takes the settings
-//! keys of `neelab render --set` (README "Settings keys") and applies them to every render of
+//! keys of `neelab render --set` (docs/settings.md) and applies them to every render of
 //! the run, references included (a parameter study, e.g. `--set restir_candidates=4`; the
 //! report's header lists them).
 //!
@@ -121,7 +121,7 @@ impl BenchOptions {
             let known = neelab::cli::keys::apply_render_key(settings, &mut camera, key, value)
                 .map_err(|e| anyhow::anyhow!("--set {key}={value}: {e}"))?;
             if !known || !camera.is_empty() {
-                bail!("--set {key}={value}: not a render setting the bench can vary (README \"Settings keys\"; camera keys are not)");
+                bail!("--set {key}={value}: not a render setting the bench can vary (docs/settings.md; camera keys are not)");
             }
         }
         Ok(())
