@@ -95,7 +95,8 @@ gpu_struct! {
         pub height: u32,
         /// Russian roulette starts after this many scattering events.
         pub rr_start_bounce: u32,
-        /// Ray offset along the geometric normal, in world units (already scaled by the scene extent).
+        /// Ray offset along the geometric normal (`OffsetMode::Fixed`), in world units: absolute,
+        /// not scaled by the scene (`RenderSettings::ray_offset`).
         pub ray_offset: f32,
         /// Constant environment radiance × scale (used when there is no environment map).
         pub env_color: [f32; 3],

@@ -5,7 +5,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 use neelab::cli::{Cli, Command, RenderArgs, ViewArgs};
 use neelab::lights::LightList;
 use neelab::output::{
-    check_output_path, exr_with_aovs_writer, exr_writer, false_colour_png_writer, png_writer, OutputBatch, RenderStats,
+    check_output_path, exr_channels_writer, exr_with_aovs_writer, exr_writer, false_colour_png_writer, merge,
+    png_writer, OutputBatch, RenderStats,
 };
 use neelab::render::{Aov, RenderSettings, Renderer, ShaderFeatures};
 use neelab::scene::{Environment, Scene};
@@ -46,7 +47,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         eprintln!("warning: {w}");
     }
     let (resolved, camera) = args.resolve(&scene).map_err(|m| Failure { message: m, code: 1 })?;
-    let settings = RenderSettings {
+    let mut settings = RenderSettings {
         aovs: match &args.aov {
             Some(list) => Aov::parse_list(list).map_err(|m| Failure { message: format!("--aov: {m}"), code: 1 })?,
             None if args.aov_png.is_some() => Aov::ALL.to_vec(),
@@ -54,6 +55,35 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         },
         ..resolved
     };
+    // A range of the render's samples (docs/cluster.md): which, and what its EXR must carry.
+    let total_spp = settings.spp;
+    let range = match (args.samples, args.shard) {
+        (Some((a, b)), _) => Some((a, b)),
+        (None, Some((k, n))) => {
+            let granule = if settings.uses_restir() { settings.restir.chain } else { 1 };
+            let (a, b) = neelab::cli::shard_range(k, n, total_spp, granule);
+            if a >= b {
+                return Err(Failure {
+                    message: format!(
+                        "--shard {k}/{n}: {total_spp} samples make no whole range of {granule} for each of {n} shards"
+                    ),
+                    code: 1,
+                });
+            }
+            Some((a, b))
+        }
+        (None, None) => None,
+    };
+    if let Some((a, b)) = range {
+        settings.first_sample = a;
+        settings.spp = b - a;
+        for aov in [Aov::Spp, Aov::Variance] {
+            if !settings.aovs.contains(&aov) {
+                settings.aovs.push(aov);
+            }
+        }
+        settings.aovs.sort();
+    }
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
     // Fail before rendering, not after, when an output cannot be written.
@@ -68,6 +98,12 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
             });
         }
     }
+    if range.is_some() && args.aov_png.is_some() {
+        return Err(Failure {
+            message: "--aov-png with a sample range: a range's layers are a part of the render; merge the ranges (neelab merge), then look".into(),
+            code: 1,
+        });
+    }
     if let Some(dir) = args.aov_png.as_ref().filter(|d| d.exists() && !d.is_dir()) {
         return Err(Failure {
             message: format!("{}: --aov-png needs a folder, this is a file", dir.display()),
@@ -80,7 +116,7 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
         None => ShaderSources::from_env()?,
     };
     let mut renderer = Renderer::new(&device, &scene, settings.clone(), sources)?;
-    renderer.set_camera(camera)?;
+    renderer.set_camera(camera.clone())?;
     let setup_seconds = setup_start.elapsed().as_secs_f64();
 
     let progress = if args.quiet { ProgressBar::hidden() } else { ProgressBar::new(settings.spp as u64) };
@@ -110,8 +146,12 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     // Every output is written to a temporary file first and renamed only when all of them
     // were written: a failed run leaves nothing of itself behind.
     let mut batch = OutputBatch::default();
-    let layers = if settings.aovs.is_empty() { Vec::new() } else { renderer.aov_layers()? };
-    if layers.is_empty() {
+    let layers = if settings.aovs.is_empty() || range.is_some() { Vec::new() } else { renderer.aov_layers()? };
+    if range.is_some() {
+        let header = neelab::render::ranges::range_header(&scene, &renderer, &device.info.name);
+        let channels = neelab::render::ranges::range_channels(&renderer)?;
+        batch.stage(&output, exr_channels_writer(settings.width, settings.height, channels, header))?;
+    } else if layers.is_empty() {
         batch.stage(&output, exr_writer(&image))?;
     } else {
         batch.stage(&output, exr_with_aovs_writer(&image, &layers))?;
@@ -287,6 +327,40 @@ fn print_info(scene: &Scene, out: &mut impl std::io::Write) -> std::io::Result<(
     Ok(())
 }
 
+/// `neelab merge`: the ranges' EXRs into one (docs/cluster.md).
+fn merge_ranges(inputs: &[PathBuf], output: &Path, png: Option<&Path>) -> Result<(), Failure> {
+    check_output_path(output)?;
+    if let Some(p) = png {
+        check_output_path(p)?;
+    }
+    let merged = merge::merge(inputs)?;
+    for (a, b) in &merged.missing {
+        eprintln!(
+            "warning: samples {a}..{b} are in none of the inputs: the merge holds {}",
+            merge::format_ranges(&merged.ranges)
+        );
+    }
+    let (w, h) = (merged.beauty.width, merged.beauty.height);
+    let mut batch = OutputBatch::default();
+    if let Some(p) = png {
+        batch.stage(p, png_writer(&merged.beauty))?;
+    }
+    batch.stage(output, exr_channels_writer(w, h, merged.channels.clone(), merged.header.clone()))?;
+    batch.commit()?;
+    let spp: Vec<f32> = merged.channels.iter().find(|(n, _)| n == "spp.R").map(|(_, v)| v.clone()).unwrap_or_default();
+    let estimate = merge::estimated_rel_mse(&merged);
+    println!(
+        "wrote {} (samples {}, {} inputs, {:.0}–{:.0} finite samples per pixel{})",
+        output.display(),
+        merge::format_ranges(&merged.ranges),
+        inputs.len(),
+        spp.iter().copied().fold(f32::INFINITY, f32::min),
+        spp.iter().copied().fold(0.0f32, f32::max),
+        estimate.map_or(String::new(), |e| format!(", estimated relMSE {e:.3e}"))
+    );
+    Ok(())
+}
+
 fn view(args: ViewArgs) -> Result<(), Failure> {
     neelab::view::run(args).map_err(|e| Failure { code: if e.no_device { 2 } else { 1 }, message: e.message })
 }
@@ -315,6 +389,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Some(Command::View(args)) => view(*args),
+        Some(Command::Merge { inputs, output, png }) => merge_ranges(&inputs, &output, png.as_deref()),
         // The inspector where a display is named (DISPLAY / WAYLAND_DISPLAY), otherwise
         // exactly `neelab render`.
         None if neelab::view::display_available() => view(ViewArgs::default_scene()),

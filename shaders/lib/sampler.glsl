@@ -32,15 +32,21 @@ uint error_estimate_block() {
 #endif
 }
 
+// Sample `sample_index`'s place in the blocks: ReSTIR's chains are counted from where the
+// chain offset puts them; single samples by their own index.
+uint error_estimate_position(uint sample_index) {
+    return error_estimate_block() > 1u ? sample_index + frame.restir_chain_offset : sample_index;
+}
+
 // The half (0 or 1) sample `sample_index` belongs to.
 uint error_estimate_half(uint sample_index) {
-    return ((sample_index + frame.restir_chain_offset) / error_estimate_block()) & 1u;
+    return (error_estimate_position(sample_index) / error_estimate_block()) & 1u;
 }
 
 PathSampler path_sampler_new(uint pixel, uint sample_index, uint seed) {
     if (frame.error_estimate != 0u) {
         uint block = error_estimate_block();
-        uint s = sample_index + frame.restir_chain_offset;
+        uint s = error_estimate_position(sample_index);
         uint c = s / block;
         sample_index = (c >> 1u) * block + s % block;
         // Half 1's seed: an independent scramble and independent random streams.

@@ -261,6 +261,17 @@ pub fn render_command_line(scene: &Path, s: &RenderSettings, camera: &Camera) ->
     out
 }
 
+/// The settings text a range's EXR carries (`neelab_settings`): the settings file of `s` and
+/// `camera` without the range's own sample count and the seed (`neelab_seed` holds it) — every
+/// range of one render has the same.
+pub fn range_settings_text(s: &RenderSettings, camera: &Camera) -> String {
+    settings_toml(s, camera)
+        .lines()
+        .filter(|l| !l.starts_with("spp ") && !l.starts_with("seed ") && !l.starts_with('#'))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
 /// A settings file (`--settings FILE`) holding exactly `s` and `camera`.
 pub fn settings_toml(s: &RenderSettings, camera: &Camera) -> String {
     let mut out = String::from(

@@ -37,6 +37,55 @@ pub enum Command {
     Devices,
     /// List the AOVs `--aov` accepts, with what each holds.
     Aovs,
+    /// Combine the EXRs of disjoint sample ranges of one render (`render --samples A..B` or
+    /// `--shard K/N`) into the render of all their samples (docs/cluster.md).
+    Merge {
+        /// The ranges' EXRs.
+        #[arg(required = true)]
+        inputs: Vec<PathBuf>,
+        /// The merged EXR.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Also write a tonemapped sRGB PNG.
+        #[arg(long)]
+        png: Option<PathBuf>,
+    },
+}
+
+/// `A..B`: a half-open range of sample indices.
+fn parse_sample_range(text: &str) -> Result<(u32, u32), String> {
+    match crate::output::merge::parse_ranges(text)?.as_slice() {
+        [r] => Ok(*r),
+        _ => Err(format!("'{text}' is not one range A..B")),
+    }
+}
+
+/// `K/N`: shard K (from 0) of N.
+fn parse_shard(text: &str) -> Result<(u32, u32), String> {
+    let (k, n) = text.split_once('/').ok_or_else(|| format!("'{text}' is not K/N"))?;
+    let (k, n): (u32, u32) = (
+        k.trim().parse().map_err(|_| format!("'{text}': K is not a number"))?,
+        n.trim().parse().map_err(|_| format!("'{text}': N is not a number"))?,
+    );
+    if n == 0 || k >= n {
+        return Err(format!("'{text}': need 0 <= K < N"));
+    }
+    Ok((k, n))
+}
+
+/// Shard `k` of `n` of `total` samples: the contiguous range [⌊k·total/n⌋, ⌊(k+1)·total/n⌋),
+/// each boundary rounded down to a multiple of `granule` (ReSTIR's chain, so that every shard
+/// holds whole chains and the shards' chains are the whole render's), the last ending at
+/// `total`. Empty where `total` is too small for `n` shards of whole granules.
+pub fn shard_range(k: u32, n: u32, total: u32, granule: u32) -> (u32, u32) {
+    let g = granule.max(1) as u64;
+    let boundary = |i: u32| -> u32 {
+        if i >= n {
+            return total;
+        }
+        ((i as u64 * total as u64 / n as u64) / g * g) as u32
+    };
+    (boundary(k), boundary(k + 1))
 }
 
 /// Values of a flag `x,y,z`.
@@ -193,6 +242,15 @@ pub struct RenderArgs {
     /// Read shaders from DIR instead of the embedded copies.
     #[arg(long, value_name = "DIR")]
     pub shader_dir: Option<PathBuf>,
+    /// Render only samples A..B (A included, B not) of every pixel's sequence — the ones a
+    /// render of all of them takes there — with what a merge needs (`neelab merge`;
+    /// docs/cluster.md). Replaces --spp.
+    #[arg(long, value_name = "A..B", value_parser = parse_sample_range, conflicts_with = "shard")]
+    pub samples: Option<(u32, u32)>,
+    /// Render shard K (0 ≤ K < N) of the --spp samples split into N contiguous ranges
+    /// (Slurm: --shard "$SLURM_ARRAY_TASK_ID/N"; Kubernetes: --shard "$JOB_COMPLETION_INDEX/N").
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<(u32, u32)>,
     /// Two independent halves of the samples, so the render estimates its own error (relMSE,
     /// no reference needed): printed in the summary and `--stats-json`. Changes the sample
     /// sequence (the images are not bit-identical to a render without it).

@@ -4,6 +4,7 @@
 #![forbid(unsafe_code)]
 
 mod false_colour;
+pub mod merge;
 pub use false_colour::{false_colour_png_writer, false_colour_range, is_colour_layer, viridis, write_false_colour_png};
 
 use std::path::{Path, PathBuf};
@@ -194,6 +195,67 @@ pub fn exr_layers_writer(beauty: &Image, groups: Vec<(String, usize, Vec<[f32; 4
     }
     let layer = Layer::new((w, h), LayerAttributes::default(), Encoding::FAST_LOSSLESS, AnyChannels::sort(channels));
     Box::new(move |tmp| Image::from_layer(layer).write().to_file(tmp).map_err(|e| format!("cannot write EXR: {e}")))
+}
+
+/// An EXR of named f32 channels (`R`, `G`, `B` first, as every viewer reads them, then
+/// `layer.R/G/B(/A)` and counts like `light_pmf.N`), with `header` as string attributes of the
+/// layer (`neelab_samples = 0..64`, …: readable by OpenEXR's own tools and bindings).
+pub fn exr_channels_writer(
+    width: u32,
+    height: u32,
+    channels: Vec<(String, Vec<f32>)>,
+    header: Vec<(String, String)>,
+) -> Writer<'static> {
+    use exr::prelude::*;
+    let mut list: exr::prelude::SmallVec<[AnyChannel<FlatSamples>; 4]> = exr::prelude::SmallVec::new();
+    for (name, values) in channels {
+        list.push(AnyChannel::new(name.as_str(), FlatSamples::F32(values)));
+    }
+    let mut attributes = LayerAttributes::default();
+    for (key, value) in header {
+        attributes.other.insert(Text::from(key.as_str()), AttributeValue::Text(Text::from(value.as_str())));
+    }
+    let layer =
+        Layer::new((width as usize, height as usize), attributes, Encoding::FAST_LOSSLESS, AnyChannels::sort(list));
+    Box::new(move |tmp| Image::from_layer(layer).write().to_file(tmp).map_err(|e| format!("cannot write EXR: {e}")))
+}
+
+/// Every channel of an EXR's first layer by name and its string attributes.
+pub fn read_exr_with_header(path: &Path) -> Result<(ExrChannels, Vec<(String, String)>), OutputError> {
+    use exr::prelude::*;
+    let err = |e: exr::error::Error| OutputError { path: path.to_path_buf(), message: format!("cannot read EXR: {e}") };
+    let bytes = crate::scene::input::read_bounded(path, "EXR image", crate::scene::input::MAX_EXR_BYTES)
+        .map_err(|e| OutputError { path: path.to_path_buf(), message: e.message })?;
+    let image = crate::scene::input::guarded("the EXR decoder", || {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(std::io::Cursor::new(&bytes[..]))
+    })
+    .map_err(|m| OutputError { path: path.to_path_buf(), message: m })?
+    .map_err(err)?;
+    let size = image.layer_data.size;
+    let header = image
+        .layer_data
+        .attributes
+        .other
+        .iter()
+        .filter_map(|(k, v)| match v {
+            AttributeValue::Text(t) => Some((k.to_string(), t.to_string())),
+            _ => None,
+        })
+        .collect();
+    let channels = image
+        .layer_data
+        .channel_data
+        .list
+        .iter()
+        .map(|c| (c.name.to_string(), c.sample_data.values_as_f32().collect()))
+        .collect();
+    Ok(((size.width() as u32, size.height() as u32, channels), header))
 }
 
 /// An EXR's first layer: width, height and every channel's samples by name.

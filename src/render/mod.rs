@@ -10,6 +10,7 @@
 pub mod aov;
 mod gpu_scene;
 pub mod probe;
+pub mod ranges;
 mod renderer;
 mod settings;
 pub mod stop;
@@ -19,7 +20,7 @@ pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
 pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
-pub use renderer::{PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
+pub use renderer::{MergeData, PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
 pub use settings::{
     Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, RestirMode, RestirSettings, RestirVisibility,
     RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, RESTIR_MAX_NEIGHBOURS,

@@ -198,6 +198,14 @@ pub struct Renderer {
     restir_chain_offset: u32,
 }
 
+/// What a merge of sample ranges needs beside the layers (`Renderer::merge_data`).
+pub struct MergeData {
+    /// Per counted AOV (`PerEvent`, `ClassFractions`), its count per pixel.
+    pub counts: Vec<(super::aov::Aov, Vec<f32>)>,
+    /// With `error_estimate`: half 0's mean (RGB) and count (A) per pixel.
+    pub half: Option<Vec<[f32; 4]>>,
+}
+
 impl Renderer {
     pub fn new(
         device: &Arc<Device>,
@@ -677,7 +685,12 @@ impl Renderer {
             history_camera_right: history_right.to_array(),
             restir_history_moved: self.restir_history_camera.is_some() as u32,
             history_camera_up: history_up.to_array(),
-            restir_chain_offset: self.restir_chain_offset,
+            // A range's first sample starts a chain (docs/cluster.md: ReSTIR's chains are per
+            // range; `--shard` aligns ranges to whole chains, so they are the whole render's).
+            restir_chain_offset: {
+                let chain = s.restir.chain.max(1);
+                (self.restir_chain_offset + (chain - s.first_sample % chain) % chain) % chain
+            },
             history_camera_forward: history_forward.to_array(),
             restir_visibility: s.restir.visibility.gpu_value(),
             error_estimate: s.error_estimate as u32,
@@ -764,7 +777,7 @@ impl Renderer {
         };
         self.counters.write(&[GpuCounters::default()])?;
         let push = GpuPassConstants {
-            first_sample: self.totals.spp,
+            first_sample: self.settings.first_sample + self.totals.spp,
             sample_count: count,
             pixel_offset: [0, first_row],
             ..Default::default()
@@ -887,7 +900,7 @@ impl Renderer {
 
     /// The global index of the next sample pixel (x, y) will take.
     pub fn next_sample_index(&self, _x: u32, y: u32) -> u32 {
-        self.totals.spp + u32::from(self.row_cursor > 0 && y < self.row_cursor)
+        self.settings.first_sample + self.totals.spp + u32::from(self.row_cursor > 0 && y < self.row_cursor)
     }
 
     /// Traces `request.stat_samples` samples of one pixel — the ones it will take next —
@@ -1050,6 +1063,30 @@ impl Renderer {
         let main: Vec<[f32; 4]> = self.accumulation.read()?;
         let half: Vec<[f32; 4]> = self.half_accumulation.read()?;
         Ok(super::stop::ErrorEstimate::from_halves(main.chunks_exact(2).map(|p| p[0]).zip(half)))
+    }
+
+    /// What a merge of sample ranges needs beside the AOV layers (docs/cluster.md): per AOV
+    /// that is a mean over its own events (`PerEvent`) or a fraction of its own total
+    /// (`ClassFractions`), that count per pixel; and with `error_estimate`, half 0's mean
+    /// and count per pixel.
+    pub fn merge_data(&self) -> Result<MergeData, RenderError> {
+        use super::aov::{slots, Normalization};
+        let slot_list = slots(&self.settings.aovs);
+        let per_slot: Vec<[f32; 4]> = if slot_list.is_empty() { Vec::new() } else { self.aov_accumulation.read()? };
+        let pixels = (self.settings.width * self.settings.height) as usize;
+        let count = slot_list.len();
+        let mut counts = Vec::new();
+        for &(aov, slot) in &slot_list {
+            let of = |p: usize| per_slot[p * count + slot as usize];
+            let n: Vec<f32> = match aov.normalization() {
+                Normalization::PerEvent => (0..pixels).map(|p| of(p)[3]).collect(),
+                Normalization::ClassFractions => (0..pixels).map(|p| of(p).iter().sum()).collect(),
+                _ => continue,
+            };
+            counts.push((aov, n));
+        }
+        let half = if self.settings.error_estimate { Some(self.half_accumulation.read()?) } else { None };
+        Ok(MergeData { counts, half })
     }
 
     /// Every AOV of the settings, normalised (see `aov::Normalization`), in `Aov` order.

@@ -448,6 +448,12 @@ pub struct RenderSettings {
     /// sample sequence (a Sobol render becomes two independent Sobol sequences of half the
     /// length), so images are not bit-identical to a render without it.
     pub error_estimate: bool,
+    /// The global index of the first sample this render takes (`neelab render --samples A..B`,
+    /// `--shard K/N`): it takes samples `first_sample .. first_sample + spp` of every pixel's
+    /// sequence — the same samples a render of all of them takes there, so ranges rendered
+    /// apart merge into it (`neelab merge`; docs/cluster.md). Not a settings key: the ranges of
+    /// one render share every setting but this.
+    pub first_sample: u32,
     /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
     #[serde(serialize_with = "serialize_aovs")]
     pub aovs: Vec<super::aov::Aov>,
@@ -581,6 +587,7 @@ impl Default for RenderSettings {
             sampler: crate::sampling::sobol::SamplerKind::Sobol,
             restir: RestirSettings::default(),
             error_estimate: false,
+            first_sample: 0,
         }
     }
 }

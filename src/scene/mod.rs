@@ -313,6 +313,53 @@ impl Scene {
         }
     }
 
+    /// A 64-bit FNV-1a hash of what the scene renders — geometry, placements, materials,
+    /// textures' texels, lights, environment — and not of where its files lie: the ranges of
+    /// one render, rendered on other machines from copies of the files, carry the same hash
+    /// (`neelab merge` checks it). The camera is in the settings, not here.
+    pub fn content_hash(&self) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut eat = |bytes: &[u8]| {
+            for &b in bytes {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        for m in &self.meshes {
+            eat(bytemuck::cast_slice(&m.positions));
+            eat(bytemuck::cast_slice(&m.indices));
+            eat(bytemuck::cast_slice(&m.material_ids));
+            if let Some(n) = &m.normals {
+                eat(bytemuck::cast_slice(n));
+            }
+            if let Some(uv) = &m.uvs {
+                eat(bytemuck::cast_slice(uv));
+            }
+        }
+        for inst in &self.instances {
+            eat(&(inst.mesh as u64).to_le_bytes());
+            eat(bytemuck::cast_slice(&inst.transform.to_cols_array()));
+        }
+        for t in &self.textures {
+            eat(bytemuck::cast_slice(&t.levels[0].texels));
+            eat(format!("{:?} {:?}", t.encoding, t.sampler).as_bytes());
+        }
+        // Small and plain: their Debug text is their content.
+        eat(format!("{:?}", self.materials).as_bytes());
+        eat(format!("{:?} {:?} {:?}", self.point_lights, self.spot_lights, self.directional_lights).as_bytes());
+        match &self.environment {
+            Environment::Color(c) => eat(format!("color {c:?}").as_bytes()),
+            Environment::Map { map, scale } => {
+                eat(bytemuck::cast_slice(&map.texels));
+                eat(format!("map {}x{} {scale:?}", map.width, map.height).as_bytes());
+            }
+        }
+        eat(&self.origin.x.to_le_bytes());
+        eat(&self.origin.y.to_le_bytes());
+        eat(&self.origin.z.to_le_bytes());
+        h
+    }
+
     /// The camera to render with: the file's, or one that frames the bounds from +Z.
     pub fn camera_or_default(&self) -> Camera {
         self.camera.clone().unwrap_or_else(|| Camera::framing(self.bounds()))

@@ -161,6 +161,12 @@ pub const SCENES: &[&str] = &[
     "many_rooms_100k",
 ];
 
+/// `--quick`'s scenes: the default box, caustics through glass (where `nee` wins), the sky
+/// (an environment map) and many lights (the light tree and ReSTIR) — one of each kind of
+/// verdict, so that a quick run stays within about 5 minutes on 2 cores (thirteen scenes
+/// with the 10k and 100k rooms took 12).
+pub const QUICK_SCENES: &[&str] = &["cornell", "glass", "sun", "many_rooms_1k"];
+
 /// The TOML of bench scene `name`: in `assets/scenes/`, or generated into `out/scenes/`
 /// (`many_rooms_<N>k`; rewritten only when the generator's output changed).
 pub fn scene_path(root: &Path, out: &Path, name: &str) -> Result<PathBuf> {
@@ -910,7 +916,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
     std::fs::create_dir_all(&dir)?;
     let base = RenderSettings { width: size, height: size, spp: 4, max_bounces: 4, ..Default::default() };
     let mut triangles = Vec::new();
-    let counts: &[usize] = if quick { &[1_000, 10_000, 100_000] } else { &[1_000, 10_000, 100_000, 1_000_000] };
+    let counts: &[usize] = if quick { &[1_000, 100_000] } else { &[1_000, 10_000, 100_000, 1_000_000] };
     for &n in counts {
         let (scene, load, setup, memory, ms) = measure_scene(device, &scaling_scene(&dir, n, 0)?, &base)?;
         eprintln!(
@@ -942,7 +948,7 @@ fn scaling(device: &Arc<Device>, quick: bool, size: u32) -> Result<Value> {
         "peak_rss_bytes": peak_rss(),
     });
     let mut lights = Vec::new();
-    let counts: &[usize] = if quick { &[1, 100, 10_000] } else { &[1, 100, 10_000, 100_000] };
+    let counts: &[usize] = if quick { &[1, 10_000] } else { &[1, 100, 10_000, 100_000] };
     for &n in counts {
         let path = scaling_scene(&dir, 2_000, n)?;
         let scene = Scene::load(&path)?;
@@ -975,7 +981,8 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         eprintln!("warning: Vulkan validation is on: timings include its overhead (run the release build, NEELAB_VALIDATION unset)");
     }
     let (size, max_spp, reference_spp) = (o.size(), o.max_spp(), o.reference_spp());
-    let names: Vec<String> = o.scenes.clone().unwrap_or_else(|| SCENES.iter().map(|s| s.to_string()).collect());
+    let suite = if o.quick { QUICK_SCENES } else { SCENES };
+    let names: Vec<String> = o.scenes.clone().unwrap_or_else(|| suite.iter().map(|s| s.to_string()).collect());
     let mut configs = configs(o.quick);
     if let Some(wanted) = &o.configs {
         // `bsdf` stays: efficiencies are relative to it.
