@@ -340,6 +340,12 @@ fn merge_ranges(inputs: &[PathBuf], output: &Path, png: Option<&Path>) -> Result
             merge::format_ranges(&merged.ranges)
         );
     }
+    if merged.devices.len() > 1 {
+        eprintln!(
+            "warning: the ranges were rendered on different devices ({}): the merge is a render of all the samples, but not the bits one device would give",
+            merged.devices.join(", ")
+        );
+    }
     let (w, h) = (merged.beauty.width, merged.beauty.height);
     let mut batch = OutputBatch::default();
     if let Some(p) = png {

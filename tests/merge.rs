@@ -64,14 +64,6 @@ fn settings(integrator: Integrator, sampler: SamplerKind) -> RenderSettings {
     }
 }
 
-/// The largest relative difference a mean of `n` non-negative f32 terms may show between two
-/// summation orders: each order's sum is within γ_n = nε/(1−nε) of the exact sum (Higham
-/// 3.1), and a division and the merge's f64 weighting add one rounding each.
-fn mean_tolerance(n: f64) -> f64 {
-    let e = f32::EPSILON as f64 / 2.0;
-    2.0 * (n * e / (1.0 - n * e)) + 4.0 * e
-}
-
 /// Compares every channel of `merged` with the one-process render `whole`: counts and
 /// first-hit layers bit for bit, means to `mean_tolerance`, the variance to Welford's rounding
 /// (relative to mean² + variance: its error comes from the running mean's), the MIS audit's
@@ -172,7 +164,7 @@ fn merged_ranges_carry_the_error_estimate() {
 /// a new one, and the merge is another (unbiased) estimate — not the same bits.
 #[test]
 fn restir_shards_of_whole_chains_equal_one_render() {
-    let scene = suite_scene("many_lights_1k");
+    let scene = suite_scene("cornell");
     for mode in [RestirMode::Unbiased, RestirMode::Biased] {
         let mut s = settings(Integrator::Mis, SamplerKind::Sobol);
         s.light_sampler = LightSamplerKind::Restir;
@@ -188,7 +180,7 @@ fn restir_shards_of_whole_chains_equal_one_render() {
 
 #[test]
 fn restir_range_inside_a_chain_starts_its_own() {
-    let scene = suite_scene("many_lights_1k");
+    let scene = suite_scene("cornell");
     let mut s = settings(Integrator::Mis, SamplerKind::Sobol);
     s.light_sampler = LightSamplerKind::Restir;
     s.restir.chain = 4;
@@ -256,6 +248,20 @@ fn merge_refuses_inputs_of_other_renders_naming_file_and_field() {
     .unwrap();
     let e = message(merge::merge(&[base.clone(), plain]));
     assert!(e.contains("plain.exr") && e.contains("not a range"), "{e}");
+
+    let relabel = |name: &str, key: &str, value: &str| {
+        let mut r = render_range(&scene, &small(1), 2, 4);
+        r.header.iter_mut().filter(|(k, _)| k == key).for_each(|(_, v)| *v = value.to_string());
+        write_range(dir.path(), name, &r)
+    };
+    let other_version = relabel("version.exr", merge::VERSION, "0.0.1");
+    let e = message(merge::merge(&[base.clone(), other_version]));
+    assert!(e.contains("version.exr") && e.contains(merge::VERSION), "{e}");
+    // Another device: merged (both estimate the same image), and said.
+    let other_device = relabel("device.exr", merge::DEVICE, "another GPU");
+    let merged = merge::merge(&[base.clone(), other_device]).unwrap();
+    assert_eq!(merged.devices.len(), 2);
+    assert!(merged.header.iter().any(|(k, v)| k == merge::DEVICE && v.contains("another GPU")));
 
     // A gap is reported, not refused: the merge is a render of the samples it holds.
     let later = case("later.exr", &scene, small(1), 4, 6);
@@ -330,20 +336,27 @@ fn cli_shards_merge_into_the_one_process_render() {
     let text =
         ok(&neelab(d, &["merge", "shard0.exr", "shard1.exr", "shard2.exr", "-o", "merged.exr", "--png", "m.png"]));
     assert!(text.contains("samples 0..7"), "{text}");
-    let (_, _, whole) = neelab::output::read_exr_channels(&d.join("whole.exr")).unwrap();
-    let ((_, _, merged), header) = neelab::output::read_exr_with_header(&d.join("merged.exr")).unwrap();
-    for name in ["R", "G", "B", "nee.R", "albedo.G", "spp.R", "variance.B"] {
-        let w = &whole.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("{name} in whole.exr")).1;
-        let m = &merged.iter().find(|(n, _)| n == name).unwrap_or_else(|| panic!("{name} in merged.exr")).1;
-        let tol = if name.starts_with("variance") { 8.0 * mean_tolerance(7.0) } else { mean_tolerance(7.0) };
-        for (a, b) in w.iter().zip(m) {
-            assert!((a - b).abs() as f64 <= tol * a.abs().max(*b) as f64 + 1e-30, "{name}: {b} merged, {a} whole");
-        }
-    }
+    assert_exr_matches(
+        &d.join("whole.exr"),
+        &d.join("merged.exr"),
+        &["R", "G", "B", "nee.R", "albedo.G", "spp.R", "variance.B"],
+        7,
+    );
+    let (_, header) = neelab::output::read_exr_with_header(&d.join("merged.exr")).unwrap();
     let get = |k: &str| header.iter().find(|(h, _)| h == k).map(|(_, v)| v.clone()).unwrap_or_default();
     assert_eq!(get(merge::SAMPLES), "0..7");
     assert_eq!(get(merge::MERGED_FROM), "shard0.exr,shard1.exr,shard2.exr");
     assert!(d.join("m.png").exists());
+
+    // A merge is a range itself: merged again with the last shard, it is the same render.
+    ok(&neelab(d, &["merge", "shard0.exr", "shard1.exr", "-o", "m01.exr"]));
+    ok(&neelab(d, &["merge", "shard2.exr", "m01.exr", "-o", "m012.exr"]));
+    assert_exr_matches(
+        &d.join("whole.exr"),
+        &d.join("m012.exr"),
+        &["R", "G", "B", "nee.R", "albedo.G", "spp.R", "variance.B"],
+        7,
+    );
 
     // A gap: a warning naming it, and the merge of what is there.
     let text = ok(&neelab(d, &["merge", "shard0.exr", "shard2.exr", "-o", "gap.exr"]));
@@ -356,22 +369,29 @@ fn cli_shards_merge_into_the_one_process_render() {
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(err.contains("other.exr") && err.contains("neelab_seed"), "{err}");
     assert!(!d.join("bad.exr").exists());
+    // The inspector's --reference: a merge of another scene is refused before a window opens.
+    let glass = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/glass/glass.toml");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_neelab"))
+        .current_dir(d)
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .args(["view", glass.to_str().unwrap(), "--reference", "merged.exr", "--frames", "1"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("merged.exr") && err.contains("a reference of another scene"), "{err}");
     // A range with --aov-png: refused before rendering.
     let o = neelab(d, &[&["render"], &common[..], &["--shard", "0/2", "--aov-png", "pngs"]].concat());
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("--aov-png with a sample range"));
 }
 
-/// The header is plain OpenEXR string attributes: OpenEXR's own Python bindings read them.
-/// Runs where `python3 -c "import OpenEXR"` works; CI installs the bindings and sets
-/// NEELAB_REQUIRE_OPENEXR=1, so there a missing module fails instead of skipping.
+/// The header is plain OpenEXR string attributes: OpenEXR's own Python bindings read them
+/// (`pip install OpenEXR`; see `common::external_tool`).
 #[test]
 fn openexr_python_bindings_read_the_header() {
-    let required = std::env::var("NEELAB_REQUIRE_OPENEXR").is_ok_and(|v| v == "1");
-    let probe = std::process::Command::new("python3").args(["-c", "import OpenEXR"]).output();
-    if !probe.as_ref().is_ok_and(|o| o.status.success()) {
-        assert!(!required, "NEELAB_REQUIRE_OPENEXR=1 but python3 cannot import OpenEXR: {probe:?}");
-        eprintln!("skipped: python3 has no OpenEXR module (pip install OpenEXR)");
+    if !external_tool("python3 with OpenEXR", std::process::Command::new("python3").args(["-c", "import OpenEXR"])) {
         return;
     }
     let dir = tempfile::tempdir().unwrap();

@@ -148,6 +148,10 @@ pub struct Merged {
     pub header: Vec<(String, String)>,
     pub missing: Vec<(u32, u32)>,
     pub ranges: Vec<(u32, u32)>,
+    /// The devices the ranges were rendered on, each once. Ranges from other devices merge
+    /// (each is an unbiased estimate of the same image) but are not the bits one device's
+    /// render of all the samples would give (docs/cluster.md, "The exactness guarantee, and its limits").
+    pub devices: Vec<String>,
 }
 
 /// The layer name and channel suffix of an EXR channel (`nee.R` → (`nee`, `R`); `R` → (``, `R`)).
@@ -156,7 +160,7 @@ fn split_channel(name: &str) -> (&str, &str) {
 }
 
 /// Merges the range EXRs at `paths` (see the module doc). Refuses, naming the file and the
-/// field, inputs that do not belong to one render: another scene, other settings or seed,
+/// field, inputs that do not belong to one render: another neelab version, scene, other settings or seed,
 /// another size or set of layers, overlapping ranges.
 pub fn merge(paths: &[PathBuf]) -> Result<Merged, OutputError> {
     if paths.is_empty() {
@@ -172,7 +176,8 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, OutputError> {
                 first.path.display()
             ),
         };
-        for field in [SCENE_HASH, SETTINGS, SEED] {
+        // Another version may trace other paths (fixes, new defaults): refused like another scene.
+        for field in [VERSION, SCENE_HASH, SETTINGS, SEED] {
             let (a, b) = (first.header.get(field).map_or("none", |s| s), input.header.get(field).map_or("none", |s| s));
             if a != b && field == SETTINGS {
                 // The settings text is one key per line: name the keys that differ.
@@ -349,12 +354,19 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, OutputError> {
     let (r, g, b) = (get("R"), get("G"), get("B"));
     let beauty =
         Image { width: first.width, height: first.height, pixels: (0..pixels).map(|p| [r[p], g[p], b[p]]).collect() };
+    let mut devices: Vec<String> = Vec::new();
+    for d in inputs.iter().filter_map(|i| i.header.get(DEVICE)) {
+        if !devices.contains(d) {
+            devices.push(d.clone());
+        }
+    }
     let mut header: Vec<(String, String)> = first
         .header
         .iter()
-        .filter(|(k, _)| [VERSION, SCENE_HASH, SETTINGS, SEED, DEVICE].contains(&k.as_str()))
+        .filter(|(k, _)| [VERSION, SCENE_HASH, SETTINGS, SEED].contains(&k.as_str()))
         .map(|(k, v)| (k.clone(), v.clone()))
         .collect();
+    header.push((DEVICE.into(), devices.join(", ")));
     header.push((SAMPLES.into(), format_ranges(&ranges)));
     let seconds: f64 = inputs.iter().filter_map(|i| i.header.get(RENDER_SECONDS)?.parse::<f64>().ok()).sum();
     header.push((RENDER_SECONDS.into(), format!("{seconds}")));
@@ -363,5 +375,5 @@ pub fn merge(paths: &[PathBuf]) -> Result<Merged, OutputError> {
         .map(|i| i.path.file_name().map_or_else(|| i.path.display().to_string(), |f| f.to_string_lossy().into_owned()))
         .collect();
     header.push((MERGED_FROM.into(), names.join(",")));
-    Ok(Merged { beauty, channels: out_channels.into_iter().collect(), header, missing, ranges })
+    Ok(Merged { beauty, channels: out_channels.into_iter().collect(), header, missing, ranges, devices })
 }

@@ -203,6 +203,21 @@ fn prepare(args: ViewArgs) -> Result<Startup, ViewError> {
         Some(p) => Some((p.clone(), crate::output::read_exr(p).map_err(|e| ViewError::new(e.to_string()))?)),
         None => None,
     };
+    if let Some((path, _)) = &reference {
+        // A render of neelab's sample ranges (`neelab merge`; docs/cluster.md) says which scene
+        // it is of: another scene's reference would make every error map a lie.
+        let (_, header) = crate::output::read_exr_with_header(path).map_err(|e| ViewError::new(e.to_string()))?;
+        let hash = format!("{:016x}", scene.content_hash());
+        if let Some((_, theirs)) = header.iter().find(|(k, _)| k == crate::output::merge::SCENE_HASH) {
+            if *theirs != hash {
+                return Err(ViewError::new(format!(
+                    "--reference {}: its {} is {theirs}, this scene's is {hash}: a reference of another scene",
+                    path.display(),
+                    crate::output::merge::SCENE_HASH
+                )));
+            }
+        }
+    }
     let mut fixed_size = args.size.or(explicit_size.then_some((settings.width, settings.height)));
     if let Some((path, r)) = &reference {
         if fixed_size.is_some_and(|s| s != (r.width, r.height)) {

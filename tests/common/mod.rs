@@ -272,3 +272,60 @@ pub fn run_limited(dir: &Path, args: &[&str]) -> Outcome {
         stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
 }
+
+/// Whether an external tool a test drives is here (`probe` ran and succeeded). Where it is
+/// not, the test skips with a line saying so — unless NEELAB_REQUIRE_EXTERNAL_TOOLS=1 (set by
+/// `.ci/run`, which installs them all), where a missing tool fails the test instead.
+pub fn external_tool(name: &str, probe: &mut Command) -> bool {
+    let out = probe.stdout(Stdio::null()).stderr(Stdio::piped()).output();
+    if out.as_ref().is_ok_and(|o| o.status.success()) {
+        return true;
+    }
+    let required = std::env::var("NEELAB_REQUIRE_EXTERNAL_TOOLS").is_ok_and(|v| v == "1");
+    assert!(!required, "NEELAB_REQUIRE_EXTERNAL_TOOLS=1 but {name} is not usable here: {out:?}");
+    eprintln!("skipped: {name} is not usable here ({out:?})");
+    false
+}
+
+/// The largest relative difference a mean of `n` non-negative f32 terms may show between two
+/// summation orders (a render of all samples against a merge of its ranges): each order's sum
+/// is within γ_n = nε/(1−nε) of the exact sum (Higham, Accuracy and Stability, 3.1), and a
+/// division and the merge's f64 weighting add one rounding each.
+pub fn mean_tolerance(n: f64) -> f64 {
+    let e = f32::EPSILON as f64 / 2.0;
+    2.0 * (n * e / (1.0 - n * e)) + 4.0 * e
+}
+
+/// Asserts the EXR at `merged` holds `channels` of the EXR at `whole` (an `spp`-sample render)
+/// to float rounding: means to `mean_tolerance`, the variance to 8× that relative to
+/// mean² + variance (Welford's rounding follows the running mean's).
+pub fn assert_exr_matches(whole: &Path, merged: &Path, channels: &[&str], spp: u32) {
+    let (_, _, w) = neelab::output::read_exr_channels(whole).unwrap();
+    let (_, _, m) = neelab::output::read_exr_channels(merged).unwrap();
+    let get = |list: &[(String, Vec<f32>)], name: &str, file: &Path| {
+        list.iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("no channel {name} in {}", file.display()))
+            .1
+            .clone()
+    };
+    let tol = mean_tolerance(spp as f64);
+    for name in channels {
+        let (a, b) = (get(&w, name, whole), get(&m, name, merged));
+        let (layer, suffix) = name.rsplit_once('.').unwrap_or(("", name));
+        let mean = (layer == "variance").then(|| get(&w, suffix, whole));
+        assert_eq!(a.len(), b.len(), "{name}: sizes");
+        for (p, (&x, &y)) in a.iter().zip(&b).enumerate() {
+            let allowed = match &mean {
+                Some(m) => 8.0 * tol * ((m[p] as f64).powi(2) + x as f64),
+                None => tol * (x.abs().max(y.abs()) as f64),
+            };
+            assert!(
+                ((x - y) as f64).abs() <= allowed + f32::MIN_POSITIVE as f64,
+                "{name} pixel {p}: {y} in {}, {x} in {} (allowed {allowed:.3e})",
+                merged.display(),
+                whole.display()
+            );
+        }
+    }
+}

@@ -20,6 +20,7 @@
 //! (log-log relMSE against seconds, a curve per configuration). `--quick` keeps a subset.
 mod analysis;
 mod plot;
+mod reference_file;
 mod repeats;
 mod textured_lights;
 
@@ -52,6 +53,9 @@ pub struct BenchOptions {
     pub size: Option<u32>,
     pub max_spp: Option<u32>,
     pub reference_spp: Option<u32>,
+    /// `--reference-dir DIR`: references rendered elsewhere, `DIR/<scene>.exr` (merged sample
+    /// ranges, `reference_file.rs`), used where present instead of rendering one.
+    pub reference_dir: Option<PathBuf>,
     pub ceiling: bool,
     pub scaling: bool,
     /// `--set KEY=VALUE`, in order: settings keys applied to every scene's base settings.
@@ -74,6 +78,7 @@ impl BenchOptions {
             size: None,
             max_spp: None,
             reference_spp: None,
+            reference_dir: None,
             ceiling: true,
             scaling: true,
             overrides: Vec::new(),
@@ -91,13 +96,14 @@ impl BenchOptions {
                 "--size" => o.size = Some(value()?.parse()?),
                 "--max-spp" => o.max_spp = Some(value()?.parse()?),
                 "--reference-spp" => o.reference_spp = Some(value()?.parse()?),
+                "--reference-dir" => o.reference_dir = Some(PathBuf::from(value()?)),
                 "--no-ceiling" => o.ceiling = false,
                 "--no-scaling" => o.scaling = false,
                 "--repeats" => o.repeats = value()?.parse()?,
                 "--baseline" => o.baseline = value()?.clone(),
                 "--set" => o.overrides.push(neelab::cli::keys::split_assignment(value()?).map_err(anyhow::Error::msg)?),
                 other => bail!(
-                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --no-ceiling --no-scaling --set KEY=VALUE --repeats N --baseline LABEL)"
+                    "unknown bench option {other} (--quick --out DIR --scenes a,b --configs a,b --size N --max-spp N --reference-spp N --reference-dir DIR --no-ceiling --no-scaling --set KEY=VALUE --repeats N --baseline LABEL)"
                 ),
             }
         }
@@ -994,11 +1000,18 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
     let _ = writeln!(
         md,
         "{size}² pixels; each configuration rendered progressively to {max_spp} spp and measured at every power of two (GPU \
-         time from timestamp queries); references: `mis` with the light tree at {reference_spp} spp, cached. relMSE = mean (x − ref)² / (ref² + \
+         time from timestamp queries); references: {}. relMSE = mean (x − ref)² / (ref² + \
          0.01), less the reference's own expected share (its per-pixel variance; they are independent, so the errors add). Efficiency = relMSE of `bsdf` / relMSE at equal time. Slope: least squares of log relMSE against log seconds \
          from 4 spp (−1 for an unbiased estimator). relMSE·s: the final relMSE times its seconds (Veach's inverse efficiency: \
          for an estimator whose relMSE falls as 1/t it does not depend on the budget; equal time compares at the cheapest \
          configuration's total, where one whose samples are correlated early on may still be far from its final rate). `{}{}`{}.\n",
+        match &o.reference_dir {
+            Some(d) => format!(
+                "the merged renders in `{}` where present (`<scene>.exr`, their samples listed in report.json), otherwise `mis` with the light tree at {reference_spp} spp, cached",
+                d.display()
+            ),
+            None => format!("`mis` with the light tree at {reference_spp} spp, cached"),
+        },
         if o.quick { "cargo xtask bench --quick" } else { "cargo xtask bench" },
         o.overrides.iter().map(|(k, v)| format!(" --set {k}={v}")).collect::<String>(),
         if device.validation().is_some() { " — **with validation on: times are not representative**" } else { "" }
@@ -1017,7 +1030,24 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
             ..RenderSettings::resolve(&scene.render, &Default::default())
         };
         o.apply_overrides(&mut base)?;
-        let reference = reference(root, &out.join("cache"), &device, name, &scene, &base, reference_spp)?;
+        let reference_path = o.reference_dir.as_ref().map(|d| d.join(format!("{name}.exr"))).filter(|p| p.exists());
+        let (reference, reference_source) = match &reference_path {
+            Some(path) => {
+                let f = reference_file::load(path, &scene, &base, &scene.camera_or_default())?;
+                eprintln!(
+                    "  reference from {}: samples {} (at least {} per pixel)",
+                    path.display(),
+                    f.samples,
+                    f.min_spp
+                );
+                let source = json!({ "file": path.display().to_string(), "samples": f.samples, "min_spp": f.min_spp });
+                (Reference { mean: f.mean, error: f.error, seconds: f.seconds }, source)
+            }
+            None => (
+                reference(root, &out.join("cache"), &device, name, &scene, &base, reference_spp)?,
+                json!({ "spp": reference_spp }),
+            ),
+        };
         // Repeats one after another, each over every configuration: the configurations a
         // gain compares are rendered minutes apart, whatever the machine's speed drifts to.
         let mut all_repeats: Vec<repeats::Repeat> = Vec::new();
@@ -1085,8 +1115,10 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
         }
         headline.push(format!("| {name} | {} |", result.json["winner"].as_str().unwrap_or("").replace('|', "/")));
         let mut entry = result.json;
-        entry["reference"] =
-            json!({ "spp": reference_spp, "seconds": reference.seconds, "noise_rel_mse": reference.noise() });
+        let mut reference_json = reference_source;
+        reference_json["seconds"] = json!(reference.seconds);
+        reference_json["noise_rel_mse"] = json!(reference.noise());
+        entry["reference"] = reference_json;
         entry["feature_cost"] = features;
         entry["ceiling"] = ceiling.unwrap_or(Value::Null);
         entry["repeats"] = repeat_summary.map_or(Value::Null, |(json, _)| json);

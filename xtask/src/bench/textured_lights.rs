@@ -85,11 +85,14 @@ fn masked_gltf(dir: &Path) -> Result<std::path::PathBuf> {
     Ok(dir.join("m.gltf"))
 }
 
+/// Writes one bench scene into a folder and returns its file.
+type SceneMaker = Box<dyn Fn(&Path) -> Result<std::path::PathBuf>>;
+
 /// Scene load and light-list build (where the power integration runs) of each scene, in
 /// seconds.
 pub fn measure(dir: &Path) -> Result<Value> {
     let mut rows = Vec::new();
-    let cases: [(&str, Box<dyn Fn(&Path) -> Result<std::path::PathBuf>>); 3] = [
+    let cases: [(&str, SceneMaker); 3] = [
         (
             "2 000 triangles each mapping a 256² emissive texture",
             Box::new(|d: &Path| {
