@@ -8,11 +8,15 @@
 //!   [`sampling`]: sampling routines (CPU twins of the shader library).
 //! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
 //! - [`view`]: the interactive inspector (window, overlay, probe); [`cli`]: the command line.
+//! - [`bench`]: what accuracy costs in time — the measurement and report of `neelab bench`
+//!   and `cargo xtask bench`.
 // `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it is true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod bench;
 pub mod cli;
 pub mod gpu_types;
+pub mod hash;
 pub mod lights;
 pub mod materials;
 pub mod output;

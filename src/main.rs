@@ -367,6 +367,57 @@ fn merge_ranges(inputs: &[PathBuf], output: &Path, png: Option<&Path>) -> Result
     Ok(())
 }
 
+/// `neelab bench`: the request resolved from the flags, then `neelab::bench::run`.
+fn bench(args: neelab::cli::BenchArgs) -> Result<(), Failure> {
+    let bad = |m: String| Failure { message: m, code: 1 };
+    if args.budget.is_some_and(|b| !(b > 0.0 && b.is_finite())) {
+        return Err(bad("--budget must be a positive number of seconds".into()));
+    }
+    if let Some(m) = args.max_spp.filter(|m| !m.is_power_of_two()) {
+        return Err(bad(format!("--max-spp must be a power of two, got {m}")));
+    }
+    if args.size < 4 {
+        return Err(bad(format!("--size {} is too small (at least 4 pixels)", args.size)));
+    }
+    let overrides = args
+        .set
+        .iter()
+        .map(|a| neelab::cli::keys::split_assignment(a).map_err(|m| bad(format!("--set: {m}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let scenes =
+        if args.scenes.is_empty() { vec![PathBuf::from(neelab::scene::DEFAULT_SCENE)] } else { args.scenes.clone() };
+    let output_paths = [Some(args.out.join("report.md")), args.write_settings.clone()];
+    for p in output_paths.iter().flatten() {
+        if p.parent().is_some_and(|d| d.exists()) {
+            check_output_path(p)?;
+        }
+    }
+    let request = neelab::bench::UserBench {
+        scenes,
+        configs: args.configs.clone(),
+        budget: args.budget,
+        reference: args.reference.clone(),
+        reference_spp: args.reference_spp,
+        out: args.out.clone(),
+        write_settings: args.write_settings.clone(),
+        size: args.size,
+        max_spp: args.max_spp,
+        all_configs: args.all_configs,
+        ceiling: args.ceiling,
+        overrides,
+        device: args.device.clone(),
+        command: std::env::args()
+            .map(|a| if a.contains(' ') { format!("'{a}'") } else { a })
+            .collect::<Vec<_>>()
+            .join(" "),
+    };
+    neelab::bench::run(&request).map_err(|e| {
+        // A missing device is exit 2, as everywhere.
+        let no_device = e.downcast_ref::<neelab::vk::VkError>().is_some_and(|d| d.is_no_device());
+        Failure { message: format!("{e:#}"), code: if no_device { 2 } else { 1 } }
+    })
+}
+
 fn view(args: ViewArgs) -> Result<(), Failure> {
     neelab::view::run(args).map_err(|e| Failure { code: if e.no_device { 2 } else { 1 }, message: e.message })
 }
@@ -395,6 +446,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Some(Command::View(args)) => view(*args),
+        Some(Command::Bench(args)) => bench(*args),
         Some(Command::Merge { inputs, output, png }) => merge_ranges(&inputs, &output, png.as_deref()),
         // The inspector where a display is named (DISPLAY / WAYLAND_DISPLAY), otherwise
         // exactly `neelab render`.

@@ -126,6 +126,32 @@ impl ShaderSources {
         found.ok_or_else(|| ShaderError::NotFound(name.into()))
     }
 
+    /// A hash of every source a renderer may compile (and of the shared layout header): what
+    /// a cached render's key needs to notice an edited shader.
+    pub fn content_hash(&self) -> u64 {
+        let mut h = crate::hash::Fnv1a::default();
+        let mut eat = |name: &str, text: &str| {
+            h.eat(name.as_bytes());
+            h.eat(&[0]);
+            h.eat(text.as_bytes());
+            h.eat(&[0]);
+        };
+        eat(SHARED_LAYOUT_INCLUDE, &crate::gpu_types::glsl_header());
+        match &self.snapshot {
+            Some(files) => {
+                let mut sorted: Vec<&(String, String)> = files.iter().collect();
+                sorted.sort();
+                sorted.iter().for_each(|(n, t)| eat(n, t));
+            }
+            None => {
+                let mut sorted: Vec<&(&str, &str)> = EMBEDDED.iter().collect();
+                sorted.sort();
+                sorted.iter().for_each(|(n, t)| eat(n, t));
+            }
+        }
+        h.finish()
+    }
+
     /// `name` with every `#include` expanded (each file once).
     pub fn expand(&self, name: &str) -> Result<String, ShaderError> {
         let mut seen = HashSet::new();

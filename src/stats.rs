@@ -182,6 +182,22 @@ pub fn block_z_test(a: &Estimate, b: &Estimate, block: u32, alpha: f64) -> Block
     BlockTest { z, threshold }
 }
 
+/// Mean NVIDIA FLIP error (LDR: sRGB of values clamped to [0, 1]) of `test` against
+/// `reference`: the perceptual difference the bench reports beside relMSE, and the golden
+/// suite's second measure.
+pub fn flip(test: &Image, reference: &Image) -> f64 {
+    let to_ldr = |img: &Image| -> Vec<u8> {
+        img.pixels
+            .iter()
+            .flat_map(|p| p.map(|c| (crate::output::linear_to_srgb(c.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8))
+            .collect()
+    };
+    let r = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &to_ldr(reference));
+    let t = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &to_ldr(test));
+    let map = nv_flip::flip(r, t, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
+    nv_flip::FlipPool::from_image(&map).mean() as f64
+}
+
 /// Relative MSE of `image` against `reference`: the mean over pixels and channels of
 /// (x − ref)² / (ref² + 0.01) (the bench's and the golden report's error measure).
 pub fn rel_mse(image: &Image, reference: &Image) -> f64 {

@@ -37,6 +37,9 @@ pub enum Command {
     Devices,
     /// List the AOVs `--aov` accepts, with what each holds.
     Aovs,
+    /// What accuracy costs in time on your own scenes: every NEE configuration rendered
+    /// progressively against a reference, the winner and the verdicts (docs/benchmarks.md).
+    Bench(Box<BenchArgs>),
     /// Combine the EXRs of disjoint sample ranges of one render (`render --samples A..B` or
     /// `--shard K/N`) into the render of all their samples (docs/cluster.md).
     Merge {
@@ -510,4 +513,50 @@ mod tests {
         let v = ViewArgs::default_scene();
         assert!(v.scene.is_none() && v.set.is_empty());
     }
+}
+
+/// `neelab bench SCENE…` (docs/benchmarks.md, "neelab bench").
+#[derive(Debug, clap::Args)]
+pub struct BenchArgs {
+    /// Scene files (TOML, OBJ, glTF/GLB); none: the built-in default scene.
+    pub scenes: Vec<PathBuf>,
+    /// Only the configurations whose label contains one of these (`bsdf` always stays: the
+    /// efficiencies are relative to it), e.g. `--configs tree,restir`.
+    #[arg(long, value_delimiter = ',', value_name = "A,B")]
+    pub configs: Option<Vec<String>>,
+    /// Every configuration (25 estimators × 2 samplers) instead of the quick set of 11.
+    #[arg(long)]
+    pub all_configs: bool,
+    /// Wall-clock seconds for the whole run, references included: each scene gets its share,
+    /// its reference 40 % of it, each configuration an equal part of the rest.
+    #[arg(long, value_name = "SECONDS")]
+    pub budget: Option<f64>,
+    /// The reference: an EXR of merged sample ranges (`neelab merge`), checked against the
+    /// scene and the bench's settings. Without it one is rendered and cached.
+    #[arg(long, value_name = "REF.exr", conflicts_with = "reference_spp")]
+    pub reference: Option<PathBuf>,
+    /// Samples of the rendered reference (default 4096; with --budget, up to 65536 within its share).
+    #[arg(long, value_name = "N")]
+    pub reference_spp: Option<u32>,
+    /// The report's folder: report.md, report.json, one plot per scene.
+    #[arg(long, value_name = "DIR", default_value = "bench")]
+    pub out: PathBuf,
+    /// Write the winner's estimator keys as a settings file (`neelab render --settings`).
+    #[arg(long, value_name = "BEST.toml")]
+    pub write_settings: Option<PathBuf>,
+    /// The longer side of the bench's image in pixels (the scene's aspect is kept).
+    #[arg(long, value_name = "N", default_value_t = 96)]
+    pub size: u32,
+    /// The snapshots' last spp (a power of two; default 256, with --budget 65536 as a bound).
+    #[arg(long, value_name = "N")]
+    pub max_spp: Option<u32>,
+    /// Also measure the platform's ceiling (trace-only kernels against the integrator).
+    #[arg(long)]
+    pub ceiling: bool,
+    /// A settings key (docs/settings.md) for every render of the run, e.g. `--set max_bounces=3`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Use the RT device whose name contains NAME.
+    #[arg(long, value_name = "NAME")]
+    pub device: Option<String>,
 }

@@ -318,13 +318,8 @@ impl Scene {
     /// one render, rendered on other machines from copies of the files, carry the same hash
     /// (`neelab merge` checks it). The camera is in the settings, not here.
     pub fn content_hash(&self) -> u64 {
-        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-        let mut eat = |bytes: &[u8]| {
-            for &b in bytes {
-                h ^= b as u64;
-                h = h.wrapping_mul(0x0000_0100_0000_01b3);
-            }
-        };
+        let mut h = crate::hash::Fnv1a::default();
+        let mut eat = |bytes: &[u8]| h.eat(bytes);
         for m in &self.meshes {
             eat(bytemuck::cast_slice(&m.positions));
             eat(bytemuck::cast_slice(&m.indices));
@@ -357,7 +352,7 @@ impl Scene {
         eat(&self.origin.x.to_le_bytes());
         eat(&self.origin.y.to_le_bytes());
         eat(&self.origin.z.to_le_bytes());
-        h
+        h.finish()
     }
 
     /// The camera to render with: the file's, or one that frames the bounds from +Z.

@@ -106,23 +106,7 @@ impl Combination {
     }
 }
 
-const SYSTEM_FONTS: &[&str] = &[
-    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/TTF/DejaVuSans.ttf",
-    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-];
-
-pub(crate) fn register_system_font() -> Result<()> {
-    let path = SYSTEM_FONTS
-        .iter()
-        .find(|p| Path::new(p).exists())
-        .context("no TrueType font for the plots: install fonts-dejavu-core (Debian) or set one in SYSTEM_FONTS")?;
-    let bytes: &'static [u8] = Box::leak(std::fs::read(path)?.into_boxed_slice());
-    plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
-        .map_err(|_| anyhow::anyhow!("{path}: not a usable font"))?;
-    Ok(())
-}
+pub(crate) use neelab::bench::plot::register_system_font;
 
 const PALETTE: [RGBColor; 6] = [
     RGBColor(68, 119, 170),

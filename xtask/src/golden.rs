@@ -198,19 +198,7 @@ pub fn rel_mse(a: &Image, reference: &Image) -> f64 {
     neelab::stats::rel_mse(a, reference)
 }
 
-/// Mean NVIDIA FLIP error (LDR: sRGB of values clamped to [0, 1]) of `test` against `reference`.
-pub fn flip(test: &Image, reference: &Image) -> f64 {
-    let to_ldr = |img: &Image| -> Vec<u8> {
-        img.pixels
-            .iter()
-            .flat_map(|p| p.map(|c| (neelab::output::linear_to_srgb(c.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8))
-            .collect()
-    };
-    let r = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &to_ldr(reference));
-    let t = nv_flip::FlipImageRgb8::with_data(test.width, test.height, &to_ldr(test));
-    let map = nv_flip::flip(r, t, nv_flip::DEFAULT_PIXELS_PER_DEGREE);
-    nv_flip::FlipPool::from_image(&map).mean() as f64
-}
+pub use neelab::stats::flip;
 
 /// The statistical check of one case.
 pub struct StatCheck {

@@ -5,11 +5,11 @@
 //! an unbiased estimator, with independent samples — the bench subtracts the reference's own
 //! error, estimated as its per-pixel variance / spp, which only independent samples make
 //! right (docs/benchmarks.md, "Benchmarks": the measurement).
+use crate::output::merge;
+use crate::output::Image;
+use crate::render::RenderSettings;
+use crate::scene::{Camera, Scene};
 use anyhow::{bail, Context, Result};
-use neelab::output::merge;
-use neelab::output::Image;
-use neelab::render::RenderSettings;
-use neelab::scene::{Camera, Scene};
 use std::collections::BTreeMap;
 use std::path::Path;
 
@@ -34,7 +34,7 @@ fn settings_map(text: &str) -> BTreeMap<&str, &str> {
 /// is not one (naming the file and the field).
 pub fn load(path: &Path, scene: &Scene, base: &RenderSettings, camera: &Camera) -> Result<FileReference> {
     let at = || format!("{}", path.display());
-    let ((width, height, channels), header) = neelab::output::read_exr_with_header(path)?;
+    let ((width, height, channels), header) = crate::output::read_exr_with_header(path)?;
     let header: BTreeMap<String, String> = header.into_iter().collect();
     let field = |key: &str| {
         header.get(key).map(String::as_str).with_context(|| {
@@ -51,7 +51,7 @@ pub fn load(path: &Path, scene: &Scene, base: &RenderSettings, camera: &Camera) 
         );
     }
     let theirs = field(merge::SETTINGS)?;
-    let ours_text = neelab::cli::keys::range_settings_text(base, camera);
+    let ours_text = crate::cli::keys::range_settings_text(base, camera);
     let (theirs, ours) = (settings_map(theirs), settings_map(&ours_text));
     for key in IMAGE_KEYS {
         if theirs.get(key) != ours.get(key) {
@@ -123,11 +123,11 @@ pub fn load(path: &Path, scene: &Scene, base: &RenderSettings, camera: &Camera) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use neelab::render::ranges::{range_channels, range_header};
-    use neelab::render::{Integrator, Renderer};
-    use neelab::sampling::sobol::SamplerKind;
-    use neelab::shaders::ShaderSources;
-    use neelab::vk::{Device, DeviceOptions};
+    use crate::render::ranges::{range_channels, range_header};
+    use crate::render::{Integrator, Renderer};
+    use crate::sampling::sobol::SamplerKind;
+    use crate::shaders::ShaderSources;
+    use crate::vk::{Device, DeviceOptions};
     use std::path::PathBuf;
 
     /// Ranges 0..2 and 2..4 of `settings` rendered, merged by `neelab merge`'s code, written.
@@ -140,7 +140,7 @@ mod tests {
             let s = RenderSettings {
                 first_sample: a,
                 spp: b - a,
-                aovs: vec![neelab::render::aov::Aov::Spp, neelab::render::aov::Aov::Variance],
+                aovs: vec![crate::render::aov::Aov::Spp, crate::render::aov::Aov::Variance],
                 ..settings.clone()
             };
             let mut r = Renderer::new(&device, scene, s, ShaderSources::default()).unwrap();
@@ -148,7 +148,7 @@ mod tests {
                 r.render_pass().unwrap();
             }
             let path = dir.join(format!("{name}-{a}.exr"));
-            let write = neelab::output::exr_channels_writer(
+            let write = crate::output::exr_channels_writer(
                 settings.width,
                 settings.height,
                 range_channels(&r).unwrap(),
@@ -160,14 +160,14 @@ mod tests {
         assert_eq!(device.validation_error_count(), 0);
         let merged = merge::merge(&paths).unwrap();
         let path = dir.join(format!("{name}.exr"));
-        (neelab::output::exr_channels_writer(settings.width, settings.height, merged.channels, merged.header))(&path)
+        (crate::output::exr_channels_writer(settings.width, settings.height, merged.channels, merged.header))(&path)
             .unwrap();
         path
     }
 
     #[test]
     fn merged_references_are_read_and_mismatches_refused() {
-        let root = crate::workspace_root();
+        let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
         let scene = Scene::load(&root.join("assets/scenes/cornell/cornell.toml")).unwrap();
         let camera = scene.camera_or_default();
         let base = RenderSettings {
@@ -208,7 +208,7 @@ mod tests {
         );
         refused(&nee, &base, &scene, "unbiased");
         let plain = dir.path().join("plain.exr");
-        (neelab::output::exr_writer(&r.mean))(&plain).unwrap();
+        (crate::output::exr_writer(&r.mean))(&plain).unwrap();
         refused(&plain, &base, &scene, "not a render of neelab's sample ranges");
     }
 }

@@ -3,12 +3,37 @@
 //! The legend — one line per estimator, and the two styles — stands beside the chart, so that
 //! with 25 estimators it covers no curve.
 use super::analysis::Point;
-use super::Config;
+use super::config::Config;
+use crate::render::Integrator;
+use crate::sampling::sobol::SamplerKind;
 use anyhow::Result;
-use neelab::render::Integrator;
-use neelab::sampling::sobol::SamplerKind;
 use plotters::prelude::*;
 use std::path::Path;
+
+const SYSTEM_FONTS: &[&str] = &[
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+];
+
+/// Registers a system TrueType font as plotters' "sans-serif" (plotters draws no text
+/// without one), once per process.
+pub fn register_system_font() -> Result<()> {
+    static REGISTERED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+    REGISTERED
+        .get_or_init(|| {
+            let path = SYSTEM_FONTS.iter().find(|p| Path::new(p).exists()).ok_or_else(|| {
+                "no TrueType font for the plots: install fonts-dejavu-core (Debian) or DejaVu Sans".to_string()
+            })?;
+            let bytes: &'static [u8] =
+                Box::leak(std::fs::read(path).map_err(|e| format!("{path}: {e}"))?.into_boxed_slice());
+            plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+                .map_err(|_| format!("{path}: not a usable font"))
+        })
+        .clone()
+        .map_err(anyhow::Error::msg)
+}
 
 /// A distinct colour per configuration: hue by index, darker for `nee+bsdf` (biased on purpose).
 fn colour(k: usize, n: usize, integrator: Integrator) -> RGBColor {

@@ -9,8 +9,8 @@
 //! Student-t 95 % interval on the logarithm (the gains are ratios: their logarithm is the
 //! nearer to normal).
 use super::analysis::{value_at_equal_time, Point};
-use super::Config;
-use neelab::stats::{mean_and_standard_error, student_t_two_sided_quantile};
+use super::config::Config;
+use crate::stats::{mean_and_standard_error, student_t_two_sided_quantile};
 use serde_json::{json, Value};
 use std::fmt::Write as _;
 
@@ -132,10 +132,10 @@ pub fn summarise(repeats: &[Repeat], first_seed: u32, baseline: &str) -> (Value,
 #[cfg(test)]
 mod tests {
     use super::*;
-    use neelab::lights::LightSamplerKind;
-    use neelab::render::{Integrator, RestirMode, TriangleSampling};
-    use neelab::sampling::mis::MisHeuristic;
-    use neelab::sampling::sobol::SamplerKind;
+    use crate::lights::LightSamplerKind;
+    use crate::render::{Integrator, RestirMode, TriangleSampling};
+    use crate::sampling::mis::MisHeuristic;
+    use crate::sampling::sobol::SamplerKind;
 
     fn config(light_sampler: LightSamplerKind) -> Config {
         Config {

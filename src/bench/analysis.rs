@@ -25,7 +25,7 @@ pub struct Point {
 /// candidate and the reference are independent, so their errors add: subtracting this from a
 /// measured relMSE removes the reference's floor (a 1024-spp reference would otherwise flatten
 /// every curve near 1/1024 of the 1-spp error).
-pub fn reference_noise(reference: &neelab::output::Image, reference_error: &neelab::output::Image) -> f64 {
+pub fn reference_noise(reference: &crate::output::Image, reference_error: &crate::output::Image) -> f64 {
     let mut sum = 0.0;
     for (r, e) in reference.pixels.iter().zip(&reference_error.pixels) {
         for c in 0..3 {

@@ -1,0 +1,136 @@
+//! What the device costs: milliseconds per sample of a configuration (interleaved, best of
+//! several), what scene specialisation and AOVs cost, and the platform's ceiling — trace-only
+//! kernels through both backends against the full integrator's rays/s.
+use crate::render::{Aov, Backend, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel};
+use crate::scene::Scene;
+use crate::shaders::ShaderSources;
+use crate::vk::Device;
+use anyhow::{Context, Result};
+use serde_json::{json, Value};
+use std::sync::Arc;
+
+/// Milliseconds per spp of each of `variants` (same scene), each pass of `spp` samples timed
+/// `REPEATS` times, interleaved (so drift in the machine's speed hits all alike), the fastest kept.
+pub fn ms_per_spp_of(device: &Arc<Device>, scene: &Scene, variants: &[RenderSettings]) -> Result<Vec<f64>> {
+    const REPEATS: usize = 5;
+    let mut renderers = Vec::new();
+    for s in variants {
+        let mut r = Renderer::new(
+            device,
+            scene,
+            RenderSettings { samples_per_pass: s.spp, ..s.clone() },
+            ShaderSources::default(),
+        )?;
+        r.render_pass()?; // warm up
+        renderers.push(r);
+    }
+    let mut best = vec![f64::INFINITY; variants.len()];
+    for _ in 0..REPEATS {
+        for (r, b) in renderers.iter_mut().zip(&mut best) {
+            r.reset()?;
+            let report = r.render_rows(r.settings().height, r.settings().spp)?.expect("a pass");
+            let seconds = report.gpu.unwrap_or(report.wall).as_secs_f64();
+            *b = b.min(seconds * 1e3 / report.samples_per_pixel as f64);
+        }
+    }
+    Ok(best)
+}
+
+pub fn ms_per_spp(device: &Arc<Device>, scene: &Scene, settings: RenderSettings) -> Result<f64> {
+    Ok(ms_per_spp_of(device, scene, &[settings])?[0])
+}
+
+pub fn feature_cost(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, spp: u32) -> Result<Value> {
+    let s = RenderSettings { spp, integrator: Integrator::Mis, ..base.clone() };
+    let times = ms_per_spp_of(
+        device,
+        scene,
+        &[
+            s.clone(),
+            RenderSettings { all_features: true, ..s.clone() },
+            RenderSettings { aovs: Aov::ALL.to_vec(), ..s },
+        ],
+    )?;
+    let (specialised, all_features, all_aovs) = (times[0], times[1], times[2]);
+    Ok(json!({
+        "specialised_ms_per_spp": specialised,
+        "all_features_ms_per_spp": all_features,
+        "all_aovs_ms_per_spp": all_aovs,
+        "specialisation_saves": 1.0 - specialised / all_features,
+    }))
+}
+
+/// Rays per second of one launch kind, measured fairly: the sample count doubles until one
+/// launch takes at least `min_seconds` of device time (so launch overhead, ~1 ms on
+/// lavapipe, stays under a few per cent), then the best of three launches of that size.
+pub fn sustained_rays_per_second(
+    min_seconds: f64,
+    mut launch: impl FnMut(u32) -> Result<(u64, f64)>,
+) -> Result<(f64, u32, u64)> {
+    launch(1)?; // warm up: the first launch may pay for code the driver compiles lazily
+    let mut samples = 1u32;
+    loop {
+        let (_, seconds) = launch(samples)?;
+        if seconds >= min_seconds || samples >= 1 << 14 {
+            break;
+        }
+        // Jump most of the way at once, then settle by doubling.
+        let factor = (min_seconds / seconds.max(1e-6)).clamp(2.0, 64.0);
+        samples = (samples as f64 * factor).ceil().min((1u32 << 14) as f64) as u32;
+    }
+    let mut best = (0.0f64, 0u64);
+    for _ in 0..3 {
+        let (rays, seconds) = launch(samples)?;
+        let rate = rays as f64 / seconds.max(1e-12);
+        if rate > best.0 {
+            best = (rate, rays);
+        }
+    }
+    Ok((best.0, samples, best.1))
+}
+
+/// The platform's ceiling on this scene: each trace-only kernel through the pipeline and
+/// through ray queries, and the full `mis` integrator through each backend measured the same
+/// way (same launch sizing, best of three), so their ratios compare like with like.
+pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_seconds: f64) -> Result<Value> {
+    let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query]
+        .into_iter()
+        .filter(|b| *b == TraceBackend::Pipeline || device.info.ray_query)
+        .collect();
+    let mut kernels = serde_json::Map::new();
+    let mut integrator = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for &backend in &backends {
+        let choice = if backend == TraceBackend::Query { Backend::Query } else { Backend::Pipeline };
+        let settings = RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, backend: choice, ..base.clone() };
+        let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
+        let height = r.settings().height;
+        let (rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
+            let report = r.render_rows(height, samples)?.context("the bench render has no samples left")?;
+            Ok((report.rays, report.gpu.unwrap_or(report.wall).as_secs_f64()))
+        })?;
+        integrator.insert(
+            backend.name().into(),
+            json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": rate }),
+        );
+        for kernel in TraceKernel::ALL {
+            let (kernel_rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
+                let m = r.trace_benchmark(kernel, backend, samples)?;
+                Ok((m.rays, m.gpu.unwrap_or(m.wall).as_secs_f64()))
+            })?;
+            let entry = kernels.entry(kernel.name()).or_insert_with(|| json!({}));
+            entry[backend.name()] =
+                json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": kernel_rate });
+            if kernel == TraceKernel::MisMix && kernel_rate > 0.0 {
+                ratios.insert(backend.name().into(), json!(rate / kernel_rate));
+            }
+        }
+    }
+    let default = base.backend.resolve(&device.info).map_err(anyhow::Error::msg)?;
+    Ok(json!({
+        "kernels": kernels,
+        "mis": integrator,
+        "mis_over_bare_trace": ratios,
+        "default_backend": default.name(),
+    }))
+}
