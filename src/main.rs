@@ -399,6 +399,7 @@ fn bench(args: neelab::cli::BenchArgs) -> Result<(), Failure> {
         reference: args.reference.clone(),
         reference_spp: args.reference_spp,
         out: args.out.clone(),
+        cache: args.cache.clone(),
         write_settings: args.write_settings.clone(),
         size: args.size,
         max_spp: args.max_spp,

@@ -11,15 +11,14 @@ use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// Runs neelab in `dir`, its reference cache (`$XDG_CACHE_HOME/neelab/references`) inside
-/// `dir`: each test renders its own references and leaves nothing in the user's cache.
+/// Runs neelab in `dir`; a bench's reference cache (`--cache`) is inside `dir`, so each test
+/// renders its own references and leaves nothing in the user's cache.
 fn neelab(dir: &Path, args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_neelab"))
-        .current_dir(dir)
-        .env("XDG_CACHE_HOME", dir.join("cache"))
-        .args(args)
-        .output()
-        .expect("run neelab")
+    let mut args: Vec<&str> = args.to_vec();
+    if args[0] == "bench" {
+        args.extend(["--cache", "cache"]);
+    }
+    Command::new(env!("CARGO_BIN_EXE_neelab")).current_dir(dir).args(&args).output().expect("run neelab")
 }
 
 fn ok(o: Output) -> String {
@@ -169,7 +168,7 @@ fn bench_of_unseen_scenes_within_a_budget() {
     let seconds = json["seconds"].as_f64().unwrap();
     assert!(seconds <= BUDGET * 1.25 + 10.0, "{seconds} s for a budget of {BUDGET} s");
     let md = std::fs::read_to_string(d.join("out/report.md")).unwrap();
-    assert_eq!(md.matches(" s for this scene: the reference took ").count(), 3, "each scene's budget accounted:\n{md}");
+    assert_eq!(md.matches(" s for this scene: compiling its ").count(), 3, "each scene's budget accounted:\n{md}");
     // The winner, as a settings file `neelab render` reads.
     let winner = json["winner"]["label"].as_str().expect("a winner over the three scenes");
     let settings = std::fs::read_to_string(d.join("best.toml")).unwrap();

@@ -157,3 +157,93 @@ fn relmse_curves_per_configuration() {
     i.update_stats().unwrap();
     assert!(i.rel_mse.is_none());
 }
+
+/// The race (docs/inspector.md, "Race"): its configurations start together and render in
+/// turn, instead of A, at equal device time (within one pass); against the reference where the view is the
+/// reference's, the unbiased `mis` leads and the double-counting `nee+bsdf` does not; a moved
+/// camera starts every curve again on the renders' own estimate; "use the winner" makes the
+/// leader A's configuration.
+#[test]
+fn a_race_renders_at_equal_device_time_and_names_its_leader() {
+    let scene = Scene::load_default().unwrap();
+    let (reference, _) = render(&scene, RenderSettings { spp: 1024, seed: 7, ..settings(1024) });
+    let mut i =
+        inspector(RenderSettings { integrator: Integrator::Bsdf, ..settings(1 << 20) }, ShaderSources::default(), None);
+    i.reference = Some(("reference.exr".into(), reference));
+    let labels = ["bsdf", "mis · power · area · power", "nee+bsdf · power · area"];
+    for label in labels {
+        let c = neelab::bench::config::resolve(label).unwrap();
+        let settings = c.settings(&i.wanted_a);
+        i.add_racer(c.label(), settings);
+    }
+    i.start_race().unwrap();
+    let spent = |i: &Inspector| i.racers.iter().map(|r| r.device_seconds()).collect::<Vec<_>>();
+    let spp = |i: &Inspector| i.racers.iter().map(|r| r.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap();
+    let mut longest_pass: f64 = 0.0;
+    let start = Instant::now();
+    while spp(&i) < 64 {
+        assert!(start.elapsed() < Duration::from_secs(120), "timed out: {:?}", spent(&i));
+        let before = spent(&i);
+        i.step(BUDGET).unwrap();
+        let after = spent(&i);
+        longest_pass = before.iter().zip(&after).map(|(b, a)| a - b).fold(longest_pass, f64::max);
+    }
+    // A renders only while the racers' variants compile: all start together.
+    let a_samples = i.a.totals().pixel_samples;
+    i.step(BUDGET).unwrap();
+    assert_eq!(i.a.totals().pixel_samples, a_samples, "the racers render instead of A");
+    let seconds = spent(&i);
+    let (lo, hi) = seconds.iter().fold((f64::MAX, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    assert!(hi - lo <= longest_pass + 1e-9, "equal device time within one pass ({longest_pass} s): {seconds:?}");
+    i.update_stats().unwrap();
+    assert_eq!(i.race_source, Some(neelab::view::race::ErrorSource::Reference));
+    let leader = i.race_leader.clone().expect("a leader");
+    assert_eq!(i.racers[leader.index].label, labels[1], "{}", i.race_summary());
+    assert!(leader.factor > 1.0 && i.race_summary().contains("lower relMSE than"), "{}", i.race_summary());
+    // Another view: no reference for it, every curve from the start, on the estimate.
+    i.camera.orbit(40.0, 0.0);
+    i.step(BUDGET).unwrap();
+    assert!(i.racers.iter().all(|r| r.curve.points.is_empty()), "the curves start again");
+    let start = Instant::now();
+    while spp(&i) < 8 {
+        assert!(start.elapsed() < Duration::from_secs(120), "timed out after the camera moved");
+        i.step(BUDGET).unwrap();
+    }
+    i.update_stats().unwrap();
+    assert_eq!(i.race_source, Some(neelab::view::race::ErrorSource::Estimate));
+    assert!(i.racers.iter().all(|r| !r.curve.points.is_empty()));
+    // The winner becomes A's configuration.
+    let winner = i.use_race_winner().expect("a leader to use");
+    assert!(!i.racing);
+    let wanted = neelab::bench::config::resolve(&winner).unwrap().settings(&i.wanted_a);
+    assert_eq!(i.wanted_a, wanted);
+    step_until(&mut i, "A renders the winner", |i| {
+        i.a.settings().integrator == wanted.integrator && i.a.totals().pixel_samples > 0
+    });
+    assert_eq!(i.a.device().validation_error_count(), 0);
+}
+
+/// A new view shows the whole image at once (docs/inspector.md, "First full frame"): while A's
+/// first sample goes band by band, a 1/8-size preview has a whole sample after one frame;
+/// once A's sample is complete, A is shown again; a moved camera brings the preview back.
+#[test]
+fn a_new_view_is_shown_whole_by_the_preview() {
+    let mut i =
+        inspector(RenderSettings { width: 512, height: 512, ..settings(1 << 20) }, ShaderSources::default(), None);
+    i.step(Duration::from_millis(1)).unwrap();
+    assert_eq!(i.a.totals().spp, 0, "A's first sample takes many frames at this budget");
+    let preview = i.preview().expect("the preview after one frame");
+    assert_eq!((preview.settings().width, preview.settings().height), (64, 64));
+    assert_eq!(preview.totals().pixel_samples, 64 * 64 * preview.totals().spp as u64, "whole samples only");
+    assert!(preview.image().unwrap().mean()[0] > 0.0);
+    assert_eq!(i.displayed().settings().width, 64);
+    assert!(i.first_full_frame.is_some());
+    step_until(&mut i, "A's first sample", |i| i.a.totals().spp > 0);
+    assert!(i.preview().is_none());
+    assert_eq!(i.displayed().settings().width, 512);
+    i.camera.orbit(30.0, 0.0);
+    i.step(Duration::from_millis(1)).unwrap();
+    assert_eq!(i.a.totals().spp, 0);
+    assert!(i.preview().is_some(), "a new view: the preview again");
+    assert_eq!(i.a.device().validation_error_count(), 0);
+}

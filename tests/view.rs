@@ -254,3 +254,62 @@ fn resize_and_minimise_stay_clean() {
     let s = summary(&o);
     assert_eq!(s.image_rect[3], 360);
 }
+
+/// The race in a real window (docs/inspector.md, "Race"): three configurations from
+/// `--race`, each at the `--until-spp` target, their curves drawn in the panel and the leader
+/// named there and in the summary.
+#[test]
+fn race_is_drawn_with_its_leader() {
+    let x = Xvfb::start();
+    let dir = tempfile::tempdir().unwrap();
+    let race = "bsdf,mis · power · area · power,mis · tree";
+    let o = x.neelab(
+        dir.path(),
+        &[
+            "view",
+            "--race",
+            race,
+            "--size",
+            "48x48",
+            "--until-spp",
+            "32",
+            "--window",
+            "1280x800",
+            "--screenshot",
+            "race.png",
+        ],
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    let racers: Vec<&str> = text.lines().filter(|l| l.starts_with("racer: ")).collect();
+    assert_eq!(racers.len(), 3, "{text}");
+    for line in &racers {
+        let spp: u32 = line.split(" spp ").nth(1).and_then(|s| s.split_whitespace().next()).unwrap().parse().unwrap();
+        assert!(spp >= 32, "{line}");
+        assert!(!line.ends_with("rel_mse none"), "{line}");
+    }
+    let race_line = text.lines().find(|l| l.starts_with("race: leader ")).unwrap_or_else(|| panic!("{text}"));
+    assert!(race_line.contains("× lower relMSE than"), "{race_line}");
+    assert!(!race_line.starts_with("race: leader bsdf:"), "bsdf does not lead on the box: {race_line}");
+    // The panel holds the headline (green) and three curves and their legend: far more
+    // saturated pixels than the panel without a race, which is greys and a blue accent.
+    let shot = png(&dir.path().join("race.png"));
+    let s = summary(&o);
+    let panel = [0, 0, s.image_rect[0], 800];
+    let colourful = |img: &Png| {
+        img.region(panel)
+            .iter()
+            .filter(|p| p.iter().take(3).max().unwrap() - p.iter().take(3).min().unwrap() > 80)
+            .count()
+    };
+    let o2 = x.neelab(
+        dir.path(),
+        &["view", "--size", "48x48", "--until-spp", "1", "--window", "1280x800", "--screenshot", "plain.png"],
+    );
+    let plain = png(&dir.path().join("plain.png"));
+    let (with_race, without) = (colourful(&shot), colourful(&plain));
+    assert!(
+        with_race > 1500 && with_race > 5 * without.max(1),
+        "saturated panel pixels: race {with_race}, plain {without}"
+    );
+    assert_eq!(summary(&o2).image_rect, s.image_rect);
+}

@@ -128,7 +128,15 @@ pub enum Verdict {
     /// relMSE still growing: rare large samples (fireflies) keep arriving; not converged, and
     /// not evidence of bias.
     HeavyTailed,
+    /// Flatter than −0.5 but shorter than `MIN_SPP_FOR_A_FLOOR`: a few samples' slope says
+    /// nothing about a floor (ReSTIR's chains and Sobol's first points fall slower than 1/t at
+    /// first). Neither ranked nor called biased; a larger budget tells.
+    TooShort,
 }
+
+/// A stalled slope is called a floor (bias) only from this many spp on: the tail the slope is
+/// fitted to then starts at 16 spp or later.
+pub const MIN_SPP_FOR_A_FLOOR: u32 = 64;
 
 /// The verdict on a series (`tail_slope` over its later half):
 /// - relMSE growing (tail slope > 0): heavy-tailed;
@@ -137,16 +145,21 @@ pub enum Verdict {
 ///   BSDF sampling of a tiny sun — underestimates its error; 2 % keeps it from being flagged):
 ///   biased;
 /// - relMSE stalled (tail slope above −0.5 where an unbiased estimator's is −1) above 1e-6
-///   (below that it is f32 rounding of an exact estimator): biased;
+///   (below that it is f32 rounding of an exact estimator): biased — from
+///   `MIN_SPP_FOR_A_FLOOR` spp on; in a shorter series, too short to tell;
 /// - otherwise converging.
 pub fn verdict(last: &Point, tail_slope: Option<f64>) -> Verdict {
     let z = if last.ratio_se > 0.0 { (last.ratio - 1.0).abs() / last.ratio_se } else { 0.0 };
     if tail_slope.is_some_and(|k| k > 0.0) && last.rel_mse > 1e-6 {
         Verdict::HeavyTailed
-    } else if (z > 4.0 && (last.ratio - 1.0).abs() > 0.02)
-        || (tail_slope.is_some_and(|k| k > -0.5) && last.rel_mse > 1e-6)
-    {
+    } else if z > 4.0 && (last.ratio - 1.0).abs() > 0.02 {
         Verdict::Biased
+    } else if tail_slope.is_some_and(|k| k > -0.5) && last.rel_mse > 1e-6 {
+        if last.spp >= MIN_SPP_FOR_A_FLOOR {
+            Verdict::Biased
+        } else {
+            Verdict::TooShort
+        }
     } else {
         Verdict::Converging
     }
@@ -204,6 +217,13 @@ mod tests {
         assert_eq!(verdict(&p(1.03, 0.01), Some(-1.0)), Converging, "3 σ");
         assert_eq!(verdict(&p(0.9, 0.01), Some(-1.0)), Biased, "nee missing a mirrored light");
         assert_eq!(verdict(&p(1.0, 0.01), Some(-0.2)), Biased, "a stalled slope");
+        let short = Point { spp: 8, ..p(1.0, 0.01) };
+        assert_eq!(verdict(&short, Some(-0.2)), TooShort, "8 spp cannot show a floor");
+        assert_eq!(
+            verdict(&Point { spp: 8, ..p(1.8, 0.01) }, Some(-0.2)),
+            Biased,
+            "but an offset mean is bias at any spp"
+        );
         assert_eq!(verdict(&p(0.6, 0.1), Some(1.4)), HeavyTailed, "fireflies still arriving");
         let exact = Point { rel_mse: 1e-10, ..p(1.0, 0.0) };
         assert_eq!(verdict(&exact, Some(0.0)), Converging, "an exact estimator is not stalled");

@@ -135,6 +135,29 @@ pub fn filtered(quick: bool, wanted: Option<&[String]>) -> Vec<Config> {
     all
 }
 
+/// One configuration named by `item`: its label exactly (among all configurations), else the
+/// one label of the quick set containing it (`mis · tree` is `mis · tree · area · power`).
+/// The inspector's `--race` names its racers this way.
+pub fn resolve(item: &str) -> Result<Config, String> {
+    let item = item.trim();
+    if let Some(c) = configs(false).into_iter().find(|c| c.label() == item) {
+        return Ok(c);
+    }
+    let matches: Vec<Config> = configs(true).into_iter().filter(|c| c.label().contains(item)).collect();
+    match matches.as_slice() {
+        [one] => Ok(*one),
+        [] => Err(format!(
+            "'{item}' names no configuration (labels as the bench report writes them, e.g. '{}')",
+            configs(true).iter().map(Config::label).collect::<Vec<_>>().join("', '")
+        )),
+        many => Err(format!(
+            "'{item}' is part of {} labels ({}): give more of one",
+            many.len(),
+            many.iter().map(Config::label).collect::<Vec<_>>().join(", ")
+        )),
+    }
+}
+
 /// The estimator keys of a settings file for `config` (docs/settings.md): what
 /// `--write-settings` writes, so the winner applies to any render of the scene without
 /// touching its size, camera or sample count.
@@ -151,4 +174,21 @@ pub fn settings_lines(config: &Config) -> Vec<String> {
         lines.push(format!("restir_mode = \"{}\"", value_name(config.restir)));
     }
     lines
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn configurations_resolve_by_label_or_a_unique_part_of_one() {
+        for c in configs(false) {
+            assert_eq!(resolve(&c.label()), Ok(c), "{}", c.label());
+        }
+        assert_eq!(resolve(" mis · tree ").map(|c| c.label()), Ok("mis · tree · area · power".to_string()));
+        assert_eq!(resolve("bsdf").map(|c| c.label()), Ok("bsdf".to_string()));
+        let e = resolve("mis · power").unwrap_err();
+        assert!(e.contains("part of") && e.contains("mis · power · solid-angle · power"), "{e}");
+        assert!(resolve("whitted").unwrap_err().contains("names no configuration"));
+    }
 }

@@ -28,6 +28,68 @@ pub struct Reference {
     pub about: Value,
 }
 
+/// One scene on the device for a bench: uploaded once (its acceleration structures built
+/// once), with every shader variant its renders will use compiled — in parallel, one thread
+/// per core — and run once before any of them is timed, so a budget pays for rendering, not
+/// for compiling.
+/// Every render of the scene is a renderer sharing it (`Renderer::sharing`).
+pub struct BenchScene {
+    prototype: Renderer,
+    /// Seconds the upload and the compiles took (the budget's accounting reports them).
+    pub setup_seconds: f64,
+    pub variants: usize,
+}
+
+impl BenchScene {
+    /// `scene` with the variants of every settings in `renders` compiled.
+    pub fn new(
+        device: &Arc<Device>,
+        scene: &Scene,
+        base: &RenderSettings,
+        renders: &[RenderSettings],
+    ) -> Result<BenchScene> {
+        let start = Instant::now();
+        let small = RenderSettings { width: 1, height: 1, aovs: Vec::new(), ..base.clone() };
+        let mut prototype = Renderer::new(device, scene, small, ShaderSources::default())?;
+        let mut builds = Vec::new();
+        for settings in renders {
+            if let Some(build) = prototype.pipeline_build(settings) {
+                if !builds.iter().any(|b: &crate::render::PipelineBuild| b.key() == build.key()) {
+                    builds.push(build);
+                }
+            }
+        }
+        let variants = builds.len();
+        let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).max(1);
+        let mut built = Vec::new();
+        while !builds.is_empty() {
+            let batch: Vec<_> = builds.drain(..threads.min(builds.len())).collect();
+            let handles: Vec<_> = batch.into_iter().map(|b| std::thread::spawn(move || b.run())).collect();
+            for h in handles {
+                built.push(h.join().map_err(|_| anyhow::anyhow!("a shader build thread panicked"))??);
+            }
+        }
+        for b in built {
+            prototype.install_pipeline(b)?;
+        }
+        // lavapipe compiles a pipeline's machine code at its first dispatch, on its queue
+        // thread (LLVM; seen taking 38 s for ReSTIR's kernels, less when Mesa's disk cache
+        // has them): one pass of a 1×1 image per render takes that here, not inside a timed
+        // series. The series share these pipeline objects, so the code is compiled once.
+        for settings in renders {
+            let tiny = RenderSettings { width: 1, height: 1, spp: 1, aovs: Vec::new(), ..settings.clone() };
+            prototype.sharing(tiny)?.render_pass()?;
+        }
+        Ok(BenchScene { prototype, setup_seconds: start.elapsed().as_secs_f64(), variants })
+    }
+
+    /// A renderer of the scene with `settings` (its variant compiled already, if it was among
+    /// the renders given to `new`).
+    pub fn renderer(&self, settings: RenderSettings) -> Result<Renderer> {
+        Ok(self.prototype.sharing(settings)?)
+    }
+}
+
 impl Reference {
     /// The relMSE a perfect image would show against it (`analysis::reference_noise`).
     pub fn noise(&self) -> f64 {
@@ -67,17 +129,14 @@ pub fn reference_settings(base: &RenderSettings, spp: u32, triangle_sampling: Tr
 /// (the tree): what is left to choose is how points on a light are drawn, where the estimate is
 /// reliable. Returns the winner and what the pilot measured.
 pub fn pick_reference_estimator(
-    device: &Arc<Device>,
-    scene: &Scene,
+    scene: &BenchScene,
     base: &RenderSettings,
     seconds: f64,
 ) -> Result<(TriangleSampling, Value)> {
     let mut best: Option<(TriangleSampling, f64)> = None;
     let mut measured = Vec::new();
     for ts in [TriangleSampling::Area, TriangleSampling::SolidAngle] {
-        let settings =
-            RenderSettings { error_estimate: true, samples_per_pass: 1, ..reference_settings(base, 1 << 20, ts) };
-        let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
+        let mut r = scene.renderer(pilot_settings(base, ts))?;
         let start = Instant::now();
         while r.totals().spp < 8 || start.elapsed().as_secs_f64() < seconds {
             let next = r.totals().spp.max(1);
@@ -101,6 +160,16 @@ pub fn pick_reference_estimator(
     let (winner, _) = best.expect("two candidates");
     Ok((winner, json!({ "candidates": measured, "picked": crate::cli::keys::value_name(winner) })))
 }
+
+/// What the pilot renders for one candidate.
+pub fn pilot_settings(base: &RenderSettings, triangle_sampling: TriangleSampling) -> RenderSettings {
+    RenderSettings { error_estimate: true, samples_per_pass: 1, ..reference_settings(base, 1 << 20, triangle_sampling) }
+}
+
+/// A rendered reference has at least this many spp (or its target, if lower), whatever the
+/// budget: below it, its own noise — and the fireflies its variance estimate has not seen yet
+/// — would be the measurement.
+pub const REFERENCE_MIN_SPP: u32 = 256;
 
 /// The cache key of a rendered reference: what the image depends on — the scene's content,
 /// the reference settings (its spp included), the shaders, the version.
@@ -146,12 +215,13 @@ fn write_cached(path: &Path, mean: &Image, error: &Image, spp: u32) -> Result<()
 /// there. `seconds`: stop after that much wall-clock time instead of at `settings.spp` (the
 /// budget's share; the cached file then holds what was reached, and says how many samples).
 pub fn rendered_reference(
-    device: &Arc<Device>,
+    bench_scene: &BenchScene,
     cache: &Path,
     name: &str,
     scene: &Scene,
     settings: RenderSettings,
     seconds: Option<f64>,
+    expected_spp: Option<f64>,
 ) -> Result<Reference> {
     let key = cache_key(scene, &settings);
     let budget_tag = if seconds.is_some() { "-budget" } else { "" };
@@ -163,14 +233,19 @@ pub fn rendered_reference(
         "triangle_sampling": crate::cli::keys::value_name(settings.triangle_sampling),
         "sampler": "independent",
     });
-    if let Some((mean, error, spp)) = read_cached(&path) {
+    // A budget's reference holds what its run reached: a later run takes it only if it has at
+    // least half the samples this run's share would reach (`expected_spp`, from the pilot's
+    // rate), so a short run's reference does not stand in for a long run's.
+    let enough = |spp: u32| spp >= settings.spp || expected_spp.is_none_or(|e| spp as f64 >= 0.5 * e);
+    if let Some((mean, error, spp)) = read_cached(&path).filter(|c| enough(c.2)) {
         eprintln!("  reference from cache: {} ({spp} spp)", path.display());
         let about = json!({ "spp": spp, "estimator": estimator, "cached": path.display().to_string() });
         return Ok(Reference { mean, error, seconds: 0.0, about });
     }
     let start = Instant::now();
-    let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
-    while !r.is_complete() && seconds.is_none_or(|s| r.totals().spp < 16 || start.elapsed().as_secs_f64() < s) {
+    let mut r = bench_scene.renderer(settings)?;
+    let floor = REFERENCE_MIN_SPP.min(r.settings().spp);
+    while !r.is_complete() && seconds.is_none_or(|s| r.totals().spp < floor || start.elapsed().as_secs_f64() < s) {
         r.render_pass()?;
     }
     let (mean, error) = r.mean_and_error()?;
@@ -190,22 +265,25 @@ pub fn file_reference(path: &Path, scene: &Scene, base: &RenderSettings) -> Resu
     Ok(Reference { mean: f.mean, error: f.error, seconds: f.seconds, about })
 }
 
+/// What a series renders for `settings` (one sample per launch; passes double the count).
+pub fn series_settings(settings: RenderSettings) -> RenderSettings {
+    RenderSettings { samples_per_pass: 1, ..settings }
+}
+
 /// One configuration's progressive render, snapshotted at 1, 2, 4, … spp up to
 /// `settings.spp`: each snapshot's device time and its errors against `reference`. With
 /// `seconds`, the series also stops before a doubling that would take it past that much wall
 /// clock (renderer creation and warm-up included) — but not before 8 spp, the least the
 /// slope fit needs. Returns the snapshots and the rays per second.
 pub fn series(
-    device: &Arc<Device>,
-    scene: &Scene,
+    scene: &BenchScene,
     settings: RenderSettings,
     reference: &Reference,
     seconds: Option<f64>,
 ) -> Result<(Vec<Point>, f64)> {
     let start = Instant::now();
     let max_spp = settings.spp;
-    let mut r =
-        Renderer::new(device, scene, RenderSettings { samples_per_pass: 1, ..settings }, ShaderSources::default())?;
+    let mut r = scene.renderer(series_settings(settings))?;
     // Warm up (the first launch may pay for code the driver compiles lazily), then start over.
     r.render_pass()?;
     r.reset()?;

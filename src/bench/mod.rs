@@ -101,26 +101,53 @@ const PILOT_SHARE: f64 = 0.05;
 pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Result<SceneOutcome> {
     let started = Instant::now();
     let name = &s.name;
+    // Every variant the scene's renders use, compiled before anything is timed.
+    let series_base = RenderSettings { spp: plan.max_spp, ..s.base.clone() };
+    let mut renders: Vec<RenderSettings> =
+        plan.configs.iter().map(|c| measure::series_settings(c.settings(&series_base))).collect();
+    if let ReferenceSource::Render { spp, .. } = &s.reference {
+        for ts in [TriangleSampling::Area, TriangleSampling::SolidAngle] {
+            renders.push(measure::pilot_settings(&s.base, ts));
+            renders.push(measure::reference_settings(&s.base, *spp, ts));
+        }
+    }
+    let bench_scene = measure::BenchScene::new(device, s.scene, &s.base, &renders)?;
+    eprintln!(
+        "  setup: {} shader variants compiled and run once in {:.1} s",
+        bench_scene.variants, bench_scene.setup_seconds
+    );
+    // The budget's shares are of what the setup left.
+    let budget_after_setup = s.budget.map(|b| (b - bench_scene.setup_seconds).max(0.0));
     let mut reference_notes = json!({});
     let reference: Reference = match &s.reference {
         ReferenceSource::File(path) => measure::file_reference(path, s.scene, &s.base)?,
         ReferenceSource::Render { spp, pick } => {
+            // The pilot's rate (spp per second) of the estimator it picked.
+            let mut pilot_rate = None;
             let triangle_sampling = if *pick {
-                let seconds = s.budget.map_or(1.0, |b| b * PILOT_SHARE / 2.0);
-                let (ts, pilot) = measure::pick_reference_estimator(device, s.scene, &s.base, seconds)?;
+                let seconds = budget_after_setup.map_or(1.0, |b| b * PILOT_SHARE / 2.0);
+                let (ts, pilot) = measure::pick_reference_estimator(&bench_scene, &s.base, seconds)?;
+                let picked = pilot["picked"].clone();
+                pilot_rate = pilot["candidates"]
+                    .as_array()
+                    .and_then(|c| c.iter().find(|c| c["triangle_sampling"] == picked))
+                    .and_then(|c| Some(c["spp"].as_f64()? / c["seconds"].as_f64()?.max(1e-9)));
                 reference_notes["pilot"] = pilot;
                 ts
             } else {
                 TriangleSampling::Area
             };
             let settings = measure::reference_settings(&s.base, *spp, triangle_sampling);
-            let seconds = s.budget.map(|b| (b * REFERENCE_SHARE - started.elapsed().as_secs_f64()).max(0.0));
+            let seconds = budget_after_setup.map(|b| {
+                (b * REFERENCE_SHARE - (started.elapsed().as_secs_f64() - bench_scene.setup_seconds)).max(0.0)
+            });
             eprintln!(
                 "  reference: mis · tree · {} · independent, {}…",
                 crate::cli::keys::value_name(triangle_sampling),
                 seconds.map_or(format!("{spp} spp"), |t| format!("up to {spp} spp or {t:.0} s"))
             );
-            measure::rendered_reference(device, &plan.cache, name, s.scene, settings, seconds)?
+            let expected_spp = seconds.zip(pilot_rate).map(|(t, rate)| t * rate);
+            measure::rendered_reference(&bench_scene, &plan.cache, name, s.scene, settings, seconds, expected_spp)?
         }
     };
     let reference_seconds_used = started.elapsed().as_secs_f64();
@@ -141,7 +168,7 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
             let share = s.budget.map(|b| ((b - started.elapsed().as_secs_f64()) / renders_left as f64).max(0.0));
             largest_share = largest_share.max(share.unwrap_or(0.0));
             renders_left -= 1;
-            let (points, rays) = measure::series(device, s.scene, config.settings(&seeded), &reference, share)?;
+            let (points, rays) = measure::series(&bench_scene, config.settings(&seeded), &reference, share)?;
             let last = points.last().expect("points");
             bar.suspend(|| {
                 eprintln!(
@@ -175,13 +202,25 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
         let spp: Vec<u32> = runs.iter().filter_map(|(_, p, _)| p.last().map(|p| p.spp)).collect();
         let _ = writeln!(
             md,
-            "\nBudget {budget:.0} s for this scene: the reference took {reference_seconds_used:.1} s ({} spp), then each of {renders} \
-             renders an equal share of what was left (at most {:.1} s), reaching {}–{} spp; {:.1} s in all.",
+            "\nBudget {budget:.0} s for this scene: compiling its {} shader variants (and their first run) took {:.1} s, the reference {:.1} s ({} spp), then each of {renders} \
+             renders an equal share of what was left (at most {:.1} s), reaching {}–{} spp; {:.1} s in all.{}",
+            bench_scene.variants,
+            bench_scene.setup_seconds,
+            reference_seconds_used - bench_scene.setup_seconds,
             reference.about["spp"].as_u64().map_or_else(|| reference.about["samples"].to_string(), |n| n.to_string()),
             largest_share,
             spp.iter().min().copied().unwrap_or(0),
             spp.iter().max().copied().unwrap_or(0),
             started.elapsed().as_secs_f64(),
+            if started.elapsed().as_secs_f64() > 1.1 * budget {
+                format!(
+                    " **Over budget**: the floors (the setup, {} spp per reference, 8 spp per render) took more than it; \
+                     a larger --budget or fewer --configs measure this scene better.",
+                    measure::REFERENCE_MIN_SPP
+                )
+            } else {
+                String::new()
+            },
         );
     }
     let repeat_summary = (plan.repeats > 1).then(|| repeats::summarise(&all_repeats, s.base.seed, &plan.baseline));
@@ -326,6 +365,8 @@ pub struct UserBench {
     pub reference: Option<PathBuf>,
     pub reference_spp: Option<u32>,
     pub out: PathBuf,
+    /// Where rendered references are cached (None: `default_cache`).
+    pub cache: Option<PathBuf>,
     pub write_settings: Option<PathBuf>,
     /// The longer side of the bench's image (the scene's aspect kept).
     pub size: u32,
@@ -384,7 +425,7 @@ pub fn run(req: &UserBench) -> Result<()> {
         baseline: DEFAULT_BASELINE.to_string(),
         ceiling_seconds: req.ceiling.then_some(0.25),
         feature_cost_spp: (req.budget.is_none()).then_some(8),
-        cache: default_cache(&req.out),
+        cache: req.cache.clone().unwrap_or_else(|| default_cache(&req.out)),
         out: req.out.clone(),
     };
     let reference_text = match (&req.reference, req.budget) {
@@ -448,10 +489,18 @@ pub fn run(req: &UserBench) -> Result<()> {
         }
         _ => {}
     }
-    if let Some(path) = &req.write_settings {
-        let Some((config, _)) = &winner else {
-            bail!("--write-settings: no configuration converged on every scene; nothing written");
-        };
+    // Without a winner there are no settings to write: the report is still written, then the
+    // run fails.
+    let mut settings_error = None;
+    if let (Some(_), None) = (&req.write_settings, &winner) {
+        settings_error = Some("--write-settings: no configuration converged on every scene; nothing written");
+        let _ = writeln!(
+            md,
+            "
+No configuration converged on every scene: no settings written."
+        );
+    }
+    if let (Some(path), Some((config, _))) = (&req.write_settings, &winner) {
         let text = format!(
             "# The winner of `{}`: {}\n# (`neelab render SCENE --settings FILE`; the estimator only: size, camera and spp stay the scene's)\n{}\n",
             req.command,
@@ -467,6 +516,13 @@ pub fn run(req: &UserBench) -> Result<()> {
         "\nTotal bench time: {total:.0} s{}.",
         req.budget.map_or(String::new(), |b| format!(" (budget {b:.0} s)"))
     );
+    if let Some(b) = req.budget.filter(|&b| total > 1.1 * b) {
+        eprintln!(
+            "warning: the bench took {total:.0} s of a {b:.0} s budget: the floors (shader compiles, {} spp per reference, 8 spp per render) \
+             need more on this machine; see each scene's budget line in the report",
+            measure::REFERENCE_MIN_SPP
+        );
+    }
     let report = json!({
         "device": device.info.name,
         "driver": device.info.driver,
@@ -484,5 +540,8 @@ pub fn run(req: &UserBench) -> Result<()> {
     write_report(&req.out, &md, &report)?;
     println!("{md}");
     println!("(written to {})", req.out.join("report.md").display());
-    Ok(())
+    match settings_error {
+        Some(e) => bail!(e),
+        None => Ok(()),
+    }
 }

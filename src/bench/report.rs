@@ -106,6 +106,7 @@ pub fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
             match verdict {
                 Verdict::Biased => " **(biased)**",
                 Verdict::HeavyTailed => " *(heavy tails: not converged)*",
+                Verdict::TooShort => " *(too few samples to judge)*",
                 Verdict::Converging => "",
             },
             at.map_or("—".into(), |e| format!("{e:.3e}")),
@@ -149,6 +150,15 @@ pub fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
     if !heavy.is_empty() {
         let _ =
             writeln!(md, " Not converged (relMSE still rising as rare large samples arrive): {}.", heavy.join(", "));
+    }
+    let short: Vec<String> = rows.iter().filter(|r| r.6 == Verdict::TooShort).map(|r| r.0.clone()).collect();
+    if !short.is_empty() {
+        let _ = writeln!(
+            md,
+            " Too few samples to judge (under {} spp, falling slower than 1/t; a larger budget tells): {}.",
+            super::analysis::MIN_SPP_FOR_A_FLOOR,
+            short.join(", ")
+        );
     }
     // Sobol against independent sampling, configuration by configuration, at equal time
     // (only where both converge: a biased or heavy-tailed curve says nothing about QMC).

@@ -414,6 +414,12 @@ pub struct ViewArgs {
     /// exceed the render's spp.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
     pub until_spp: Option<u32>,
+    /// Start a race of these configurations (comma-separated; each a label of `neelab bench`'s
+    /// report or a unique part of one, e.g. "bsdf,mis · power · area · power,mis · tree"):
+    /// rendered round-robin at equal device time, relMSE curves and the leader in the overlay
+    /// (docs/inspector.md, "Race"). Headless, --until-spp counts every racer's samples.
+    #[arg(long, value_name = "LIST")]
+    pub race: Option<String>,
     /// With --frames or --until-spp: save the last frame as a PNG (overlay included).
     #[arg(long, value_name = "PATH")]
     pub screenshot: Option<PathBuf>,
@@ -541,6 +547,10 @@ pub struct BenchArgs {
     /// The report's folder: report.md, report.json, one plot per scene.
     #[arg(long, value_name = "DIR", default_value = "bench")]
     pub out: PathBuf,
+    /// Where rendered references are cached [default: $XDG_CACHE_HOME/neelab/references, else
+    /// ~/.cache/neelab/references].
+    #[arg(long, value_name = "DIR")]
+    pub cache: Option<PathBuf>,
     /// Write the winner's estimator keys as a settings file (`neelab render --settings`).
     #[arg(long, value_name = "BEST.toml")]
     pub write_settings: Option<PathBuf>,

@@ -121,6 +121,13 @@ impl App {
         if let Some(p) = s.args.probe {
             inspector.set_probe(Some(p));
         }
+        if !s.race.is_empty() {
+            for config in &s.race {
+                let settings = config.settings(&inspector.wanted_a);
+                inspector.add_racer(config.label(), settings);
+            }
+            inspector.start_race().map_err(ViewError::from_render)?;
+        }
         let egui_ctx = egui::Context::default();
         let egui_state = egui_winit::State::new(
             egui_ctx.clone(),
@@ -185,7 +192,12 @@ impl App {
         let step = r.inspector.step(budget).map_err(ViewError::from_render)?;
         // A headless run ends after `--frames` frames and once `--until-spp` samples per pixel
         // are in: a stop that does not depend on how fast the machine is.
-        let spp = r.inspector.a.totals().spp;
+        // In a race, every racer counts: the slowest one's samples.
+        let spp = if r.inspector.racing {
+            r.inspector.racers.iter().map(|x| x.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap_or(0)
+        } else {
+            r.inspector.a.totals().spp
+        };
         let headless = self.frame_limit.is_some() || self.until_spp.is_some();
         let last =
             headless && self.frame_limit.is_none_or(|n| self.frames >= n) && self.until_spp.is_none_or(|n| spp >= n);
@@ -202,7 +214,8 @@ impl App {
             let params = insp.display_params(false);
             let difference = params.compare == crate::gpu_types::DISPLAY_COMPARE_DIFFERENCE;
             if params.mapping == crate::gpu_types::DISPLAY_MAP_FALSE_COLOUR || difference {
-                let values = r.display.scalars(&insp.a, insp.b.as_ref(), &params).map_err(ViewError::from_vk)?;
+                let values =
+                    r.display.scalars(insp.displayed(), insp.b.as_ref(), &params).map_err(ViewError::from_vk)?;
                 let range = false_colour_range(values.into_iter());
                 insp.set_range(range);
             }
@@ -221,7 +234,7 @@ impl App {
 
         r.overlay.begin_frame(output.textures_delta).map_err(ViewError::from_vk)?;
         let params = r.inspector.display_params(!r.presenter.is_srgb_format());
-        let mut params = DisplayPass::with_addresses(&params, &r.inspector.a, r.inspector.b.as_ref());
+        let mut params = DisplayPass::with_addresses(&params, r.inspector.displayed(), r.inspector.b.as_ref());
         let size = r.window.inner_size();
         let viewport = actions.image_rect.map_or(PixelRect { x: 0, y: 0, width: 0, height: 0 }, |rect| {
             let x0 = (rect.min.x * ppp).round().clamp(0.0, size.width as f32);
@@ -291,7 +304,7 @@ impl App {
         let s = r.inspector.a.settings();
         let ir = r.image_rect;
         println!(
-            "view: frames {} image_rect {},{},{},{} render {}x{} spp {} pixel_samples {} gpu_ms_per_pass {:.2} frame_ms {:.1} mean_frame_ms {:.1} max_frame_ms {:.1} samples_per_second {:.0} rays_per_second {:.0}",
+            "view: frames {} image_rect {},{},{},{} render {}x{} spp {} pixel_samples {} gpu_ms_per_pass {:.2} frame_ms {:.1} mean_frame_ms {:.1} max_frame_ms {:.1} samples_per_second {:.0} rays_per_second {:.0} first_full_frame_ms {}",
             self.frames,
             ir.x,
             ir.y,
@@ -307,7 +320,19 @@ impl App {
             self.frame_max.as_secs_f64() * 1e3,
             t.pixel_samples as f64 / t.render_time.as_secs_f64().max(1e-9),
             t.rays_traced as f64 / t.render_time.as_secs_f64().max(1e-9),
+            r.inspector.first_full_frame.map_or("none".into(), |d| format!("{:.0}", d.as_secs_f64() * 1e3)),
         );
+        if !r.inspector.racers.is_empty() {
+            let insp = &mut r.inspector;
+            insp.update_stats().map_err(ViewError::from_render)?;
+            for racer in &insp.racers {
+                let (spp, seconds) =
+                    racer.renderer.as_ref().map_or((0, 0.0), |r| (r.totals().spp, super::race::device_seconds(r)));
+                let last = racer.curve.points.last().map_or("none".into(), |p| format!("{:.4e}", p.1));
+                println!("racer: {} | spp {spp} device_seconds {seconds:.3} rel_mse {last}", racer.label);
+            }
+            println!("race: {}", insp.race_summary());
+        }
         Ok(())
     }
 

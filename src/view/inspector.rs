@@ -1,9 +1,11 @@
 //! The inspector's state and its per-frame step, independent of the window: the renderers
 //! (A, and B in compare mode), the settings the overlay asks for and the variants being
 //! compiled for them in the background, the camera, the frame budget, the live statistics,
-//! the relMSE curves and the path probe.
+//! the relMSE curves, the race of configurations, the first full-frame preview and the path
+//! probe.
 use super::budget::FrameBudget;
 use super::camera_control::CameraControl;
+use super::race::{self, ErrorSource, Leader, Racer};
 use crate::gpu_types::{
     GpuDisplayParams, DISPLAY_COMPARE_DIFFERENCE, DISPLAY_COMPARE_OFF, DISPLAY_COMPARE_SPLIT, DISPLAY_LAYER_AOV,
     DISPLAY_LAYER_BEAUTY, DISPLAY_LAYER_NAN_INF, DISPLAY_LAYER_SPP, DISPLAY_LAYER_VARIANCE, DISPLAY_MAP_COLOUR,
@@ -87,6 +89,9 @@ impl Default for ViewSettings {
 enum BuildTarget {
     A,
     B,
+    /// A racer, by its id.
+    Racer(u64),
+    Preview,
 }
 
 struct Job {
@@ -200,6 +205,8 @@ pub struct Inspector {
     /// False-colour / difference range last read from the device.
     pub range: (f32, f32),
     last_stats: Option<Instant>,
+    /// How long the last statistics update took.
+    stats_cost: Duration,
     /// Bumped whenever A or B reset (probe and curves follow it).
     epoch: u64,
     pub probe_pixel: Option<(u32, u32)>,
@@ -212,7 +219,25 @@ pub struct Inspector {
     watch: Option<ShaderWatch>,
     pub out_dir: PathBuf,
     saves: u32,
+    /// The race's configurations (`race.rs`); they render instead of A and B while `racing`.
+    pub racers: Vec<Racer>,
+    pub racing: bool,
+    next_racer_id: u64,
+    /// What the race's relMSE was last measured against, and its leader at equal time.
+    pub race_source: Option<ErrorSource>,
+    pub race_leader: Option<Leader>,
+    /// A's image at 1/`PREVIEW_DIVISOR` of its size while A's first sample of a new view is
+    /// still under way (band by band on a slow device): the whole image at once.
+    preview: Option<Renderer>,
+    preview_budget: FrameBudget,
+    /// When the current view started (its last reset), and how long until the whole image
+    /// was first shown (preview or A's first complete sample).
+    view_started: Instant,
+    pub first_full_frame: Option<Duration>,
 }
+
+/// The preview renders at 1/8 of A's width and height (1/64 of its pixels).
+pub const PREVIEW_DIVISOR: u32 = 8;
 
 /// The frame takes at most this long (render plus overlay), whatever the device.
 pub const FRAME_TARGET: Duration = Duration::from_millis(100);
@@ -269,6 +294,7 @@ impl Inspector {
             ratio: None,
             range: (0.0, 1.0),
             last_stats: None,
+            stats_cost: Duration::ZERO,
             epoch: 0,
             probe_pixel: None,
             probe_detail_samples: ProbeRequest::DEFAULT_DETAIL_SAMPLES,
@@ -283,6 +309,15 @@ impl Inspector {
             }),
             out_dir,
             saves: 0,
+            racers: Vec::new(),
+            racing: false,
+            next_racer_id: 0,
+            race_source: None,
+            race_leader: None,
+            preview: None,
+            preview_budget: FrameBudget::new(),
+            view_started: Instant::now(),
+            first_full_frame: None,
         }
     }
 
@@ -392,15 +427,28 @@ impl Inspector {
                     let renderer = match job.target {
                         BuildTarget::A => Some(&mut self.a),
                         BuildTarget::B => self.b.as_mut(),
+                        BuildTarget::Racer(id) => {
+                            self.racers.iter_mut().find(|r| r.id == id).and_then(|r| r.renderer.as_mut())
+                        }
+                        BuildTarget::Preview => self.preview.as_mut(),
                     };
                     if let Some(r) = renderer {
                         let reload = built.reload;
                         if r.install_pipeline(built)? && reload {
-                            // A reload resets accumulation: curves and probe start again.
+                            // A reload resets accumulation: curves and probe start again; the
+                            // preview and the racers are made again from A's new sources.
+                            if job.target == BuildTarget::A {
+                                self.preview = None;
+                                self.racers.iter_mut().for_each(|r| r.renderer = None);
+                            }
                             self.epoch += 1;
                             match job.target {
                                 BuildTarget::A => self.curve_a = None,
                                 BuildTarget::B => self.curve_b = None,
+                                BuildTarget::Racer(id) => {
+                                    self.racers.iter_mut().filter(|r| r.id == id).for_each(Racer::reset_curve)
+                                }
+                                BuildTarget::Preview => {}
                             }
                             self.message = Some("shaders reloaded".into());
                         }
@@ -513,11 +561,22 @@ impl Inspector {
             self.epoch += 1;
             self.ratio = None;
         }
+        if reset {
+            self.view_started = Instant::now();
+            self.first_full_frame = None;
+        }
+        // A race renders once every racer runs its own variant (all start together); until
+        // then A goes on.
+        if self.racing && self.prepare_race()? {
+            let start = Instant::now();
+            let rendered = self.step_race(render_budget)?;
+            return Ok(StepReport { rendered, render_time: start.elapsed() });
+        }
 
-        // Render: the budget is shared by A and B.
-        let share = if self.b.is_some() { render_budget / 2 } else { render_budget };
+        // Render: the budget is shared by A and B (and the preview, while it shows).
         let start = Instant::now();
-        let mut rendered = false;
+        let mut rendered = self.step_preview(render_budget)?;
+        let share = if self.b.is_some() { render_budget / 2 } else { render_budget };
         let work = self.budget_a.plan(self.a.settings().width, self.a.settings().height, share);
         if let Some(r) = self.a.render_rows(work.rows, work.samples)? {
             self.budget_a.record(r.pixel_samples, r.wall.as_secs_f64());
@@ -532,22 +591,277 @@ impl Inspector {
                 rendered = true;
             }
         }
+        if self.first_full_frame.is_none() && self.a.totals().spp > 0 {
+            self.first_full_frame = Some(self.view_started.elapsed());
+        }
         let render_time = start.elapsed();
         self.refresh_probe()?;
         Ok(StepReport { rendered, render_time })
     }
 
+    /// Whether the preview stands in for A: A's first sample of this view is not complete,
+    /// beauty is shown, nothing is compared, and A is larger than the preview would be.
+    fn wants_preview(&self) -> bool {
+        let s = self.a.settings();
+        self.a.totals().spp == 0
+            && self.view.layer == Aov::Beauty
+            && !self.comparing()
+            && s.width.min(s.height) >= 2 * PREVIEW_DIVISOR
+    }
+
+    /// The preview renderer showing, if it does (see [`Inspector::wants_preview`]).
+    pub fn preview(&self) -> Option<&Renderer> {
+        self.preview.as_ref().filter(|p| self.wants_preview() && p.totals().spp > 0)
+    }
+
+    /// Renders the preview while A's first sample is under way: a whole sample of the small
+    /// image in this frame, whatever it costs (it is 1/64 of A's pixels), then more samples
+    /// within a quarter of the budget.
+    fn step_preview(&mut self, render_budget: Duration) -> Result<bool, RenderError> {
+        if !self.wants_preview() {
+            return Ok(false);
+        }
+        let s = self.a.settings();
+        let wanted = RenderSettings {
+            width: s.width / PREVIEW_DIVISOR,
+            height: s.height / PREVIEW_DIVISOR,
+            aovs: Vec::new(),
+            light_stats: false,
+            error_estimate: false,
+            ..s.clone()
+        };
+        // A has the variant (the usual case: the preview follows A): share it rather than
+        // compile it again.
+        let a_has_it = self.a.pipeline_build(&wanted).is_none();
+        if a_has_it && self.preview.as_ref().is_some_and(|p| p.pipeline_build(&wanted).is_some()) {
+            self.preview = Some(self.a.sharing(wanted.clone())?);
+            self.jobs.retain(|j| j.target != BuildTarget::Preview);
+        }
+        match self.preview.as_mut() {
+            None if a_has_it => self.preview = Some(self.a.sharing(wanted.clone())?),
+            None => {
+                // A's variant without AOVs may not be compiled: make it at A's settings and
+                // 1×1 (A's variant, tiny buffers), then move it in the background.
+                let tiny = RenderSettings { width: 1, height: 1, ..s.clone() };
+                self.preview = Some(self.a.sharing(tiny)?);
+                self.preview_budget = FrameBudget::new();
+            }
+            Some(p) if p.camera() != self.a.camera() => p.set_camera(self.a.camera().clone())?,
+            Some(_) => {}
+        }
+        let p = self.preview.as_mut().expect("made above");
+        Self::apply(p, &wanted, BuildTarget::Preview, &mut self.jobs, &self.failed, &mut self.error);
+        if p.settings() != &wanted {
+            return Ok(false); // its variant is compiling
+        }
+        let work = if p.totals().spp == 0 {
+            super::budget::Work { rows: wanted.height, samples: 1 }
+        } else {
+            self.preview_budget.plan(wanted.width, wanted.height, render_budget / 4)
+        };
+        let Some(r) = p.render_rows(work.rows, work.samples)? else { return Ok(false) };
+        self.preview_budget.record(r.pixel_samples, r.wall.as_secs_f64());
+        if self.first_full_frame.is_none() && p.totals().spp > 0 {
+            self.first_full_frame = Some(self.view_started.elapsed());
+        }
+        Ok(true)
+    }
+
+    /// What the race's racers render: their settings at the view's size, with the error
+    /// estimate (the relMSE when no reference fits) and no AOVs.
+    fn race_settings(&self, racer: &Racer) -> RenderSettings {
+        let mut s = self.with_view_needs(racer.settings.clone());
+        s.aovs = Vec::new();
+        s.light_stats = false;
+        s.error_estimate = true;
+        s
+    }
+
+    /// Adds a configuration to the race (rendered once the race starts, or at once while it
+    /// runs).
+    pub fn add_racer(&mut self, label: String, settings: RenderSettings) {
+        let id = self.next_racer_id;
+        self.next_racer_id += 1;
+        self.racers.push(Racer::new(id, label, settings));
+        self.race_leader = None;
+    }
+
+    /// Adds A's wanted settings, labelled as the relMSE curves label them.
+    pub fn add_current_to_race(&mut self) {
+        let label = Self::config_label(&self.wanted_a);
+        let n = self.racers.iter().filter(|r| r.label == label || r.label.starts_with(&format!("{label} ("))).count();
+        let label = if n == 0 { label } else { format!("{label} ({})", n + 1) };
+        self.add_racer(label, self.wanted_a.clone());
+    }
+
+    pub fn remove_racer(&mut self, id: u64) {
+        self.racers.retain(|r| r.id != id);
+        self.jobs.retain(|j| j.target != BuildTarget::Racer(id));
+        self.race_leader = None;
+    }
+
+    /// Starts (or restarts) the race: every racer from its first sample.
+    pub fn start_race(&mut self) -> Result<(), RenderError> {
+        for r in &mut self.racers {
+            r.renderer = None;
+            r.budget = FrameBudget::new();
+            r.reset_curve();
+        }
+        self.race_leader = None;
+        self.racing = true;
+        Ok(())
+    }
+
+    /// Stops the race (A and B render again; the racers' curves stay shown).
+    pub fn stop_race(&mut self) {
+        self.racing = false;
+        for r in &mut self.racers {
+            r.renderer = None;
+        }
+        self.jobs.retain(|j| !matches!(j.target, BuildTarget::Racer(_)));
+    }
+
+    /// Makes the leader's settings A's (they apply once compiled) and stops the race.
+    pub fn use_race_winner(&mut self) -> Option<String> {
+        let leader = self.race_leader.as_ref()?;
+        let racer = self.racers.get(leader.index)?;
+        let label = racer.label.clone();
+        self.wanted_a = RenderSettings {
+            error_estimate: self.wanted_a.error_estimate,
+            aovs: self.wanted_a.aovs.clone(),
+            light_stats: self.wanted_a.light_stats,
+            ..racer.settings.clone()
+        };
+        self.stop_race();
+        self.message = Some(format!("now rendering the race's winner: {label}"));
+        Some(label)
+    }
+
+    /// The racer shown: the leader, else the first with a sample.
+    pub fn shown_racer(&self) -> Option<&Racer> {
+        let shows = |r: &&Racer| r.renderer.as_ref().is_some_and(|x| x.totals().spp > 0);
+        self.race_leader
+            .as_ref()
+            .and_then(|l| self.racers.get(l.index))
+            .filter(shows)
+            .or_else(|| self.racers.iter().find(shows))
+    }
+
+    /// The renderer the image area shows: the race's leader, the preview, or A.
+    pub fn displayed(&self) -> &Renderer {
+        if self.racing {
+            if let Some(r) = self.shown_racer().and_then(|r| r.renderer.as_ref()) {
+                return r;
+            }
+        }
+        self.preview().unwrap_or(&self.a)
+    }
+
+    /// Brings each racer to its settings (compiled in the background) and the view's camera.
+    /// Returns whether every racer is ready.
+    fn prepare_race(&mut self) -> Result<bool, RenderError> {
+        let wanted: Vec<RenderSettings> = self.racers.iter().map(|r| self.race_settings(r)).collect();
+        for (racer, wanted) in self.racers.iter_mut().zip(&wanted) {
+            if racer.renderer.is_none() {
+                // A's variant at 1×1 (compiled, tiny buffers); its own variant builds below.
+                let tiny = RenderSettings { width: 1, height: 1, ..self.a.settings().clone() };
+                racer.renderer = Some(self.a.sharing(tiny)?);
+            }
+            let r = racer.renderer.as_mut().expect("made above");
+            let mut reset =
+                Self::apply(r, wanted, BuildTarget::Racer(racer.id), &mut self.jobs, &self.failed, &mut self.error);
+            if r.camera() != self.a.camera() {
+                r.set_camera(self.a.camera().clone())?;
+                reset = true;
+            }
+            if reset {
+                racer.reset_curve();
+                self.race_leader = None;
+            }
+        }
+        Ok(self.racers.iter().zip(&wanted).all(|(r, w)| r.ready(w)))
+    }
+
+    /// One frame of the race: the racer furthest behind in device time renders for the
+    /// frame's whole budget.
+    fn step_race(&mut self, render_budget: Duration) -> Result<bool, RenderError> {
+        let wanted: Vec<RenderSettings> = self.racers.iter().map(|r| self.race_settings(r)).collect();
+        let state: Vec<(f64, bool)> = self
+            .racers
+            .iter()
+            .zip(&wanted)
+            .map(|(r, w)| (r.device_seconds(), r.ready(w) && r.renderer.as_ref().is_some_and(|x| !x.is_complete())))
+            .collect();
+        let Some(i) = race::next_racer(&state) else { return Ok(false) };
+        let racer = &mut self.racers[i];
+        let r = racer.renderer.as_mut().expect("ready");
+        let work = racer.budget.plan(r.settings().width, r.settings().height, render_budget);
+        let Some(pass) = r.render_rows(work.rows, work.samples)? else { return Ok(false) };
+        racer.budget.record(pass.pixel_samples, pass.wall.as_secs_f64());
+        Ok(true)
+    }
+
+    /// The race's relMSE (against the reference where it fits the view, else each render's
+    /// own estimate) added to every racer's curve, and the leader at equal device time.
+    fn update_race_stats(&mut self) -> Result<(), RenderError> {
+        let same_view = self.a.camera() == &self.initial_camera;
+        let reference = self.reference.as_ref().map(|(_, image)| image).filter(|_| same_view);
+        let mut source = ErrorSource::Estimate;
+        for racer in &mut self.racers {
+            let Some(r) = racer.renderer.as_ref() else { continue };
+            if r.totals().spp < 2 {
+                continue; // the estimate needs both halves in every pixel
+            }
+            let fits = reference.filter(|i| (i.width, i.height) == (r.settings().width, r.settings().height));
+            let e = match fits {
+                Some(reference) => {
+                    source = ErrorSource::Reference;
+                    Some(crate::stats::rel_mse(&r.image()?, reference))
+                }
+                None => r.error_estimate()?.map(|e| e.rel_mse),
+            };
+            let t = race::device_seconds(r);
+            if let Some(e) = e.filter(|e| e.is_finite() && *e > 0.0) {
+                if racer.curve.points.last().is_none_or(|p| p.0 < t) {
+                    racer.curve.points.push((t, e));
+                }
+            }
+        }
+        self.race_source = Some(source);
+        let curves: Vec<&Curve> = self.racers.iter().map(|r| &r.curve).collect();
+        self.race_leader = race::leader(&curves);
+        Ok(())
+    }
+
+    /// A one-line account of the race (the headless summary, the panel's headline).
+    pub fn race_summary(&self) -> String {
+        let Some(l) = &self.race_leader else {
+            return format!("race of {}: waiting for two curves", self.racers.len());
+        };
+        format!(
+            "leader {}: {:.2}× lower relMSE than {} at {:.2} s of device time each ({})",
+            self.racers[l.index].label,
+            l.factor,
+            self.racers[l.runner_up].label,
+            l.seconds,
+            self.race_source.unwrap_or(ErrorSource::Estimate).describe()
+        )
+    }
+
     /// Whether there is anything left to do without input (render, compile, watch).
     pub fn busy(&self) -> bool {
-        !self.a.is_complete()
+        self.racing
+            || !self.a.is_complete()
             || self.b.as_ref().is_some_and(|b| !b.is_complete())
             || !self.jobs.is_empty()
             || self.probe_job.is_some()
             || self.a.settings() != &self.with_view_needs(self.wanted_a.clone())
     }
 
+    /// Statistics are due: `STATS_INTERVAL` after the last, or four times as long as the last
+    /// took (reading back several large images — a race's — must not take most of the time).
     pub fn wants_stats(&self) -> bool {
-        self.last_stats.is_none_or(|t| t.elapsed() >= STATS_INTERVAL)
+        self.last_stats.is_none_or(|t| t.elapsed() >= STATS_INTERVAL.max(self.stats_cost * 4))
     }
 
     fn config_label(s: &RenderSettings) -> String {
@@ -584,7 +898,17 @@ impl Inspector {
     /// relMSE against the reference, the A/B ratio, the probed pixel's AOVs. The display
     /// range comes from the display pass (`set_range`).
     pub fn update_stats(&mut self) -> Result<(), RenderError> {
+        let started = Instant::now();
+        self.update_stats_now()?;
+        self.stats_cost = started.elapsed();
         self.last_stats = Some(Instant::now());
+        Ok(())
+    }
+
+    fn update_stats_now(&mut self) -> Result<(), RenderError> {
+        if self.racing {
+            self.update_race_stats()?;
+        }
         let same_view = self.a.camera() == &self.initial_camera;
         if let Some((_, reference)) = &self.reference {
             let fits = |r: &Renderer| (r.settings().width, r.settings().height) == (reference.width, reference.height);
@@ -668,8 +992,9 @@ impl Inspector {
 
     /// The display parameters of the current view (the viewport is filled in by the caller).
     pub fn display_params(&self, encode_srgb: bool) -> GpuDisplayParams {
-        let settings = self.a.settings();
-        let (_, _, slots) = self.a.accumulation_addresses();
+        let shown = self.displayed();
+        let settings = shown.settings();
+        let (_, _, slots) = shown.accumulation_addresses();
         let mut layer = self.view.layer;
         let slot = slots.iter().find(|(a, _)| *a == layer).map(|s| s.1);
         if !layer.from_main_accumulation() && slot.is_none() {
@@ -691,7 +1016,7 @@ impl Inspector {
             ),
         };
         let mapping = self.mapping_of(layer);
-        let compare = match (self.view.compare, self.b.is_some()) {
+        let compare = match (self.view.compare, self.b.is_some() && !self.racing) {
             (CompareMode::Split, true) => DISPLAY_COMPARE_SPLIT,
             (CompareMode::Difference, true) => DISPLAY_COMPARE_DIFFERENCE,
             _ => DISPLAY_COMPARE_OFF,

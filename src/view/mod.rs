@@ -15,6 +15,7 @@ pub mod camera_control;
 pub mod display;
 pub mod inspector;
 pub mod panel;
+pub mod race;
 
 use crate::cli::keys::{apply_render_key, normalize_key, split_assignment, CameraOverride};
 use crate::cli::{resolve_settings, ViewArgs};
@@ -149,6 +150,8 @@ struct Startup {
     reference: Option<(PathBuf, crate::output::Image)>,
     sources: ShaderSources,
     out_dir: PathBuf,
+    /// `--race`: the configurations raced from the first frame.
+    race: Vec<crate::bench::Config>,
 }
 
 fn prepare(args: ViewArgs) -> Result<Startup, ViewError> {
@@ -259,7 +262,22 @@ fn prepare(args: ViewArgs) -> Result<Startup, ViewError> {
             settings.spp
         )));
     }
-    Ok(Startup { args, scene, settings, settings_b, camera, view, fixed_size, reference, sources, out_dir })
+    let race = match &args.race {
+        Some(list) => {
+            let race = list
+                .split(',')
+                .filter(|item| !item.trim().is_empty())
+                .map(crate::bench::config::resolve)
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|e| ViewError::new(format!("--race: {e}")))?;
+            if race.len() < 2 {
+                return Err(ViewError::new("--race: a race needs two configurations or more".into()));
+            }
+            race
+        }
+        None => Vec::new(),
+    };
+    Ok(Startup { args, scene, settings, settings_b, camera, view, fixed_size, reference, sources, out_dir, race })
 }
 
 /// Opens the inspector and runs until the window closes (or a headless run's `--frames` and

@@ -321,6 +321,98 @@ fn stats_ui(ui: &mut egui::Ui, insp: &Inspector) {
         });
 }
 
+const GREEN: Color32 = Color32::from_rgb(120, 220, 120);
+
+/// The race (docs/inspector.md, "Race"): its configurations, the leader at equal device time,
+/// the curves, and the buttons that add, start, stop and adopt.
+fn race_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
+    if insp.racing {
+        let headline = RichText::new(insp.race_summary()).strong();
+        ui.add(egui::Label::new(if insp.race_leader.is_some() { headline.color(GREEN) } else { headline }).wrap());
+    } else {
+        ui.label(
+            RichText::new(
+                "Configurations rendered in turn at equal device time on this view; the lowest relMSE leads.",
+            )
+            .weak()
+            .small(),
+        );
+    }
+    if let Some(shown) = insp.shown_racer().filter(|_| insp.racing) {
+        ui.label(RichText::new(format!("showing {}", shown.label)).weak().small());
+    }
+    let leader = insp.race_leader.as_ref().map(|l| l.index);
+    let mut remove = None;
+    egui::Grid::new("racers").num_columns(3).striped(true).show(ui, |ui| {
+        for (i, r) in insp.racers.iter().enumerate() {
+            let text = RichText::new(&r.label).small();
+            ui.label(if leader == Some(i) { text.color(GREEN).strong() } else { text });
+            let spp = r.renderer.as_ref().map_or(0, |x| x.totals().spp);
+            let e = insp.race_leader.as_ref().and_then(|l| l.rel_mse.get(i).copied().flatten());
+            ui.label(
+                RichText::new(format!(
+                    "{spp} spp, {:.2} s, {}",
+                    r.device_seconds(),
+                    e.map_or("—".into(), |e| format!("{e:.2e}"))
+                ))
+                .small(),
+            );
+            if ui.small_button("×").on_hover_text("remove from the race").clicked() {
+                remove = Some(r.id);
+            }
+            ui.end_row();
+        }
+    });
+    if let Some(id) = remove {
+        insp.remove_racer(id);
+    }
+    ui.horizontal(|ui| {
+        if ui.button("add current").on_hover_text("Settings A as they are now").clicked() {
+            insp.add_current_to_race();
+        }
+        let mut picked = None;
+        egui::ComboBox::from_id_salt("race-add").selected_text("add…").show_ui(ui, |ui| {
+            for c in crate::bench::configs(true) {
+                if ui.selectable_label(false, c.label()).clicked() {
+                    picked = Some(c);
+                }
+            }
+        });
+        if let Some(c) = picked {
+            let settings = c.settings(&insp.wanted_a);
+            insp.add_racer(c.label(), settings);
+        }
+    });
+    ui.horizontal(|ui| {
+        let can_start = insp.racers.len() >= 2;
+        let start = if insp.racing { "restart" } else { "start race" };
+        if ui.add_enabled(can_start, egui::Button::new(start)).clicked() {
+            if let Err(e) = insp.start_race() {
+                insp.error = Some(e.to_string());
+            }
+        }
+        if insp.racing && ui.button("stop").clicked() {
+            insp.stop_race();
+        }
+        if ui.add_enabled(insp.race_leader.is_some(), egui::Button::new("use the winner")).clicked() {
+            insp.use_race_winner();
+        }
+    });
+    if insp.racers.iter().any(|r| !r.curve.points.is_empty()) {
+        egui_plot::Plot::new("race")
+            .height(170.0)
+            .legend(egui_plot::Legend::default())
+            .x_axis_label("log10 device seconds")
+            .y_axis_label("log10 relMSE")
+            .show(ui, |plot| {
+                for r in &insp.racers {
+                    let pts: Vec<[f64; 2]> = r.curve.points.iter().map(|&(t, e)| [t.log10(), e.log10()]).collect();
+                    plot.line(egui_plot::Line::new(r.label.clone(), pts));
+                }
+            });
+    }
+}
+
 fn vertex_lines(ui: &mut egui::Ui, k: usize, v: &ProbeVertex, names: &[String]) {
     let f3 = |p: [f32; 3]| format!("({:.3}, {:.3}, {:.3})", p[0], p[1], p[2]);
     let material = v.material.map_or("—".to_string(), |m| names.get(m as usize).cloned().unwrap_or_default());
@@ -553,13 +645,14 @@ fn controls(ui: &mut egui::Ui, insp: &mut Inspector, actions: &mut Actions) {
             }
         });
     }
-    egui::CollapsingHeader::new(if insp.comparing() { "Settings A" } else { "Settings" }).default_open(true).show(
-        ui,
-        |ui| {
+    // A race started from the command line opens first, over the settings it replaces.
+    egui::CollapsingHeader::new("Race").default_open(!insp.racers.is_empty()).show(ui, |ui| race_ui(ui, insp));
+    egui::CollapsingHeader::new(if insp.comparing() { "Settings A" } else { "Settings" })
+        .default_open(insp.racers.is_empty())
+        .show(ui, |ui| {
             let ray_query = insp.a.device().info.ray_query;
             settings_ui(ui, &mut insp.wanted_a, "a", ray_query);
-        },
-    );
+        });
     egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view_ui(ui, insp));
     egui::CollapsingHeader::new("Compare (double-counting debugger)")
         .default_open(false)
