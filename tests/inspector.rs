@@ -177,8 +177,9 @@ fn a_race_renders_at_equal_device_time_and_names_its_leader() {
         i.add_racer(c.label(), settings);
     }
     i.start_race().unwrap();
-    let spent = |i: &Inspector| i.racers.iter().map(|r| r.device_seconds()).collect::<Vec<_>>();
-    let spp = |i: &Inspector| i.racers.iter().map(|r| r.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap();
+    let spent = |i: &Inspector| i.race.racers.iter().map(|r| r.device_seconds()).collect::<Vec<_>>();
+    let spp =
+        |i: &Inspector| i.race.racers.iter().map(|r| r.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap();
     let mut longest_pass: f64 = 0.0;
     let start = Instant::now();
     while spp(&i) < 64 {
@@ -196,25 +197,25 @@ fn a_race_renders_at_equal_device_time_and_names_its_leader() {
     let (lo, hi) = seconds.iter().fold((f64::MAX, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
     assert!(hi - lo <= longest_pass + 1e-9, "equal device time within one pass ({longest_pass} s): {seconds:?}");
     i.update_stats().unwrap();
-    assert_eq!(i.race_source, Some(neelab::view::race::ErrorSource::Reference));
-    let leader = i.race_leader.clone().expect("a leader");
-    assert_eq!(i.racers[leader.index].label, labels[1], "{}", i.race_summary());
-    assert!(leader.factor > 1.0 && i.race_summary().contains("lower relMSE than"), "{}", i.race_summary());
+    assert_eq!(i.race.source, Some(neelab::view::race::ErrorSource::Reference));
+    let leader = i.race.leader.clone().expect("a leader");
+    assert_eq!(i.race.racers[leader.index].label, labels[1], "{}", i.race.summary());
+    assert!(leader.factor > 1.0 && i.race.summary().contains("lower relMSE than"), "{}", i.race.summary());
     // Another view: no reference for it, every curve from the start, on the estimate.
     i.camera.orbit(40.0, 0.0);
     i.step(BUDGET).unwrap();
-    assert!(i.racers.iter().all(|r| r.curve.points.is_empty()), "the curves start again");
+    assert!(i.race.racers.iter().all(|r| r.curve.points.is_empty()), "the curves start again");
     let start = Instant::now();
     while spp(&i) < 8 {
         assert!(start.elapsed() < Duration::from_secs(120), "timed out after the camera moved");
         i.step(BUDGET).unwrap();
     }
     i.update_stats().unwrap();
-    assert_eq!(i.race_source, Some(neelab::view::race::ErrorSource::Estimate));
-    assert!(i.racers.iter().all(|r| !r.curve.points.is_empty()));
+    assert_eq!(i.race.source, Some(neelab::view::race::ErrorSource::Estimate));
+    assert!(i.race.racers.iter().all(|r| !r.curve.points.is_empty()));
     // The winner becomes A's configuration.
     let winner = i.use_race_winner().expect("a leader to use");
-    assert!(!i.racing);
+    assert!(!i.race.running);
     let wanted = neelab::bench::config::resolve(&winner).unwrap().settings(&i.wanted_a);
     assert_eq!(i.wanted_a, wanted);
     step_until(&mut i, "A renders the winner", |i| {

@@ -193,8 +193,8 @@ impl App {
         // A headless run ends after `--frames` frames and once `--until-spp` samples per pixel
         // are in: a stop that does not depend on how fast the machine is.
         // In a race, every racer counts: the slowest one's samples.
-        let spp = if r.inspector.racing {
-            r.inspector.racers.iter().map(|x| x.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap_or(0)
+        let spp = if r.inspector.race.running {
+            r.inspector.race.racers.iter().map(|x| x.renderer.as_ref().map_or(0, |r| r.totals().spp)).min().unwrap_or(0)
         } else {
             r.inspector.a.totals().spp
         };
@@ -322,16 +322,16 @@ impl App {
             t.rays_traced as f64 / t.render_time.as_secs_f64().max(1e-9),
             r.inspector.first_full_frame.map_or("none".into(), |d| format!("{:.0}", d.as_secs_f64() * 1e3)),
         );
-        if !r.inspector.racers.is_empty() {
+        if !r.inspector.race.racers.is_empty() {
             let insp = &mut r.inspector;
             insp.update_stats().map_err(ViewError::from_render)?;
-            for racer in &insp.racers {
+            for racer in &insp.race.racers {
                 let (spp, seconds) =
                     racer.renderer.as_ref().map_or((0, 0.0), |r| (r.totals().spp, super::race::device_seconds(r)));
                 let last = racer.curve.points.last().map_or("none".into(), |p| format!("{:.4e}", p.1));
                 println!("racer: {} | spp {spp} device_seconds {seconds:.3} rel_mse {last}", racer.label);
             }
-            println!("race: {}", insp.race_summary());
+            println!("race: {}", insp.race.summary());
         }
         Ok(())
     }

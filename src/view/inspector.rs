@@ -5,7 +5,7 @@
 //! probe.
 use super::budget::FrameBudget;
 use super::camera_control::CameraControl;
-use super::race::{self, ErrorSource, Leader, Racer};
+use super::race::{self, ErrorSource, Race, Racer};
 use crate::gpu_types::{
     GpuDisplayParams, DISPLAY_COMPARE_DIFFERENCE, DISPLAY_COMPARE_OFF, DISPLAY_COMPARE_SPLIT, DISPLAY_LAYER_AOV,
     DISPLAY_LAYER_BEAUTY, DISPLAY_LAYER_NAN_INF, DISPLAY_LAYER_SPP, DISPLAY_LAYER_VARIANCE, DISPLAY_MAP_COLOUR,
@@ -219,13 +219,8 @@ pub struct Inspector {
     watch: Option<ShaderWatch>,
     pub out_dir: PathBuf,
     saves: u32,
-    /// The race's configurations (`race.rs`); they render instead of A and B while `racing`.
-    pub racers: Vec<Racer>,
-    pub racing: bool,
-    next_racer_id: u64,
-    /// What the race's relMSE was last measured against, and its leader at equal time.
-    pub race_source: Option<ErrorSource>,
-    pub race_leader: Option<Leader>,
+    /// The race of configurations (`race.rs`).
+    pub race: Race,
     /// A's image at 1/`PREVIEW_DIVISOR` of its size while A's first sample of a new view is
     /// still under way (band by band on a slow device): the whole image at once.
     preview: Option<Renderer>,
@@ -309,11 +304,7 @@ impl Inspector {
             }),
             out_dir,
             saves: 0,
-            racers: Vec::new(),
-            racing: false,
-            next_racer_id: 0,
-            race_source: None,
-            race_leader: None,
+            race: Race::default(),
             preview: None,
             preview_budget: FrameBudget::new(),
             view_started: Instant::now(),
@@ -428,7 +419,7 @@ impl Inspector {
                         BuildTarget::A => Some(&mut self.a),
                         BuildTarget::B => self.b.as_mut(),
                         BuildTarget::Racer(id) => {
-                            self.racers.iter_mut().find(|r| r.id == id).and_then(|r| r.renderer.as_mut())
+                            self.race.racers.iter_mut().find(|r| r.id == id).and_then(|r| r.renderer.as_mut())
                         }
                         BuildTarget::Preview => self.preview.as_mut(),
                     };
@@ -439,14 +430,14 @@ impl Inspector {
                             // preview and the racers are made again from A's new sources.
                             if job.target == BuildTarget::A {
                                 self.preview = None;
-                                self.racers.iter_mut().for_each(|r| r.renderer = None);
+                                self.race.racers.iter_mut().for_each(|r| r.renderer = None);
                             }
                             self.epoch += 1;
                             match job.target {
                                 BuildTarget::A => self.curve_a = None,
                                 BuildTarget::B => self.curve_b = None,
                                 BuildTarget::Racer(id) => {
-                                    self.racers.iter_mut().filter(|r| r.id == id).for_each(Racer::reset_curve)
+                                    self.race.racers.iter_mut().filter(|r| r.id == id).for_each(Racer::reset_curve)
                                 }
                                 BuildTarget::Preview => {}
                             }
@@ -567,7 +558,7 @@ impl Inspector {
         }
         // A race renders once every racer runs its own variant (all start together); until
         // then A goes on.
-        if self.racing && self.prepare_race()? {
+        if self.race.running && self.prepare_race()? {
             let start = Instant::now();
             let rendered = self.step_race(render_budget)?;
             return Ok(StepReport { rendered, render_time: start.elapsed() });
@@ -680,42 +671,43 @@ impl Inspector {
     /// Adds a configuration to the race (rendered once the race starts, or at once while it
     /// runs).
     pub fn add_racer(&mut self, label: String, settings: RenderSettings) {
-        let id = self.next_racer_id;
-        self.next_racer_id += 1;
-        self.racers.push(Racer::new(id, label, settings));
-        self.race_leader = None;
+        let id = self.race.next_id;
+        self.race.next_id += 1;
+        self.race.racers.push(Racer::new(id, label, settings));
+        self.race.leader = None;
     }
 
     /// Adds A's wanted settings, labelled as the relMSE curves label them.
     pub fn add_current_to_race(&mut self) {
         let label = Self::config_label(&self.wanted_a);
-        let n = self.racers.iter().filter(|r| r.label == label || r.label.starts_with(&format!("{label} ("))).count();
+        let n =
+            self.race.racers.iter().filter(|r| r.label == label || r.label.starts_with(&format!("{label} ("))).count();
         let label = if n == 0 { label } else { format!("{label} ({})", n + 1) };
         self.add_racer(label, self.wanted_a.clone());
     }
 
     pub fn remove_racer(&mut self, id: u64) {
-        self.racers.retain(|r| r.id != id);
+        self.race.racers.retain(|r| r.id != id);
         self.jobs.retain(|j| j.target != BuildTarget::Racer(id));
-        self.race_leader = None;
+        self.race.leader = None;
     }
 
     /// Starts (or restarts) the race: every racer from its first sample.
     pub fn start_race(&mut self) -> Result<(), RenderError> {
-        for r in &mut self.racers {
+        for r in &mut self.race.racers {
             r.renderer = None;
             r.budget = FrameBudget::new();
             r.reset_curve();
         }
-        self.race_leader = None;
-        self.racing = true;
+        self.race.leader = None;
+        self.race.running = true;
         Ok(())
     }
 
     /// Stops the race (A and B render again; the racers' curves stay shown).
     pub fn stop_race(&mut self) {
-        self.racing = false;
-        for r in &mut self.racers {
+        self.race.running = false;
+        for r in &mut self.race.racers {
             r.renderer = None;
         }
         self.jobs.retain(|j| !matches!(j.target, BuildTarget::Racer(_)));
@@ -723,8 +715,8 @@ impl Inspector {
 
     /// Makes the leader's settings A's (they apply once compiled) and stops the race.
     pub fn use_race_winner(&mut self) -> Option<String> {
-        let leader = self.race_leader.as_ref()?;
-        let racer = self.racers.get(leader.index)?;
+        let leader = self.race.leader.as_ref()?;
+        let racer = self.race.racers.get(leader.index)?;
         let label = racer.label.clone();
         self.wanted_a = RenderSettings {
             error_estimate: self.wanted_a.error_estimate,
@@ -737,20 +729,10 @@ impl Inspector {
         Some(label)
     }
 
-    /// The racer shown: the leader, else the first with a sample.
-    pub fn shown_racer(&self) -> Option<&Racer> {
-        let shows = |r: &&Racer| r.renderer.as_ref().is_some_and(|x| x.totals().spp > 0);
-        self.race_leader
-            .as_ref()
-            .and_then(|l| self.racers.get(l.index))
-            .filter(shows)
-            .or_else(|| self.racers.iter().find(shows))
-    }
-
     /// The renderer the image area shows: the race's leader, the preview, or A.
     pub fn displayed(&self) -> &Renderer {
-        if self.racing {
-            if let Some(r) = self.shown_racer().and_then(|r| r.renderer.as_ref()) {
+        if self.race.running {
+            if let Some(r) = self.race.shown().and_then(|r| r.renderer.as_ref()) {
                 return r;
             }
         }
@@ -760,8 +742,8 @@ impl Inspector {
     /// Brings each racer to its settings (compiled in the background) and the view's camera.
     /// Returns whether every racer is ready.
     fn prepare_race(&mut self) -> Result<bool, RenderError> {
-        let wanted: Vec<RenderSettings> = self.racers.iter().map(|r| self.race_settings(r)).collect();
-        for (racer, wanted) in self.racers.iter_mut().zip(&wanted) {
+        let wanted: Vec<RenderSettings> = self.race.racers.iter().map(|r| self.race_settings(r)).collect();
+        for (racer, wanted) in self.race.racers.iter_mut().zip(&wanted) {
             if racer.renderer.is_none() {
                 // A's variant at 1×1 (compiled, tiny buffers); its own variant builds below.
                 let tiny = RenderSettings { width: 1, height: 1, ..self.a.settings().clone() };
@@ -776,24 +758,25 @@ impl Inspector {
             }
             if reset {
                 racer.reset_curve();
-                self.race_leader = None;
+                self.race.leader = None;
             }
         }
-        Ok(self.racers.iter().zip(&wanted).all(|(r, w)| r.ready(w)))
+        Ok(self.race.racers.iter().zip(&wanted).all(|(r, w)| r.ready(w)))
     }
 
     /// One frame of the race: the racer furthest behind in device time renders for the
     /// frame's whole budget.
     fn step_race(&mut self, render_budget: Duration) -> Result<bool, RenderError> {
-        let wanted: Vec<RenderSettings> = self.racers.iter().map(|r| self.race_settings(r)).collect();
+        let wanted: Vec<RenderSettings> = self.race.racers.iter().map(|r| self.race_settings(r)).collect();
         let state: Vec<(f64, bool)> = self
+            .race
             .racers
             .iter()
             .zip(&wanted)
             .map(|(r, w)| (r.device_seconds(), r.ready(w) && r.renderer.as_ref().is_some_and(|x| !x.is_complete())))
             .collect();
         let Some(i) = race::next_racer(&state) else { return Ok(false) };
-        let racer = &mut self.racers[i];
+        let racer = &mut self.race.racers[i];
         let r = racer.renderer.as_mut().expect("ready");
         let work = racer.budget.plan(r.settings().width, r.settings().height, render_budget);
         let Some(pass) = r.render_rows(work.rows, work.samples)? else { return Ok(false) };
@@ -807,7 +790,7 @@ impl Inspector {
         let same_view = self.a.camera() == &self.initial_camera;
         let reference = self.reference.as_ref().map(|(_, image)| image).filter(|_| same_view);
         let mut source = ErrorSource::Estimate;
-        for racer in &mut self.racers {
+        for racer in &mut self.race.racers {
             let Some(r) = racer.renderer.as_ref() else { continue };
             if r.totals().spp < 2 {
                 continue; // the estimate needs both halves in every pixel
@@ -827,30 +810,15 @@ impl Inspector {
                 }
             }
         }
-        self.race_source = Some(source);
-        let curves: Vec<&Curve> = self.racers.iter().map(|r| &r.curve).collect();
-        self.race_leader = race::leader(&curves);
+        self.race.source = Some(source);
+        let curves: Vec<&Curve> = self.race.racers.iter().map(|r| &r.curve).collect();
+        self.race.leader = race::leader(&curves);
         Ok(())
-    }
-
-    /// A one-line account of the race (the headless summary, the panel's headline).
-    pub fn race_summary(&self) -> String {
-        let Some(l) = &self.race_leader else {
-            return format!("race of {}: waiting for two curves", self.racers.len());
-        };
-        format!(
-            "leader {}: {:.2}× lower relMSE than {} at {:.2} s of device time each ({})",
-            self.racers[l.index].label,
-            l.factor,
-            self.racers[l.runner_up].label,
-            l.seconds,
-            self.race_source.unwrap_or(ErrorSource::Estimate).describe()
-        )
     }
 
     /// Whether there is anything left to do without input (render, compile, watch).
     pub fn busy(&self) -> bool {
-        self.racing
+        self.race.running
             || !self.a.is_complete()
             || self.b.as_ref().is_some_and(|b| !b.is_complete())
             || !self.jobs.is_empty()
@@ -906,7 +874,7 @@ impl Inspector {
     }
 
     fn update_stats_now(&mut self) -> Result<(), RenderError> {
-        if self.racing {
+        if self.race.running {
             self.update_race_stats()?;
         }
         let same_view = self.a.camera() == &self.initial_camera;
@@ -1016,7 +984,7 @@ impl Inspector {
             ),
         };
         let mapping = self.mapping_of(layer);
-        let compare = match (self.view.compare, self.b.is_some() && !self.racing) {
+        let compare = match (self.view.compare, self.b.is_some() && !self.race.running) {
             (CompareMode::Split, true) => DISPLAY_COMPARE_SPLIT,
             (CompareMode::Difference, true) => DISPLAY_COMPARE_DIFFERENCE,
             _ => DISPLAY_COMPARE_OFF,

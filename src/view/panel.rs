@@ -326,9 +326,9 @@ const GREEN: Color32 = Color32::from_rgb(120, 220, 120);
 /// The race (docs/inspector.md, "Race"): its configurations, the leader at equal device time,
 /// the curves, and the buttons that add, start, stop and adopt.
 fn race_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
-    if insp.racing {
-        let headline = RichText::new(insp.race_summary()).strong();
-        ui.add(egui::Label::new(if insp.race_leader.is_some() { headline.color(GREEN) } else { headline }).wrap());
+    if insp.race.running {
+        let headline = RichText::new(insp.race.summary()).strong();
+        ui.add(egui::Label::new(if insp.race.leader.is_some() { headline.color(GREEN) } else { headline }).wrap());
     } else {
         ui.label(
             RichText::new(
@@ -338,17 +338,17 @@ fn race_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
             .small(),
         );
     }
-    if let Some(shown) = insp.shown_racer().filter(|_| insp.racing) {
+    if let Some(shown) = insp.race.shown().filter(|_| insp.race.running) {
         ui.label(RichText::new(format!("showing {}", shown.label)).weak().small());
     }
-    let leader = insp.race_leader.as_ref().map(|l| l.index);
+    let leader = insp.race.leader.as_ref().map(|l| l.index);
     let mut remove = None;
     egui::Grid::new("racers").num_columns(3).striped(true).show(ui, |ui| {
-        for (i, r) in insp.racers.iter().enumerate() {
+        for (i, r) in insp.race.racers.iter().enumerate() {
             let text = RichText::new(&r.label).small();
             ui.label(if leader == Some(i) { text.color(GREEN).strong() } else { text });
             let spp = r.renderer.as_ref().map_or(0, |x| x.totals().spp);
-            let e = insp.race_leader.as_ref().and_then(|l| l.rel_mse.get(i).copied().flatten());
+            let e = insp.race.leader.as_ref().and_then(|l| l.rel_mse.get(i).copied().flatten());
             ui.label(
                 RichText::new(format!(
                     "{spp} spp, {:.2} s, {}",
@@ -384,28 +384,28 @@ fn race_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
         }
     });
     ui.horizontal(|ui| {
-        let can_start = insp.racers.len() >= 2;
-        let start = if insp.racing { "restart" } else { "start race" };
+        let can_start = insp.race.racers.len() >= 2;
+        let start = if insp.race.running { "restart" } else { "start race" };
         if ui.add_enabled(can_start, egui::Button::new(start)).clicked() {
             if let Err(e) = insp.start_race() {
                 insp.error = Some(e.to_string());
             }
         }
-        if insp.racing && ui.button("stop").clicked() {
+        if insp.race.running && ui.button("stop").clicked() {
             insp.stop_race();
         }
-        if ui.add_enabled(insp.race_leader.is_some(), egui::Button::new("use the winner")).clicked() {
+        if ui.add_enabled(insp.race.leader.is_some(), egui::Button::new("use the winner")).clicked() {
             insp.use_race_winner();
         }
     });
-    if insp.racers.iter().any(|r| !r.curve.points.is_empty()) {
+    if insp.race.racers.iter().any(|r| !r.curve.points.is_empty()) {
         egui_plot::Plot::new("race")
             .height(170.0)
             .legend(egui_plot::Legend::default())
             .x_axis_label("log10 device seconds")
             .y_axis_label("log10 relMSE")
             .show(ui, |plot| {
-                for r in &insp.racers {
+                for r in &insp.race.racers {
                     let pts: Vec<[f64; 2]> = r.curve.points.iter().map(|&(t, e)| [t.log10(), e.log10()]).collect();
                     plot.line(egui_plot::Line::new(r.label.clone(), pts));
                 }
@@ -646,9 +646,9 @@ fn controls(ui: &mut egui::Ui, insp: &mut Inspector, actions: &mut Actions) {
         });
     }
     // A race started from the command line opens first, over the settings it replaces.
-    egui::CollapsingHeader::new("Race").default_open(!insp.racers.is_empty()).show(ui, |ui| race_ui(ui, insp));
+    egui::CollapsingHeader::new("Race").default_open(!insp.race.racers.is_empty()).show(ui, |ui| race_ui(ui, insp));
     egui::CollapsingHeader::new(if insp.comparing() { "Settings A" } else { "Settings" })
-        .default_open(insp.racers.is_empty())
+        .default_open(insp.race.racers.is_empty())
         .show(ui, |ui| {
             let ray_query = insp.a.device().info.ray_query;
             settings_ui(ui, &mut insp.wanted_a, "a", ray_query);

@@ -8,6 +8,47 @@ use super::inspector::Curve;
 use crate::render::{RenderSettings, Renderer};
 use std::time::Duration;
 
+/// The race's state: its configurations, whether it runs, and what it last measured.
+#[derive(Default)]
+pub struct Race {
+    pub racers: Vec<Racer>,
+    /// The racers render instead of A and B.
+    pub running: bool,
+    /// The next racer's id.
+    pub next_id: u64,
+    /// What the relMSE was last measured against.
+    pub source: Option<ErrorSource>,
+    /// The leader at equal device time, from the last statistics.
+    pub leader: Option<Leader>,
+}
+
+impl Race {
+    /// The racer shown: the leader, else the first with a sample.
+    pub fn shown(&self) -> Option<&Racer> {
+        let shows = |r: &&Racer| r.renderer.as_ref().is_some_and(|x| x.totals().spp > 0);
+        self.leader
+            .as_ref()
+            .and_then(|l| self.racers.get(l.index))
+            .filter(shows)
+            .or_else(|| self.racers.iter().find(shows))
+    }
+
+    /// A one-line account of the race (the headless summary, the panel's headline).
+    pub fn summary(&self) -> String {
+        let Some(l) = &self.leader else {
+            return format!("race of {}: waiting for two curves", self.racers.len());
+        };
+        format!(
+            "leader {}: {:.2}× lower relMSE than {} at {:.2} s of device time each ({})",
+            self.racers[l.index].label,
+            l.factor,
+            self.racers[l.runner_up].label,
+            l.seconds,
+            self.source.unwrap_or(ErrorSource::Estimate).describe()
+        )
+    }
+}
+
 /// One configuration in the race.
 pub struct Racer {
     /// Stable across removals (background builds name their racer by it).
