@@ -119,7 +119,7 @@ fn report(dir: &Path) -> Value {
 }
 
 const CONFIGS: &str = "mis · power · area · power,mis · tree";
-const BUDGET: f64 = 60.0;
+const BUDGET: f64 = 36.0;
 
 /// Three unseen scenes within one budget: the report, a plot per scene, the pilot, the
 /// budget's accounting, and the winner's settings file read back by `neelab render`.
