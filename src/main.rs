@@ -86,6 +86,19 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     }
     settings.validate().map_err(|m| Failure { message: format!("invalid settings: {m}"), code: 1 })?;
     let output = args.output.clone().unwrap_or_else(|| PathBuf::from(format!("{}.exr", scene.name)));
+    // `-o` is always OpenEXR: a name that says another image format would hold an EXR under a
+    // misleading name (the PNG has its own flag).
+    let ext = output.extension().and_then(|e| e.to_str()).unwrap_or("").to_ascii_lowercase();
+    if ["png", "jpg", "jpeg", "bmp", "tga", "tif", "tiff", "hdr", "webp"].contains(&ext.as_str()) {
+        return Err(Failure {
+            message: format!(
+                "-o {}: the render is written as OpenEXR; for a PNG use --png {} (with -o NAME.exr, or the default)",
+                output.display(),
+                output.display()
+            ),
+            code: 1,
+        });
+    }
     // Fail before rendering, not after, when an output cannot be written.
     let outputs: Vec<&PathBuf> =
         [Some(&output), args.png.as_ref(), args.stats_json.as_ref()].into_iter().flatten().collect();

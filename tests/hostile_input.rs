@@ -445,10 +445,15 @@ fn a_failed_render_writes_nothing() {
             "missing/s.json",
         ][..],
         &["render", scene, "--width", "8", "--height", "8", "--spp", "1", "-o", "out.exr", "--png", "out.exr"][..],
+        // `-o` is OpenEXR: an EXR under a .png name is refused, naming --png.
+        &["render", scene, "--width", "8", "--height", "8", "--spp", "1", "-o", "out.PNG"][..],
     ] {
         let out = run_limited(d, args);
         assert_eq!(out.code, Some(1), "{args:?}: {}", out.stderr);
         assert!(!out.stderr.contains("panicked"), "{}", out.stderr);
+        if args.contains(&"out.PNG") {
+            assert!(out.stderr.contains("OpenEXR") && out.stderr.contains("--png out.PNG"), "{}", out.stderr);
+        }
         let left: Vec<_> = std::fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(left, ["folder"], "{args:?} left files behind: {left:?}");
     }
