@@ -137,18 +137,12 @@ impl ShaderSources {
             h.eat(&[0]);
         };
         eat(SHARED_LAYOUT_INCLUDE, &crate::gpu_types::glsl_header());
-        match &self.snapshot {
-            Some(files) => {
-                let mut sorted: Vec<&(String, String)> = files.iter().collect();
-                sorted.sort();
-                sorted.iter().for_each(|(n, t)| eat(n, t));
-            }
-            None => {
-                let mut sorted: Vec<&(&str, &str)> = EMBEDDED.iter().collect();
-                sorted.sort();
-                sorted.iter().for_each(|(n, t)| eat(n, t));
-            }
-        }
+        let mut files: Vec<(&str, &str)> = match &self.snapshot {
+            Some(files) => files.iter().map(|(n, t)| (n.as_str(), t.as_str())).collect(),
+            None => EMBEDDED.to_vec(),
+        };
+        files.sort();
+        files.iter().for_each(|(n, t)| eat(n, t));
         h.finish()
     }
 

@@ -118,7 +118,8 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
     );
     // The budget's shares are of what the setup left.
     let budget_after_setup = s.budget.map(|b| (b - bench_scene.setup_seconds).max(0.0));
-    let mut reference_notes = json!({});
+    // What the pilot measured, when it picked the reference's estimator.
+    let mut pilot_json: Option<Value> = None;
     let reference: Reference = match &s.reference {
         ReferenceSource::File(path) => measure::file_reference(path, s.scene, &s.base)?,
         ReferenceSource::Render { spp, pick } => {
@@ -132,7 +133,7 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
                     .as_array()
                     .and_then(|c| c.iter().find(|c| c["triangle_sampling"] == picked))
                     .and_then(|c| Some(c["spp"].as_f64()? / c["seconds"].as_f64()?.max(1e-9)));
-                reference_notes["pilot"] = pilot;
+                pilot_json = Some(pilot);
                 ts
             } else {
                 TriangleSampling::Area
@@ -246,8 +247,8 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
     let mut reference_json = reference.about.clone();
     reference_json["seconds"] = json!(reference.seconds);
     reference_json["noise_rel_mse"] = json!(reference.noise());
-    if let Some(p) = reference_notes.get("pilot") {
-        reference_json["pilot"] = p.clone();
+    if let Some(p) = pilot_json {
+        reference_json["pilot"] = p;
     }
     entry["reference"] = reference_json;
     entry["budget_seconds"] = json!(s.budget);

@@ -1,7 +1,7 @@
 //! The overlay: every NEE switch (A and, in compare mode, B), the view, statistics with the
 //! relMSE-against-time plot, the path probe, camera choice and the save buttons — and the
 //! image area's input (orbit, pan, zoom, fly, click to probe).
-use super::inspector::{CompareMode, Inspector, Mapping};
+use super::inspector::{CompareMode, Curve, Inspector, Mapping};
 use crate::cli::keys::value_name;
 use crate::gpu_types::{DISPLAY_COMPARE_DIFFERENCE, DISPLAY_MAP_FALSE_COLOUR};
 use crate::lights::LightSamplerKind;
@@ -308,13 +308,19 @@ fn stats_ui(ui: &mut egui::Ui, insp: &Inspector) {
     }
     let fmt = |e: Option<f64>| e.map_or("—".to_string(), |e| format!("{e:.3e}"));
     ui.label(format!("relMSE A {}   B {}", fmt(insp.rel_mse), fmt(insp.rel_mse_b)));
-    egui_plot::Plot::new("relmse")
+    rel_mse_plot(ui, "relmse", "log10 seconds", &insp.curves.iter().collect::<Vec<_>>());
+}
+
+/// A log-log plot of relMSE against seconds, one line per curve (the stats' configurations,
+/// the race's racers).
+fn rel_mse_plot(ui: &mut egui::Ui, id: &str, x_label: &str, curves: &[&Curve]) {
+    egui_plot::Plot::new(id)
         .height(170.0)
         .legend(egui_plot::Legend::default())
-        .x_axis_label("log10 seconds")
+        .x_axis_label(x_label)
         .y_axis_label("log10 relMSE")
         .show(ui, |plot| {
-            for c in &insp.curves {
+            for c in curves {
                 let pts: Vec<[f64; 2]> = c.points.iter().map(|&(t, e)| [t.log10(), e.log10()]).collect();
                 plot.line(egui_plot::Line::new(c.label.clone(), pts));
             }
@@ -399,17 +405,8 @@ fn race_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
         }
     });
     if insp.race.racers.iter().any(|r| !r.curve.points.is_empty()) {
-        egui_plot::Plot::new("race")
-            .height(170.0)
-            .legend(egui_plot::Legend::default())
-            .x_axis_label("log10 device seconds")
-            .y_axis_label("log10 relMSE")
-            .show(ui, |plot| {
-                for r in &insp.race.racers {
-                    let pts: Vec<[f64; 2]> = r.curve.points.iter().map(|&(t, e)| [t.log10(), e.log10()]).collect();
-                    plot.line(egui_plot::Line::new(r.label.clone(), pts));
-                }
-            });
+        let curves: Vec<&Curve> = insp.race.racers.iter().map(|r| &r.curve).collect();
+        rel_mse_plot(ui, "race", "log10 device seconds", &curves);
     }
 }
 
