@@ -168,8 +168,12 @@ gpu_struct! {
         /// 1: the samples form two independent halves (`RenderSettings::error_estimate`):
         /// half 0's mean is accumulated at `half_accumulation` (one vec4 per pixel: mean, n).
         pub error_estimate: u32,
-        pub _reserved: u32,
+        /// NEE samples per vertex (`RenderSettings::light_samples`), at the first
+        /// `light_samples_depth` vertices (0: at all); one after them.
+        pub light_samples: u32,
         pub half_accumulation: u64,
+        pub light_samples_depth: u32,
+        pub _reserved: u32,
     }
 }
 
@@ -639,32 +643,12 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("NO_LIGHT", NO_LIGHT),
     ("NO_MATERIAL", NO_MATERIAL),
     ("NO_TEXTURE", NO_TEXTURE),
-    ("LIGHT_SAMPLER_UNIFORM", 0),
-    ("LIGHT_SAMPLER_POWER", 1),
-    ("LIGHT_SAMPLER_TREE", 2),
-    ("RESTIR_MODE_UNBIASED", 0),
-    ("RESTIR_MODE_BIASED", 1),
-    ("RESTIR_WEIGHTS_Z", 0),
-    ("RESTIR_WEIGHTS_BALANCE", 1),
-    ("RESTIR_VISIBILITY_REUSE", 0),
-    ("RESTIR_VISIBILITY_SHADING", 1),
     ("RESTIR_PHASE_SHADE", 0),
     ("RESTIR_PHASE_INITIAL", 1),
     ("RESTIR_PHASE_SPATIAL", 2),
     ("RESTIR_MAX_NEIGHBOURS", crate::render::RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
-    ("TRIANGLE_SAMPLING_AREA", 0),
-    ("TRIANGLE_SAMPLING_SOLID_ANGLE", 1),
-    ("MIS_HEURISTIC_POWER", 0),
-    ("MIS_HEURISTIC_BALANCE", 1),
-    ("OFFSET_MODE_FIXED", 0),
-    ("OFFSET_MODE_ROBUST", 1),
-    ("OFFSET_MODE_ERROR_BOUND", 2),
-    ("SHADOW_END_EXACT", 0),
-    ("SHADOW_END_RELATIVE", 1),
-    ("SAMPLER_INDEPENDENT", 0),
-    ("SAMPLER_SOBOL", 1),
     ("SAMPLER_DIMENSIONS_PER_BOUNCE", crate::sampling::sobol::DIMENSIONS_PER_BOUNCE),
     ("SAMPLER_CAMERA_DIMENSION", crate::sampling::sobol::CAMERA_DIMENSION),
     ("SAMPLER_SLOT_LIGHT_SELECT", crate::sampling::sobol::Slot::LightSelect as u32),
@@ -768,7 +752,7 @@ pub fn glsl_header() -> String {
     for (name, index, _) in DISPLAY_BINDINGS {
         s.push_str(&format!("#define {name} {index}\n"));
     }
-    for (name, value) in CONSTANTS {
+    for (name, value) in CONSTANTS.iter().chain(crate::render::settings_glsl_constants().iter()) {
         s.push_str(&format!("#define {name} {value}u\n"));
     }
     for (name, value) in FLOAT_CONSTANTS {

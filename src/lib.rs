@@ -23,6 +23,7 @@ pub mod output;
 pub mod render;
 pub mod sampling;
 pub mod scene;
+pub mod setting;
 pub mod shaders;
 pub mod stats;
 pub mod view;

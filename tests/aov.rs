@@ -262,3 +262,35 @@ fn shadow_class_shows_self_intersection_and_tmax_overshoot() {
     let self_hits = fraction(RenderSettings { offset_mode: OffsetMode::Fixed, ray_offset: 0.0, ..defaults }, 0);
     assert!(self_hits > 0.01, "no offset: shadow rays hit their own triangle ({self_hits})");
 }
+
+/// NEE splitting (`light_samples` N, `light_samples_depth` D): the techniques still sum to
+/// beauty, the MIS audit (the N-sample light density on both sides) stays 0, and a planted
+/// 10 % light-pdf error on the BSDF-hit side still shows in it. Seeds 1 and 2 at N = 1 found
+/// environment samples at a texel's edge whose pdf was the sampled texel's while the direction
+/// landed in the (dark) neighbour: audit 0.9 before `sample_environment` took the density
+/// where the direction lands.
+#[test]
+fn nee_splitting_keeps_the_decompositions_and_a_zero_audit() {
+    for scene in [Scene::load_default().unwrap(), suite_scene("sun")] {
+        for (light_samples, light_samples_depth, seed) in [(1, 0, 1), (1, 0, 2), (3, 0, 0), (4, 1, 0)] {
+            let what = format!("{} N={light_samples} D={light_samples_depth} seed {seed}", scene.source.display());
+            let s = RenderSettings {
+                width: 16,
+                height: 16,
+                spp: 4,
+                max_bounces: 4,
+                light_samples,
+                light_samples_depth,
+                seed,
+                ..Default::default()
+            };
+            let layers = render_aovs(&scene, s.clone());
+            assert_sum(&layers, Aov::Beauty, &[Aov::Emission, Aov::Nee, Aov::BsdfHit], &what);
+            let worst = layer(&layers, Aov::MisAudit).pixels.iter().map(|p| p[1]).fold(0.0f32, f32::max);
+            assert!(worst < 1e-5, "{what}: MIS audit max {worst}");
+            let planted = render_aovs(&scene, RenderSettings { debug_light_pdf_scale: 1.1, ..s });
+            let worst = layer(&planted, Aov::MisAudit).pixels.iter().map(|p| p[1]).fold(0.0f32, f32::max);
+            assert!(worst > 1e-4, "{what}: the planted error must show: {worst}");
+        }
+    }
+}

@@ -151,8 +151,8 @@ fn bench_of_unseen_scenes_within_a_budget() {
     for (name, s) in scenes_json {
         assert!(d.join("out").join(format!("{name}.png")).is_file(), "{name}.png");
         let runs = s["runs"].as_array().unwrap();
-        // bsdf, mis · power (independent and Sobol), mis · tree.
-        assert_eq!(runs.len(), 4, "{name}: {:?}", runs.iter().map(|r| &r["config"]["label"]).collect::<Vec<_>>());
+        // bsdf, mis · power (independent, Sobol and split into N=4 light samples), mis · tree.
+        assert_eq!(runs.len(), 5, "{name}: {:?}", runs.iter().map(|r| &r["config"]["label"]).collect::<Vec<_>>());
         for run in runs {
             let spp: Vec<u64> = run["series"].as_array().unwrap().iter().map(|p| p["spp"].as_u64().unwrap()).collect();
             assert!(spp.len() >= 4 && spp[..4] == [1, 2, 4, 8], "{name}: {spp:?}");
@@ -169,6 +169,8 @@ fn bench_of_unseen_scenes_within_a_budget() {
     assert!(seconds <= BUDGET * 1.25 + 10.0, "{seconds} s for a budget of {BUDGET} s");
     let md = std::fs::read_to_string(d.join("out/report.md")).unwrap();
     assert_eq!(md.matches(" s for this scene: compiling its ").count(), 3, "each scene's budget accounted:\n{md}");
+    let splitting = " NEE splitting: **mis · power · area · power · N=4** is ";
+    assert_eq!(md.matches(splitting).count(), 3, "each scene's splitting against its N = 1 twin:\n{md}");
     // The winner, as a settings file `neelab render` reads.
     let winner = json["winner"]["label"].as_str().expect("a winner over the three scenes");
     let settings = std::fs::read_to_string(d.join("best.toml")).unwrap();

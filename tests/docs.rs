@@ -193,11 +193,18 @@ fn code_references_to_the_docs_name_real_sections() {
     assert!(problems.is_empty(), "{} stale references:\n  {}", problems.len(), problems.join("\n  "));
 }
 
-/// Every render key the parser knows (`cli::keys::RENDER_KEYS`) is listed in docs/settings.md,
-/// and every key the table lists there is one the parser knows or a view key.
+/// docs/settings.md's table of render keys is the one the declarations make (`cargo xtask
+/// settings-doc` writes it), and every other key the page lists is a view key.
 #[test]
 fn the_settings_page_lists_every_key() {
     let page = std::fs::read_to_string(root().join("docs/settings.md")).unwrap();
+    let made = neelab::cli::keys::with_settings_table(&page).unwrap();
+    assert!(
+        made == page,
+        "docs/settings.md's keys' table differs from the declarations: run `cargo xtask settings-doc`"
+    );
+    let keys: Vec<&str> = neelab::cli::keys::render_keys().iter().map(|k| k.key).collect();
+    assert!(keys.len() > 30 && keys.contains(&"tmax_epsilon") && keys.contains(&"camera_from"), "{keys:?}");
     let listed: Vec<String> = page
         .lines()
         .filter(|l| l.starts_with("| `"))
@@ -206,13 +213,10 @@ fn the_settings_page_lists_every_key() {
                 .nth(1)
                 .unwrap_or("")
                 .split(',')
-                .map(|k| k.trim().trim_matches('`').to_string())
+                .map(|k| k.split(" (also").next().unwrap().trim().trim_matches('`').to_string())
                 .collect::<Vec<_>>()
         })
         .collect();
-    for (key, _) in neelab::cli::keys::RENDER_KEYS {
-        assert!(listed.iter().any(|k| k == key), "docs/settings.md does not list `{key}`");
-    }
     let view_keys = [
         "view",
         "mapping",
@@ -225,7 +229,7 @@ fn the_settings_page_lists_every_key() {
         "b.KEY",
     ];
     for key in &listed {
-        let known = neelab::cli::keys::RENDER_KEYS.iter().any(|(k, _)| k == key) || view_keys.contains(&key.as_str());
+        let known = keys.contains(&key.as_str()) || view_keys.contains(&key.as_str());
         assert!(known, "docs/settings.md lists `{key}`, which no parser knows");
     }
 }

@@ -220,3 +220,75 @@ fn single_bright_texel_environment() {
         );
     }
 }
+
+/// NEE splitting (`light_samples` N, `light_samples_depth` D): N light samples and one BSDF
+/// sample per vertex in Veach's multi-sample model stay unbiased for N = 1, 2, 4 on every
+/// integrator that does NEE — direct light under the two rectangle lights (closed form), and
+/// a closed box of emitting walls (L = Le Σ ρ^k, MIS and ReSTIR), where every vertex's emitter
+/// hits are weighted against the N samples taken at the vertex before (with D = 1 only the
+/// first has N) — and nee+bsdf still counts direct light exactly twice.
+#[test]
+fn nee_splitting_is_unbiased() {
+    use neelab::sampling::sobol::SamplerKind;
+    let dir = tempfile::tempdir().unwrap();
+    let plane = plane_scene(dir.path());
+    let expected = plane_expected(&plane, 24, 24, 1.0);
+    let mut failures = Vec::new();
+    let mut check = |name: String, z: f64| {
+        eprintln!("{name}: z = {z:.2}");
+        if z.abs() >= Z_LIMIT {
+            failures.push(format!("{name}: z = {z:.2}"));
+        }
+    };
+    for integrator in [Integrator::Nee, Integrator::Mis] {
+        for light_samples in [1, 2, 4] {
+            for sampler in [SamplerKind::Sobol, SamplerKind::Independent] {
+                let s = RenderSettings { light_samples, sampler, ..settings(integrator, 16) };
+                let r = render_with_variance(&plane, s);
+                check(
+                    format!("plane {} N={light_samples} {}", integrator.name(), sampler.name()),
+                    image_z(&r, &expected),
+                );
+            }
+        }
+    }
+    let r = render_with_variance(&plane, RenderSettings { light_samples: 2, ..settings(Integrator::NeeBsdf, 32) });
+    check(
+        "plane nee+bsdf N=2 against twice the direct light".into(),
+        image_z(&r, &plane_expected(&plane, 24, 24, 2.0)),
+    );
+
+    let box_dir = tempfile::tempdir().unwrap();
+    let closed_box = Scene::load(&closed_box_scene(box_dir.path(), 0.5, 1.0)).unwrap();
+    let bounces = 6;
+    // Le Σ_{k=0}^{B} ρ^k: emission seen after 0 … B scattering events.
+    let box_expected = vec![[2.0 - 0.5f64.powi(bounces as i32); 3]; 16 * 16];
+    let box_settings = |integrator, light_samples, light_samples_depth, light_sampler| RenderSettings {
+        width: 16,
+        height: 16,
+        spp: 8,
+        max_bounces: bounces,
+        integrator,
+        light_samples,
+        light_samples_depth,
+        light_sampler,
+        ..Default::default()
+    };
+    for (integrator, n, depth, light_sampler) in [
+        (Integrator::Mis, 2, 0, LightSamplerKind::Power),
+        (Integrator::Mis, 4, 0, LightSamplerKind::Tree),
+        (Integrator::Mis, 4, 1, LightSamplerKind::Power),
+        (Integrator::Mis, 2, 2, LightSamplerKind::Uniform),
+        (Integrator::Mis, 2, 0, LightSamplerKind::Restir),
+    ] {
+        // (The nee integrator is checked on the plane only: in the box's corners its light
+        // points come arbitrarily close with no BSDF side to weigh them, a heavy tail whose
+        // sample variance at 8 spp is no standard error — N = 1 misses too.)
+        let r = render_with_variance(&closed_box, box_settings(integrator, n, depth, light_sampler));
+        check(
+            format!("box {} {} N={n} D={depth}", integrator.name(), light_sampler.name()),
+            image_z(&r, &box_expected),
+        );
+    }
+    assert!(failures.is_empty(), "{failures:#?}");
+}

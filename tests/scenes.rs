@@ -74,7 +74,7 @@ fn toml_overrides_lights_environment_and_defaults() {
     assert_eq!(scene.point_lights.len(), 1);
     assert!(close(scene.point_lights[0].intensity, Vec3::splat(10.0)));
     assert_eq!(scene.environment, Environment::Color(Vec3::new(1.0, 0.5, 2.0)));
-    let s = RenderSettings::resolve(&scene.render, &Default::default());
+    let s = RenderSettings::from_scene_file(&scene.render);
     assert_eq!(
         (s.width, s.height, s.spp, s.max_bounces),
         (40, RenderSettings::DEFAULT_HEIGHT, 3, RenderSettings::DEFAULT_MAX_BOUNCES)

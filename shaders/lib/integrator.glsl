@@ -71,6 +71,13 @@ float bsdf_hit_weight(bool prev_delta, float prev_bsdf_pdf, float light_pdf) {
 #endif
 }
 
+// NEE samples at a vertex after `scatterings` scattering events (NEE splitting,
+// frame.light_samples at the first frame.light_samples_depth vertices, 0 = all; one after
+// them). A vertex ReSTIR shades takes none of these (restir_shade).
+uint light_samples_at(uint scatterings) {
+    return (frame.light_samples_depth == 0u || scatterings < frame.light_samples_depth) ? frame.light_samples : 1u;
+}
+
 #ifdef USE_NEE
 #if defined(AOV_SHADOW_CLASS) || defined(PROBE)
 // What blocked an occluded shadow ray: a second, closest-hit ray along it finds the nearest
@@ -87,48 +94,55 @@ uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_
 }
 #endif
 
-// One NEE sample at a non-delta vertex after `scatterings` scattering events:
-// f·Le·G·V / p_light, MIS-weighted for INTEGRATOR_MIS. Returns the weighted contribution
-// (without the path throughput) and reports it, scaled by `throughput`, to the AOVs.
-vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
-                     vec3 throughput, uint scatterings, inout PathSampler path_sampler, inout uint rays) {
-    uint u_select = sampler_bits(path_sampler, SAMPLER_SLOT_LIGHT_SELECT);
-    vec2 u_light = sampler_2d(path_sampler, SAMPLER_SLOT_LIGHT_POINT);
+// Sample `j` of the `n` NEE samples at a non-delta vertex after `scatterings` scattering
+// events: f·Le·G·V / (n·p_light), MIS-weighted for INTEGRATOR_MIS as Veach's multi-sample
+// model (n light samples and one BSDF sample: the light strategy's density counts n times).
+// Returns the weighted contribution (without the path throughput) and reports it, scaled by
+// `throughput`, to the AOVs; the probe records sample 0 at its vertex.
+vec3 estimate_direct_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
+                            vec3 throughput, uint scatterings, uint j, uint n, inout PathSampler path_sampler,
+                            inout uint rays) {
+    uint u_select = sampler_bits_split(path_sampler, SAMPLER_SLOT_LIGHT_SELECT, j, n);
+    vec2 u_light = sampler_2d_split(path_sampler, SAMPLER_SLOT_LIGHT_POINT, j, n);
+    // The probe's vertex record holds sample 0; the others count in its per-light statistics.
+    uint probe_at = j == 0u ? scatterings : PROBE_MAX_VERTICES;
     if (frame.light_count == 0u) return vec3(0.0);
     float pmf;
     // The light is chosen for this shading point (the tree reads position and normal).
     uint index = light_select(u_select, path_sampler.rng, hit.position, ng, pmf);
     if (index == NO_LIGHT || !(pmf > 0.0)) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_NO_LIGHT);
+        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_NO_LIGHT);
         return vec3(0.0);
     }
-    if (scatterings == 0u) aov_light_id(index);
+    if (scatterings == 0u && j == 0u) aov_light_id(index);
 #ifdef LIGHT_STATS
     atomicAdd(light_stats[index].selections, 1u);
 #endif
     probe_nee_selected(index);
     LightSample ls;
     if (!sample_light(index, hit.position, u_light, ls)) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_SAMPLE_FAILED);
         return vec3(0.0);
     }
     // The light must lie on the side of the surface the path arrived on.
     if (dot(ls.wi, ng) <= 0.0) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BELOW_SURFACE);
+        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_BELOW_SURFACE);
         return vec3(0.0);
     }
     vec3 wi_local = frame_to_local(shading, ls.wi);
     vec3 f = bsdf_eval(material, wo_local, wi_local);
     if (!(max3(f) > 0.0)) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_BSDF_ZERO);
+        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_BSDF_ZERO);
         return vec3(0.0);
     }
     float light_pdf = pmf * ls.pdf;
+    // The light strategy's density in the multi-sample model: n samples of it were taken.
+    float light_pdf_n = float(n) * light_pdf;
     float bsdf_pdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
 
     // --- MIS weight (delta lights cannot be hit by BSDF sampling: weight 1) ---
 #ifdef INTEGRATOR_MIS
-    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf, bsdf_pdf);
+    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf_n, bsdf_pdf);
 #else
     float w = 1.0;
 #endif
@@ -137,10 +151,10 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
 #ifdef AOV_MIS_AUDIT
     if (!ls.is_delta) {
         GpuLight l = lights[index];
-        float light_pdf_other = frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (l.kind == LIGHT_TRIANGLE
+        float light_pdf_other = float(n) * frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (l.kind == LIGHT_TRIANGLE
             ? triangle_light_pdf_solid_angle(l, hit.position, hit.position + ls.wi * ls.distance)
             : environment_pdf_solid_angle(ls.wi));
-        audit = abs(mis_weight(light_pdf, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
+        audit = abs(mis_weight(light_pdf_n, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
     }
 #endif
 
@@ -149,7 +163,7 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
     vec3 shadow_dir;
     float tmax;
     if (!shadow_ray_to_light(lights[index], origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax)) {
-        probe_nee_rejected(scatterings, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_SAMPLE_FAILED);
         return vec3(0.0);
     }
     rays += 1u;
@@ -160,7 +174,7 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
     float probe_w_bsdf_side = 0.0;
     if (!ls.is_delta) {
         GpuLight pl = lights[index];
-        float pdf_other = frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (pl.kind == LIGHT_TRIANGLE
+        float pdf_other = float(n) * frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (pl.kind == LIGHT_TRIANGLE
             ? triangle_light_pdf_solid_angle(pl, hit.position, hit.position + ls.wi * ls.distance)
             : environment_pdf_solid_angle(ls.wi));
         probe_w_bsdf_side = bsdf_hit_weight(false, bsdf_pdf, pdf_other);
@@ -174,15 +188,15 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
         aov_shadow_class(blocker);
 #endif
 #ifdef PROBE
-        probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, false, blocker,
+        probe_nee_traced(probe_at, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, false, blocker,
                          vec3(0.0), vec3(0.0));
 #endif
         return vec3(0.0);
     }
-    vec3 unweighted = f * ls.radiance / light_pdf;
+    vec3 unweighted = f * ls.radiance / light_pdf_n;
     aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
 #ifdef PROBE
-    probe_nee_traced(scatterings, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, true,
+    probe_nee_traced(probe_at, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, true,
                      SHADOW_HIT_OCCLUDER, throughput * w * unweighted, throughput * unweighted);
 #endif
 #ifdef LIGHT_STATS
@@ -193,20 +207,31 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
 #endif
     return w * unweighted;
 }
+
+// Every NEE sample at a non-delta vertex (light_samples_at), summed.
+vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
+                     vec3 throughput, uint scatterings, inout PathSampler path_sampler, inout uint rays) {
+    uint n = light_samples_at(scatterings);
+    vec3 sum = vec3(0.0);
+    for (uint j = 0u; j < n; ++j)
+        sum += estimate_direct_sample(material, shading, wo_local, hit, ng, throughput, scatterings, j, n, path_sampler, rays);
+    return sum;
+}
 #endif
 
 #ifdef RESTIR
 #include "lib/restir.glsl"
 #endif
 
-// The light-selection pmf the emitter-hit weight assumes at the previous vertex: under ReSTIR
-// at the first hit, the proxy of ReSTIR's MIS weights (restir_proxy_pmf); the light
-// sampler's everywhere else.
-float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, bool restir_vertex) {
+// The light-selection pmf the emitter-hit weight assumes at the previous vertex (after
+// `scatterings` scattering events), times the NEE samples taken there (the multi-sample
+// model's n·p): under ReSTIR at the first hit, the proxy of ReSTIR's MIS weights
+// (restir_proxy_pmf, one sample); the light sampler's everywhere else.
+float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, uint scatterings, bool restir_vertex) {
 #ifdef RESTIR
     if (restir_vertex) return restir_proxy_pmf(light, p, n);
 #endif
-    return light_pmf(light, p, n);
+    return float(light_samples_at(scatterings)) * light_pmf(light, p, n);
 }
 
 vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
@@ -251,7 +276,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
                 if (!prev_delta && frame.environment_light != NO_LIGHT)
-                    light_pdf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u)
+                    light_pdf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u)
                               * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
 #endif
                 w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
@@ -263,7 +288,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             if (max3(hit.env_radiance) > 0.0) {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
-                    pmf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u);
+                    pmf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u);
                     pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
@@ -297,7 +322,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
                 float light_pdf = 0.0;
 #if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
                 if (!prev_delta && hit.light != NO_LIGHT)
-                    light_pdf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u)
+                    light_pdf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u)
                               * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
                               * frame.debug_light_pdf_scale;
 #endif
@@ -309,7 +334,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
             {
                 float pmf = 0.0, pdf = 0.0;
                 if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
-                    pmf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, restir_at_first_hit && bounce == 1u);
+                    pmf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u);
                     pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
                 }
                 probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,

@@ -236,9 +236,11 @@ vec3 sample_environment(vec2 u, out float pdf_sa) {
     uint j = sample_environment_cdf(0u, h, u.y, pmf_row, fv);
     uint i = sample_environment_cdf(h + 1u + j * (w + 1u), w, u.x, pmf_col, fu);
     vec2 uv = vec2((float(i) + fu) / float(w), (float(j) + fv) / float(h));
-    float sin_theta = sin(uv.y * PI);
-    pdf_sa = (sin_theta > 0.0) ? pmf_row * pmf_col * float(w * h) / (2.0 * PI * PI * sin_theta) : 0.0;
-    return env_uv_to_direction(uv);
+    vec3 d = env_uv_to_direction(uv);
+    // The density of the texel the direction lands in (the twin says why: rounding can carry
+    // a point at a texel's edge into its neighbour, whose radiance and MIS weight it gets).
+    pdf_sa = (sin(uv.y * PI) > 0.0 && pmf_row * pmf_col > 0.0) ? environment_pdf_solid_angle(d) : 0.0;
+    return d;
 #else
     return sample_uniform_sphere(u, pdf_sa);
 #endif

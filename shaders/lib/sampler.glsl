@@ -127,6 +127,20 @@ vec2 sampler_2d(inout PathSampler s, uint slot) {
     return rng_next_2d(s.rng);
 }
 
+// NEE splitting (frame.light_samples): the j-th of the n light samples of the current bounce.
+// Sobol takes point s·n + j of the slot's dimension (each path sample s its own n points of the
+// same padded sequence, each uniform on its own); independent sampling draws in call order.
+// With n = 1, j = 0 these are sampler_bits and sampler_2d themselves (point s), bit for bit.
+uint sampler_bits_split(inout PathSampler s, uint slot, uint j, uint n) {
+    if (frame.sampler_kind == SAMPLER_SOBOL) return sobol_bits(s.pixel_seed, s.index * n + j, sampler_dimension(s, slot));
+    return rng_next_bits(s.rng);
+}
+
+vec2 sampler_2d_split(inout PathSampler s, uint slot, uint j, uint n) {
+    if (frame.sampler_kind == SAMPLER_SOBOL) return sobol_2d(s.pixel_seed, s.index * n + j, sampler_dimension(s, slot));
+    return rng_next_2d(s.rng);
+}
+
 // The camera jitter (dimension 0).
 vec2 sampler_camera(inout PathSampler s) {
     if (frame.sampler_kind == SAMPLER_SOBOL) return sobol_2d(s.pixel_seed, s.index, SAMPLER_CAMERA_DIMENSION);

@@ -19,7 +19,12 @@ pub struct Config {
     pub sampler: SamplerKind,
     /// `light_sampler` restir: its weights (ReSTIR's other parameters at their defaults).
     pub restir: RestirMode,
+    /// NEE samples per vertex (`light_samples`; 1: no splitting, the label says nothing).
+    pub light_samples: u32,
 }
+
+/// The NEE splitting the bench measures: `· N=4` configurations beside their N = 1 twins.
+pub const SPLIT_LIGHT_SAMPLES: u32 = 4;
 
 impl Config {
     /// The light sampler's name in labels (`restir` says its mode).
@@ -44,6 +49,8 @@ impl Config {
             ),
             i => format!("{} · {} · {}", i.name(), self.light_sampler_label(), value_name(self.triangle_sampling)),
         };
+        let estimator =
+            if self.light_samples > 1 { format!("{estimator} · N={}", self.light_samples) } else { estimator };
         match self.sampler {
             SamplerKind::Independent => estimator,
             SamplerKind::Sobol => format!("{estimator} · sobol"),
@@ -59,6 +66,7 @@ impl Config {
             mis_heuristic: self.mis_heuristic,
             sampler: self.sampler,
             restir: RestirSettings { mode: self.restir, ..base.restir },
+            light_samples: self.light_samples,
             ..base.clone()
         }
     }
@@ -78,8 +86,10 @@ pub fn configs(quick: bool) -> Vec<Config> {
         mis_heuristic,
         sampler,
         restir: RestirMode::Unbiased,
+        light_samples: 1,
     };
     let biased = |config: Config| Config { restir: RestirMode::Biased, ..config };
+    let split = |config: Config| Config { light_samples: SPLIT_LIGHT_SAMPLES, ..config };
     if quick {
         return vec![
             c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Independent),
@@ -91,6 +101,7 @@ pub fn configs(quick: bool) -> Vec<Config> {
             c(Integrator::Mis, Restir, Area, MisHeuristic::Power, Independent),
             biased(c(Integrator::Mis, Restir, Area, MisHeuristic::Power, Independent)),
             c(Integrator::Mis, Power, SolidAngle, MisHeuristic::Power, Independent),
+            split(c(Integrator::Mis, Power, Area, MisHeuristic::Power, Independent)),
             c(Integrator::Bsdf, Power, Area, MisHeuristic::Power, Sobol),
             c(Integrator::Mis, Power, Area, MisHeuristic::Power, Sobol),
         ];
@@ -121,6 +132,12 @@ pub fn configs(quick: bool) -> Vec<Config> {
     for sampler in [Independent, Sobol] {
         let unbiased = c(Integrator::Mis, Restir, Area, MisHeuristic::Power, sampler);
         all.extend([unbiased, biased(unbiased)]);
+    }
+    // NEE splitting where NEE's error dominates: mis with the power sampler and the tree.
+    for sampler in [Independent, Sobol] {
+        for ls in [Power, Tree] {
+            all.push(split(c(Integrator::Mis, ls, Area, MisHeuristic::Power, sampler)));
+        }
     }
     all
 }
@@ -173,6 +190,7 @@ pub fn settings_lines(config: &Config) -> Vec<String> {
     if config.light_sampler == LightSamplerKind::Restir {
         lines.push(format!("restir_mode = \"{}\"", value_name(config.restir)));
     }
+    lines.push(format!("light_samples = {}", config.light_samples));
     lines
 }
 

@@ -393,7 +393,7 @@ fn default_cache(out: &Path) -> PathBuf {
 /// The bench's image size for `scene`: its own aspect (its `[render]` size), the longer side
 /// `longer` pixels.
 pub fn bench_size(scene: &Scene, longer: u32) -> (u32, u32) {
-    let s = RenderSettings::resolve(&scene.render, &Default::default());
+    let s = RenderSettings::from_scene_file(&scene.render);
     let (w, h) = (s.width.max(1) as f64, s.height.max(1) as f64);
     let scale = longer as f64 / w.max(h);
     (((w * scale).round() as u32).max(1), ((h * scale).round() as u32).max(1))
@@ -448,8 +448,7 @@ pub fn run(req: &UserBench) -> Result<()> {
     }
     for (i, (path, scene)) in req.scenes.iter().zip(&scenes).enumerate() {
         let (width, height) = bench_size(scene, req.size);
-        let mut base =
-            RenderSettings { width, height, seed: 1, ..RenderSettings::resolve(&scene.render, &Default::default()) };
+        let mut base = RenderSettings { width, height, seed: 1, ..RenderSettings::from_scene_file(&scene.render) };
         for (key, value) in &req.overrides {
             let mut camera = crate::cli::keys::CameraOverride::default();
             let known = crate::cli::keys::apply_render_key(&mut base, &mut camera, key, value)

@@ -145,6 +145,7 @@ mod tests {
             mis_heuristic: MisHeuristic::Power,
             sampler: SamplerKind::Independent,
             restir: RestirMode::Unbiased,
+            light_samples: 1,
         }
     }
 

@@ -75,6 +75,7 @@ pub fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
                 "triangle_sampling": crate::cli::keys::value_name(config.triangle_sampling),
                 "mis_heuristic": crate::cli::keys::value_name(config.mis_heuristic),
                 "sampler": crate::cli::keys::value_name(config.sampler),
+                "light_samples": config.light_samples,
                 "label": config.label(),
             },
             "series": points,
@@ -150,6 +151,22 @@ pub fn analyse(name: &str, runs: &[(Config, Vec<Point>, f64)]) -> SceneResult {
     if !heavy.is_empty() {
         let _ =
             writeln!(md, " Not converged (relMSE still rising as rare large samples arrive): {}.", heavy.join(", "));
+    }
+    // NEE splitting against the same estimator without it, both as efficiency against bsdf.
+    for split in rows.iter().filter(|r| r.0.contains(" · N=")) {
+        let (estimator, rest) = split.0.split_once(" · N=").unwrap_or((&split.0, ""));
+        let sampler = rest.split_once(' ').map_or("", |(_, s)| s);
+        let single = if sampler.is_empty() { estimator.to_string() } else { format!("{estimator} {sampler}") };
+        if let (Some(one), Some(e_split)) = (rows.iter().find(|r| r.0 == single), split.2) {
+            let _ = writeln!(
+                md,
+                " NEE splitting: **{}** is {e_split:.2}× bsdf's efficiency, {} without splitting ({}): {}.",
+                split.0,
+                one.2.map_or("—".into(), |e| format!("{e:.2}×")),
+                one.0,
+                one.2.map_or("no ratio".into(), |e| format!("{:.2}× from splitting", e_split / e)),
+            );
+        }
     }
     let short: Vec<String> = rows.iter().filter(|r| r.6 == Verdict::TooShort).map(|r| r.0.clone()).collect();
     if !short.is_empty() {

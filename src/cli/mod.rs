@@ -6,12 +6,11 @@
 //! `--settings FILE`, then flags given on the command line.
 pub mod keys;
 
-use crate::lights::LightSamplerKind;
-use crate::render::{Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, ShadowEnd, TriangleSampling};
-use crate::sampling::mis::MisHeuristic;
+use crate::render::RenderSettings;
 use crate::scene::{Camera, Scene};
+use crate::setting::SettingsTable;
 use clap::{Args, Parser, Subcommand};
-use keys::{apply_render_key, value_name, CameraOverride};
+use keys::{apply_render_key, CameraOverride};
 use std::path::PathBuf;
 
 #[derive(Parser)]
@@ -91,14 +90,6 @@ pub fn shard_range(k: u32, n: u32, total: u32, granule: u32) -> (u32, u32) {
     (boundary(k), boundary(k + 1))
 }
 
-/// Values of a flag `x,y,z`.
-fn parse_vec3(text: &str) -> Result<glam::Vec3, String> {
-    let mut s = RenderSettings::default();
-    let mut c = CameraOverride::default();
-    apply_render_key(&mut s, &mut c, "camera_from", text)?;
-    Ok(c.from.expect("set above"))
-}
-
 #[derive(Args)]
 pub struct RenderArgs {
     /// Scene file (.toml, .obj, .gltf, .glb); the built-in default scene without it.
@@ -113,122 +104,10 @@ pub struct RenderArgs {
     /// Flags given here override it; it overrides the scene file.
     #[arg(long, value_name = "FILE")]
     pub settings: Option<PathBuf>,
-    /// Samples per pixel (overrides the scene file's [render] spp; default 64).
-    #[arg(long)]
-    pub spp: Option<u32>,
-    /// Image width in pixels (overrides [render] width; default 256).
-    #[arg(long)]
-    pub width: Option<u32>,
-    /// Image height in pixels (overrides [render] height; default 256).
-    #[arg(long)]
-    pub height: Option<u32>,
-    /// At most this many scattering events per path (0 = emitters seen directly only;
-    /// overrides [render] max_bounces; default 8).
-    #[arg(long)]
-    pub max_bounces: Option<u32>,
-    /// Random seed (overrides [render] seed; default 0). Same seed, same device: same bits.
-    #[arg(long)]
-    pub seed: Option<u32>,
-    /// bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis [default: mis].
-    #[arg(long, value_enum)]
-    pub integrator: Option<Integrator>,
-    /// How NEE chooses a light [default: power].
-    #[arg(long, value_enum)]
-    pub light_sampler: Option<LightSamplerKind>,
-    /// How NEE picks a point on a triangle light [default: area].
-    #[arg(long, value_enum)]
-    pub triangle_sampling: Option<TriangleSampling>,
-    /// MIS heuristic of the `mis` integrator [default: power].
-    #[arg(long, value_enum)]
-    pub mis_heuristic: Option<MisHeuristic>,
-    /// error-bound: pbrt-v4's floating-point error bound of the hit point; fixed: origin + n ×
-    /// shadow offset; robust: Wächter & Binder's ulp offset [default: error-bound].
-    #[arg(long, value_enum)]
-    pub offset_mode: Option<OffsetMode>,
-    /// exact: point/spot lights at their distance, triangle light points pushed off the light
-    /// by their error bound; relative: distance × (1 − tmax epsilon) [default: exact].
-    #[arg(long, value_enum)]
-    pub shadow_end: Option<ShadowEnd>,
-    /// Samples per pixel per pass (one ray-tracing launch) [default: 1].
-    #[arg(long)]
-    pub samples_per_pass: Option<u32>,
-    /// Russian roulette after this many scattering events [default: 3].
-    #[arg(long)]
-    pub rr_start: Option<u32>,
-    /// Ray origin offset along the geometric normal, in world units (--offset-mode fixed)
-    /// [default: 1e-4].
-    #[arg(long)]
-    pub shadow_offset: Option<f32>,
-    /// --shadow-end relative: shadow rays end at distance × (1 − E) [default: 1e-3].
-    #[arg(long)]
-    pub tmax_epsilon: Option<f32>,
-    /// Debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is
-    /// a planted bug that `--aov mis_audit` shows) [default: 1].
-    #[arg(long)]
-    pub debug_light_pdf_scale: Option<f32>,
-    /// Debugging switch: compile every scene feature into the shaders, not only those the scene
-    /// needs (what specialisation saves: `cargo xtask bench`).
-    #[arg(long)]
-    pub all_features: bool,
-    /// Trace path: pipeline (traceRayEXT, closest-hit and miss shaders) or query (ray queries
-    /// in a compute shader, the same integrator source); auto picks the faster measured on
-    /// the device's kind: query on lavapipe, pipeline on GPUs [default: auto].
-    #[arg(long, value_enum)]
-    pub backend: Option<Backend>,
-    /// The path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled
-    /// Sobol, padded per dimension; docs/next-event-estimation.md "Samplers") [default: sobol].
-    #[arg(long, value_enum)]
-    pub sampler: Option<crate::sampling::sobol::SamplerKind>,
-    /// --light-sampler restir: unbiased (weights that account for visibility) or biased (1/M)
-    /// [default: unbiased].
-    #[arg(long, value_enum)]
-    pub restir_mode: Option<crate::render::RestirMode>,
-    /// --light-sampler restir, unbiased mode: the MIS weights of the combined reservoirs,
-    /// z (1/Z) or balance (their targets as densities, Bitterli eq. 22) [default: z].
-    #[arg(long, value_enum)]
-    pub restir_weights: Option<crate::render::RestirWeights>,
-    /// --light-sampler restir: where visibility enters, reuse (every reservoir keeps only
-    /// samples its surface sees; the unbiased weights trace a shadow ray per combined
-    /// reservoir) or shading (unshadowed targets, one shadow ray for the shaded sample)
-    /// [default: reuse].
-    #[arg(long, value_enum)]
-    pub restir_visibility: Option<crate::render::RestirVisibility>,
-    /// --light-sampler restir: initial candidates per pixel and sample [default: 16].
-    #[arg(long)]
-    pub restir_candidates: Option<u32>,
-    /// --light-sampler restir: the light sampler the initial candidates come from
-    /// [default: power].
-    #[arg(long, value_enum)]
-    pub restir_source: Option<LightSamplerKind>,
-    /// --light-sampler restir: spatial neighbours (0 = no spatial reuse, at most 8) [default: 3].
-    #[arg(long)]
-    pub restir_neighbours: Option<u32>,
-    /// --light-sampler restir: spatial radius in pixels, or auto: 4 % of the image's smaller
-    /// side, at least 1.5 px [default: auto].
-    #[arg(long, value_name = "PIXELS|auto")]
-    pub restir_radius: Option<String>,
-    /// --light-sampler restir: temporal history clamp, × M (0 = no temporal reuse) [default: 20].
-    #[arg(long)]
-    pub restir_history: Option<u32>,
-    /// --light-sampler restir: samples per independent chain (history dropped at each start)
-    /// [default: 8].
-    #[arg(long)]
-    pub restir_chain: Option<u32>,
-    /// --light-sampler restir: the light sampler of the later vertices [default: tree].
-    #[arg(long, value_enum)]
-    pub restir_secondary: Option<LightSamplerKind>,
-    /// Camera position x,y,z (overrides the scene's camera).
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub camera_from: Option<glam::Vec3>,
-    /// Point the camera looks at, x,y,z.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub camera_to: Option<glam::Vec3>,
-    /// Camera up vector, x,y,z.
-    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
-    pub camera_up: Option<glam::Vec3>,
-    /// Full vertical field of view in degrees.
-    #[arg(long)]
-    pub vfov: Option<f32>,
+    /// Every settings key as a typed flag (`--KEY VALUE`, docs/settings.md), made from the
+    /// table in src/render/settings.rs.
+    #[command(flatten)]
+    pub flags: SettingFlags,
     /// Use the ray-tracing device whose name contains NAME (see `neelab devices`).
     #[arg(long, value_name = "NAME")]
     pub device: Option<String>,
@@ -254,11 +133,6 @@ pub struct RenderArgs {
     /// (Slurm: --shard "$SLURM_ARRAY_TASK_ID/N"; Kubernetes: --shard "$JOB_COMPLETION_INDEX/N").
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
     pub shard: Option<(u32, u32)>,
-    /// Two independent halves of the samples, so the render estimates its own error (relMSE,
-    /// no reference needed): printed in the summary and `--stats-json`. Changes the sample
-    /// sequence (the images are not bit-identical to a render without it).
-    #[arg(long)]
-    pub error_estimate: bool,
     /// Render until the estimated relMSE is at most E (implies --error-estimate; --spp, when
     /// given, stays an upper bound, 65536 otherwise). The estimate is first consulted at
     /// 8 spp (twice ReSTIR's chain), then whenever the count has grown by a quarter.
@@ -283,59 +157,58 @@ fn parse_positive(text: &str) -> Result<f64, String> {
     }
 }
 
-impl RenderArgs {
-    /// The flags given, as `key = value` pairs of [`keys`].
-    fn flag_assignments(&self) -> Vec<(&'static str, String)> {
-        let v3 = |v: glam::Vec3| format!("{},{},{}", v.x, v.y, v.z);
-        let mut out = Vec::new();
-        let mut put = |k: &'static str, v: Option<String>| {
-            if let Some(v) = v {
-                out.push((k, v));
-            }
-        };
-        put("width", self.width.map(|v| v.to_string()));
-        put("height", self.height.map(|v| v.to_string()));
-        put("spp", self.spp.map(|v| v.to_string()));
-        put("max_bounces", self.max_bounces.map(|v| v.to_string()));
-        put("seed", self.seed.map(|v| v.to_string()));
-        put("integrator", self.integrator.map(value_name));
-        put("light_sampler", self.light_sampler.map(value_name));
-        put("triangle_sampling", self.triangle_sampling.map(value_name));
-        put("mis_heuristic", self.mis_heuristic.map(value_name));
-        put("offset_mode", self.offset_mode.map(value_name));
-        put("shadow_end", self.shadow_end.map(value_name));
-        put("samples_per_pass", self.samples_per_pass.map(|v| v.to_string()));
-        put("rr_start", self.rr_start.map(|v| v.to_string()));
-        put("shadow_offset", self.shadow_offset.map(|v| v.to_string()));
-        put("tmax_epsilon", self.tmax_epsilon.map(|v| v.to_string()));
-        put("debug_light_pdf_scale", self.debug_light_pdf_scale.map(|v| v.to_string()));
-        put("camera_from", self.camera_from.map(v3));
-        put("camera_to", self.camera_to.map(v3));
-        put("camera_up", self.camera_up.map(v3));
-        put("vfov", self.vfov.map(|v| v.to_string()));
-        put("all_features", self.all_features.then(|| "true".to_string()));
-        put("error_estimate", (self.error_estimate || self.target_error.is_some()).then(|| "true".to_string()));
-        if self.target_error.is_some() && self.spp.is_none() {
-            put("spp", Some(TARGET_ERROR_MAX_SPP.to_string()));
-        }
-        put("backend", self.backend.map(value_name));
-        put("sampler", self.sampler.map(value_name));
-        put("restir_mode", self.restir_mode.map(value_name));
-        put("restir_weights", self.restir_weights.map(value_name));
-        put("restir_visibility", self.restir_visibility.map(value_name));
-        put("restir_candidates", self.restir_candidates.map(|v| v.to_string()));
-        put("restir_source", self.restir_source.map(value_name));
-        put("restir_neighbours", self.restir_neighbours.map(|v| v.to_string()));
-        put("restir_radius", self.restir_radius.clone());
-        put("restir_history", self.restir_history.map(|v| v.to_string()));
-        put("restir_chain", self.restir_chain.map(|v| v.to_string()));
-        put("restir_secondary", self.restir_secondary.map(value_name));
-        out
+/// The settings keys as `neelab render` flags: each key's clap argument is made from its
+/// declaration (`settings_struct!`) and parses straight into the key's type.
+#[derive(Debug, Clone, Default)]
+pub struct SettingFlags(clap::ArgMatches);
+
+impl clap::FromArgMatches for SettingFlags {
+    fn from_arg_matches(matches: &clap::ArgMatches) -> Result<Self, clap::Error> {
+        Ok(SettingFlags(matches.clone()))
+    }
+    fn update_from_arg_matches(&mut self, matches: &clap::ArgMatches) -> Result<(), clap::Error> {
+        self.0 = matches.clone();
+        Ok(())
+    }
+}
+
+impl clap::Args for SettingFlags {
+    fn augment_args(cmd: clap::Command) -> clap::Command {
+        let mut args = Vec::new();
+        RenderSettings::clap_args(&mut args);
+        CameraOverride::clap_args(&mut args);
+        cmd.args(args)
+    }
+    fn augment_args_for_update(cmd: clap::Command) -> clap::Command {
+        Self::augment_args(cmd)
+    }
+}
+
+impl SettingFlags {
+    /// Applies the flags given on the command line (and only those).
+    pub fn apply(&self, settings: &mut RenderSettings, camera: &mut CameraOverride) {
+        settings.apply_matches(&self.0);
+        camera.apply_matches(&self.0);
     }
 
+    /// Whether `--KEY` was given.
+    pub fn given(&self, key: &str) -> bool {
+        self.0.value_source(key) == Some(clap::parser::ValueSource::CommandLine)
+    }
+}
+
+impl RenderArgs {
     /// Settings and camera for `scene`: defaults, then the scene file, `--settings`, flags.
     pub fn resolve(&self, scene: &Scene) -> Result<(RenderSettings, Camera), String> {
-        resolve_settings(scene, self.settings.as_deref(), &self.flag_assignments())
+        let (mut settings, mut camera) = settings_before_flags(scene, self.settings.as_deref(), &[])?;
+        self.flags.apply(&mut settings, &mut camera);
+        if self.target_error.is_some() {
+            settings.error_estimate = true;
+            if !self.flags.given("spp") {
+                settings.spp = TARGET_ERROR_MAX_SPP;
+            }
+        }
+        Ok((settings, camera.apply(&scene.camera_or_default())))
     }
 }
 
@@ -345,7 +218,16 @@ pub fn resolve_settings(
     settings_file: Option<&std::path::Path>,
     assignments: &[(&str, String)],
 ) -> Result<(RenderSettings, Camera), String> {
-    let mut settings = RenderSettings::resolve(&scene.render, &RenderOverrides::default());
+    let (settings, camera) = settings_before_flags(scene, settings_file, assignments)?;
+    Ok((settings, camera.apply(&scene.camera_or_default())))
+}
+
+fn settings_before_flags(
+    scene: &Scene,
+    settings_file: Option<&std::path::Path>,
+    assignments: &[(&str, String)],
+) -> Result<(RenderSettings, CameraOverride), String> {
+    let mut settings = RenderSettings::from_scene_file(&scene.render);
     let mut camera = CameraOverride::default();
     if let Some(path) = settings_file {
         for (k, v) in keys::read_settings_file(path)? {
@@ -359,7 +241,7 @@ pub fn resolve_settings(
             return Err(format!("unknown key '{k}'"));
         }
     }
-    Ok((settings, camera.apply(&scene.camera_or_default())))
+    Ok((settings, camera))
 }
 
 /// A window size or resolution `WxH`.
@@ -459,6 +341,9 @@ impl ViewArgs {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::lights::LightSamplerKind;
+    use crate::render::{Integrator, OffsetMode};
+    use crate::sampling::mis::MisHeuristic;
 
     fn parse_render(line: &str) -> RenderArgs {
         let words: Vec<&str> = line.split_whitespace().collect();
@@ -530,7 +415,7 @@ pub struct BenchArgs {
     /// efficiencies are relative to it), e.g. `--configs tree,restir`.
     #[arg(long, value_delimiter = ',', value_name = "A,B")]
     pub configs: Option<Vec<String>>,
-    /// Every configuration (25 estimators × 2 samplers) instead of the quick set of 11.
+    /// Every configuration (27 estimators × 2 samplers) instead of the quick set of 12.
     #[arg(long)]
     pub all_configs: bool,
     /// Wall-clock seconds for the whole run, references included: each scene gets its share,

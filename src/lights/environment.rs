@@ -108,12 +108,17 @@ impl EnvironmentDistribution {
                 let (i, pmf_col, fu) = sample_discrete_cdf(row, u[0]);
                 let uu = (i as f32 + fu) / w as f32;
                 let vv = (j as f32 + fv) / h as f32;
-                let sin_theta = (vv * PI).sin();
-                if sin_theta <= 0.0 || pmf_row * pmf_col <= 0.0 {
+                if (vv * PI).sin() <= 0.0 || pmf_row * pmf_col <= 0.0 {
                     return None;
                 }
-                let pdf = pmf_row * pmf_col * (w * h) as f32 / (2.0 * PI * PI * sin_theta);
-                Some((uv_to_direction(uu, vv), pdf))
+                // The density of the texel the direction lands in, not of the texel sampled:
+                // rounding in uv → direction → uv can carry a point at a texel's edge into its
+                // neighbour (a sun beside a dark texel: densities 10^6 apart), and the radiance
+                // and the BSDF-hit side's MIS weight both read the texel the direction lands in
+                // — with the sampled texel's density the MIS audit found weights off by 0.9.
+                let d = uv_to_direction(uu, vv);
+                let pdf = self.pdf_solid_angle(d);
+                (pdf > 0.0).then_some((d, pdf))
             }
         }
     }

@@ -13,31 +13,21 @@
 
 use crate::gpu_types::GpuAliasEntry;
 
-/// `--light-sampler`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum LightSamplerKind {
-    /// One light of N uniformly: pmf 1/N (exactly: the share of the 32-bit words its bucket holds).
-    Uniform,
-    /// Proportional to the lights' power estimates (alias table).
-    Power,
-    /// A light BVH walked by importance at the shading point (PBRT-v4's BVHLightSampler):
-    /// exact pmf, the same on the NEE and MIS sides.
-    Tree,
-    /// ReSTIR DI at the first hit (candidates from `power`, reservoirs reused over time and
-    /// space; `--restir-*`); the other vertices use `--restir-secondary`.
-    Restir,
-}
-
-impl LightSamplerKind {
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            LightSamplerKind::Uniform => 0,
-            LightSamplerKind::Power => 1,
-            LightSamplerKind::Tree => 2,
-            // The vertices after the first use the secondary sampler (RenderSettings::nee_light_sampler).
-            LightSamplerKind::Restir => 1,
-        }
+crate::setting_enum! {
+    /// `--light-sampler`.
+    pub enum LightSamplerKind {
+        /// One light of N uniformly: pmf 1/N (exactly: the share of the 32-bit words its bucket holds).
+        Uniform = "uniform" => "LIGHT_SAMPLER_UNIFORM" 0,
+        /// Proportional to the lights' power estimates (alias table).
+        Power = "power" => "LIGHT_SAMPLER_POWER" 1,
+        /// A light BVH walked by importance at the shading point (PBRT-v4's BVHLightSampler):
+        /// exact pmf, the same on the NEE and MIS sides.
+        Tree = "tree" => "LIGHT_SAMPLER_TREE" 2,
+        /// ReSTIR DI at the first hit (candidates from `power`, reservoirs reused over time and
+        /// space; `--restir-*`); the other vertices use `--restir-secondary`. The shaders never
+        /// read this value: the frame parameters carry `RenderSettings::nee_light_sampler`, and
+        /// ReSTIR is a shader variant of its own.
+        Restir = "restir" => "LIGHT_SAMPLER_RESTIR" 3,
     }
 }
 

@@ -22,8 +22,9 @@ pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
 pub use renderer::{MergeData, PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
 pub use settings::{
-    Backend, Integrator, OffsetMode, RenderOverrides, RenderSettings, RestirMode, RestirSettings, RestirVisibility,
-    RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, RESTIR_MAX_NEIGHBOURS,
+    settings_glsl_constants, Backend, Integrator, OffsetMode, RenderSettings, RestirMode, RestirSettings,
+    RestirVisibility, RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, MAX_LIGHT_SAMPLES,
+    RESTIR_MAX_NEIGHBOURS,
 };
 pub use stop::ErrorEstimate;
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

@@ -2,7 +2,6 @@ use super::aov::AovLayer;
 use super::gpu_scene::GpuScene;
 use super::probe::{Probe, ProbeRequest};
 use super::settings::TraceBackend;
-use super::settings::{OffsetMode, ShadowEnd, TriangleSampling};
 use super::settings::{RenderSettings, ShaderFeatures};
 use super::variants::{BuiltPipeline, Kernel, PipelineBuild, VariantKey, QUERY_ENTRY, RAYGEN, TWIN_RAYGEN};
 use crate::gpu_types::{
@@ -651,23 +650,13 @@ impl Renderer {
             tmax_epsilon: s.tmax_epsilon,
             light_count: self.shared.light_count,
             light_sampler: s.nee_light_sampler().gpu_value(),
-            triangle_sampling: match s.triangle_sampling {
-                TriangleSampling::Area => 0,
-                TriangleSampling::SolidAngle => 1,
-            },
+            triangle_sampling: s.triangle_sampling.gpu_value(),
             mis_heuristic: s.mis_heuristic.gpu_value(),
-            offset_mode: match s.offset_mode {
-                OffsetMode::Fixed => 0,
-                OffsetMode::Robust => 1,
-                OffsetMode::ErrorBound => 2,
-            },
+            offset_mode: s.offset_mode.gpu_value(),
             environment_light: self.shared.environment_light,
             min_light_cos: MIN_LIGHT_COS,
             debug_light_pdf_scale: s.debug_light_pdf_scale,
-            shadow_end: match s.shadow_end {
-                ShadowEnd::Exact => 0,
-                ShadowEnd::Relative => 1,
-            },
+            shadow_end: s.shadow_end.gpu_value(),
             sampler_kind: s.sampler.gpu_value(),
             light_first_infinite: self.shared.light_first_infinite,
             restir_mode: s.restir.mode.gpu_value(),
@@ -694,8 +683,10 @@ impl Renderer {
             history_camera_forward: history_forward.to_array(),
             restir_visibility: s.restir.visibility.gpu_value(),
             error_estimate: s.error_estimate as u32,
-            _reserved: 0,
+            light_samples: s.light_samples,
             half_accumulation: self.half_accumulation.address(),
+            light_samples_depth: s.light_samples_depth,
+            _reserved: 0,
         }
     }
 

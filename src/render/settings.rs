@@ -1,31 +1,30 @@
+use crate::lights::LightSamplerKind;
+use crate::sampling::mis::MisHeuristic;
+use crate::sampling::sobol::SamplerKind;
 use crate::scene::{RenderConfig, Scene};
+use crate::setting::SettingsTable;
+use crate::{setting_enum, settings_struct};
 
-/// Which estimator the shaders run (`--integrator`). Each is its own shader variant.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-pub enum Integrator {
-    /// Pure path tracing: emission counts only when a path hits an emitter or escapes.
-    #[value(name = "bsdf")]
-    #[serde(rename = "bsdf")]
-    Bsdf,
-    /// NEE at every non-delta vertex; emission found by BSDF rays is never counted after the
-    /// camera vertex (the classic "count emission only at the camera vertex" fix of double counting): biased, misses mirror reflections of lights.
-    #[value(name = "nee")]
-    #[serde(rename = "nee")]
-    Nee,
-    /// NEE plus all emission found by BSDF rays, unweighted: the double-counting mistake,
-    /// kept on purpose for debugging. WRONG by design (≈ twice the direct light).
-    #[value(name = "nee+bsdf")]
-    #[serde(rename = "nee+bsdf")]
-    NeeBsdf,
-    /// One NEE and one BSDF sample per vertex combined by MIS (`--mis-heuristic`).
-    #[value(name = "mis")]
-    #[serde(rename = "mis")]
-    Mis,
+setting_enum! {
+    /// Which estimator the shaders run (`--integrator`). Each is its own shader variant
+    /// ([`Integrator::define`]).
+    pub enum Integrator {
+        /// Pure path tracing: emission counts only when a path hits an emitter or escapes.
+        Bsdf = "bsdf",
+        /// NEE at every non-delta vertex; emission found by BSDF rays is never counted after the
+        /// camera vertex (the classic "count emission only at the camera vertex" fix of double
+        /// counting): biased, misses mirror reflections of lights.
+        Nee = "nee",
+        /// NEE plus all emission found by BSDF rays, unweighted: the double-counting mistake,
+        /// kept on purpose for debugging. WRONG by design (≈ twice the direct light).
+        NeeBsdf = "nee+bsdf",
+        /// One NEE and one BSDF sample per vertex combined by MIS (`--mis-heuristic`).
+        Mis = "mis",
+    }
 }
 
 impl Integrator {
-    pub const ALL: [Integrator; 4] = [Integrator::Bsdf, Integrator::Nee, Integrator::NeeBsdf, Integrator::Mis];
-
+    /// The shader variant's `#define` (the integrator is compiled in, not read from a uniform).
     pub fn define(self) -> &'static str {
         match self {
             Integrator::Bsdf => "INTEGRATOR_BSDF",
@@ -34,151 +33,143 @@ impl Integrator {
             Integrator::Mis => "INTEGRATOR_MIS",
         }
     }
+}
 
-    pub fn name(self) -> &'static str {
-        match self {
-            Integrator::Bsdf => "bsdf",
-            Integrator::Nee => "nee",
-            Integrator::NeeBsdf => "nee+bsdf",
-            Integrator::Mis => "mis",
-        }
+setting_enum! {
+    /// How NEE picks a point on a triangle light (`--triangle-sampling`).
+    pub enum TriangleSampling {
+        /// Uniform by area (pdf 1/area, converted to solid angle r²/|cos θ_light|).
+        Area = "area" => "TRIANGLE_SAMPLING_AREA" 0,
+        /// Uniform over the subtended solid angle (Arvo 1995, pdf 1/Ω) where that is numerically
+        /// safe (3e-4 ≤ Ω ≤ 6.22 sr), area sampling elsewhere.
+        SolidAngle = "solid-angle" => "TRIANGLE_SAMPLING_SOLID_ANGLE" 1,
     }
 }
 
-/// How NEE picks a point on a triangle light (`--triangle-sampling`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TriangleSampling {
-    /// Uniform by area (pdf 1/area, converted to solid angle r²/|cos θ_light|).
-    Area,
-    /// Uniform over the subtended solid angle (Arvo 1995, pdf 1/Ω) where that is numerically
-    /// safe (3e-4 ≤ Ω ≤ 6.22 sr), area sampling elsewhere.
-    SolidAngle,
-}
-
-/// How ray origins leave a surface (`--offset-mode`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OffsetMode {
-    /// pbrt-v4's: the hit point is rebuilt from the triangle's object-space vertices with a
-    /// bound on its rounding error, carried through the instance transform, and the origin
-    /// moves along the geometric normal by exactly that bound (then one float further).
-    /// Right at every scale; the default.
-    ErrorBound,
-    /// p + n × shadow offset (world units): the textbook fixed epsilon.
-    Fixed,
-    /// Wächter & Binder (Ray Tracing Gems, ch. 6): 256 ulps along n, or 1/65536 absolute
-    /// within 1/32 of the origin. Kept to compare with; not scale-free (docs/next-event-estimation.md, "Shadow rays").
-    Robust,
-}
-
-/// Where a shadow ray towards a light point ends (`--shadow-end`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ShadowEnd {
-    /// By kind of light: a point or spot light at its exact distance (it has no surface to
-    /// miss), a triangle light's sample point pushed off the light's surface towards the
-    /// shading point by its error bound, directional and environment at infinity. The default.
-    Exact,
-    /// distance × (1 − `--tmax-epsilon`): ignores every occluder within ε·distance of the
-    /// light point — kept so the leak it causes can be shown.
-    Relative,
-}
-
-/// `--restir-mode`: how ReSTIR weights the reservoirs it combines (docs/next-event-estimation.md, "ReSTIR DI").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RestirMode {
-    /// 1/Z weights: only the reservoirs whose surface could have produced the sample count,
-    /// visibility included (one shadow ray per reservoir combined): unbiased.
-    Unbiased,
-    /// 1/M weights without the extra shadow rays: cheaper, biased where surfaces disagree.
-    Biased,
-}
-
-impl RestirMode {
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            RestirMode::Unbiased => 0,
-            RestirMode::Biased => 1,
-        }
+setting_enum! {
+    /// How ray origins leave a surface (`--offset-mode`).
+    pub enum OffsetMode {
+        /// pbrt-v4's: the hit point is rebuilt from the triangle's object-space vertices with a
+        /// bound on its rounding error, carried through the instance transform, and the origin
+        /// moves along the geometric normal by exactly that bound (then one float further).
+        /// Right at every scale; the default.
+        ErrorBound = "error-bound" => "OFFSET_MODE_ERROR_BOUND" 2,
+        /// p + n × ray offset (world units): the textbook fixed epsilon.
+        Fixed = "fixed" => "OFFSET_MODE_FIXED" 0,
+        /// Wächter & Binder (Ray Tracing Gems, ch. 6): 256 ulps along n, or 1/65536 absolute
+        /// within 1/32 of the origin. Kept to compare with; not scale-free
+        /// (docs/next-event-estimation.md, "Shadow rays").
+        Robust = "robust" => "OFFSET_MODE_ROBUST" 1,
     }
 }
 
-/// `--restir-weights`: the unbiased mode's resampling MIS weights, the share m(y) each combined
-/// reservoir gets of a sample y (docs/next-event-estimation.md, "ReSTIR DI"). Both count only the reservoirs that
-/// could have produced y (target > 0 and y visible from their surface: the same shadow rays),
-/// so both are unbiased; they differ in variance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RestirWeights {
-    /// 1/Z: M_i / Σ M_j for every reservoir that could have produced y, whatever its target.
-    /// The default: measured slightly better than `balance` on the many-light rooms.
-    Z,
-    /// The balance heuristic over the reservoirs, their targets standing in for their
-    /// densities (Bitterli et al. 2020, eq. 22): m = p̂_winner(y) / Σ M_i p̂_i(y). A dissimilar
-    /// neighbour's sample weighs little where the pixel's own target is large.
-    Balance,
-}
-
-impl RestirWeights {
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            RestirWeights::Z => 0,
-            RestirWeights::Balance => 1,
-        }
+setting_enum! {
+    /// Where a shadow ray towards a light point ends (`--shadow-end`).
+    pub enum ShadowEnd {
+        /// By kind of light: a point or spot light at its exact distance (it has no surface to
+        /// miss), a triangle light's sample point pushed off the light's surface towards the
+        /// shading point by its error bound, directional and environment at infinity. The default.
+        Exact = "exact" => "SHADOW_END_EXACT" 0,
+        /// distance × (1 − `--tmax-epsilon`): ignores every occluder within ε·distance of the
+        /// light point — kept so the leak it causes can be shown.
+        Relative = "relative" => "SHADOW_END_RELATIVE" 1,
     }
 }
 
-/// `--restir-visibility`: where visibility enters ReSTIR (docs/next-event-estimation.md, "ReSTIR DI").
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum RestirVisibility {
-    /// Visibility reuse (Bitterli et al. 2020): every reservoir keeps only samples its
-    /// own surface sees (a shadow ray per reservoir), so the unbiased mode's weights need one more
-    /// per combined reservoir that did not produce the sample. Reuse passes on lit samples only.
-    Reuse,
-    /// The targets stay unshadowed all the way: no shadow ray while reservoirs are made and
-    /// combined (the unbiased weights count the reservoirs with p̂ > 0), one for the final
-    /// sample at shading. Fewer rays; the shaded sample may be occluded.
-    Shading,
-}
-
-impl RestirVisibility {
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            RestirVisibility::Reuse => 0,
-            RestirVisibility::Shading => 1,
-        }
+setting_enum! {
+    /// `--restir-mode`: how ReSTIR weights the reservoirs it combines
+    /// (docs/next-event-estimation.md, "ReSTIR DI").
+    pub enum RestirMode {
+        /// 1/Z weights: only the reservoirs whose surface could have produced the sample count,
+        /// visibility included (one shadow ray per reservoir combined): unbiased.
+        Unbiased = "unbiased" => "RESTIR_MODE_UNBIASED" 0,
+        /// 1/M weights without the extra shadow rays: cheaper, biased where surfaces disagree.
+        Biased = "biased" => "RESTIR_MODE_BIASED" 1,
     }
 }
 
-/// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
-pub struct RestirSettings {
-    pub mode: RestirMode,
-    /// The unbiased mode's MIS weights (the biased mode's are 1/M).
-    pub weights: RestirWeights,
-    /// Where visibility enters: reservoirs and their combination, or only the final shading.
-    pub visibility: RestirVisibility,
-    /// Initial candidates per pixel and sample, drawn from `source`.
-    pub candidates: u32,
-    /// The light sampler the initial candidates come from (uniform, power or tree; the
-    /// issue's design and the default: power).
-    pub source: crate::lights::LightSamplerKind,
-    /// Spatial neighbours combined per pixel (0: no spatial reuse).
-    pub neighbours: u32,
-    /// Radius (pixels) the neighbours are drawn in; `None`: auto, [`RestirSettings::AUTO_RADIUS`]
-    /// of the image's smaller side (`radius_pixels`).
-    pub radius: Option<f32>,
-    /// Temporal reuse: the previous sample's reservoir at the pixel, its M clamped to this
-    /// many times the new reservoir's (0: no temporal reuse).
-    pub history: u32,
-    /// Samples per independent chain: the history is dropped every this many samples, so
-    /// chains are independent of each other (docs/next-event-estimation.md, "ReSTIR DI", says what this does to the statistics).
-    pub chain: u32,
-    /// The light sampler of the vertices after the first (uniform, power or tree).
-    pub secondary: crate::lights::LightSamplerKind,
+setting_enum! {
+    /// `--restir-weights`: the unbiased mode's resampling MIS weights, the share m(y) each
+    /// combined reservoir gets of a sample y (docs/next-event-estimation.md, "ReSTIR DI"). Both
+    /// count only the reservoirs that could have produced y (target > 0 and y visible from their
+    /// surface: the same shadow rays), so both are unbiased; they differ in variance.
+    pub enum RestirWeights {
+        /// 1/Z: M_i / Σ M_j for every reservoir that could have produced y, whatever its target.
+        /// The default: measured slightly better than `balance` on the many-light rooms.
+        Z = "z" => "RESTIR_WEIGHTS_Z" 0,
+        /// The balance heuristic over the reservoirs, their targets standing in for their
+        /// densities (Bitterli et al. 2020, eq. 22): m = p̂_winner(y) / Σ M_i p̂_i(y). A dissimilar
+        /// neighbour's sample weighs little where the pixel's own target is large.
+        Balance = "balance" => "RESTIR_WEIGHTS_BALANCE" 1,
+    }
+}
+
+setting_enum! {
+    /// `--restir-visibility`: where visibility enters ReSTIR (docs/next-event-estimation.md,
+    /// "ReSTIR DI").
+    pub enum RestirVisibility {
+        /// Visibility reuse (Bitterli et al. 2020): every reservoir keeps only samples its
+        /// own surface sees (a shadow ray per reservoir), so the unbiased mode's weights need one
+        /// more per combined reservoir that did not produce the sample. Reuse passes on lit
+        /// samples only.
+        Reuse = "reuse" => "RESTIR_VISIBILITY_REUSE" 0,
+        /// The targets stay unshadowed all the way: no shadow ray while reservoirs are made and
+        /// combined (the unbiased weights count the reservoirs with p̂ > 0), one for the final
+        /// sample at shading. Fewer rays; the shaded sample may be occluded.
+        Shading = "shading" => "RESTIR_VISIBILITY_SHADING" 1,
+    }
+}
+
+/// A light sampler NEE can run by itself (ReSTIR's candidates and later vertices need one).
+fn is_plain_light_sampler(kind: &LightSamplerKind) -> bool {
+    *kind != LightSamplerKind::Restir
+}
+
+settings_struct! {
+    /// ReSTIR DI at primary hits (`--light-sampler restir`; Bitterli et al. 2020).
+    #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+    pub struct RestirSettings {
+        pub mode: RestirMode = RestirMode::Unbiased
+            => key "restir_mode", help "light_sampler restir: unbiased (weights that account for visibility) or biased (1/M)";
+        /// The unbiased mode's MIS weights (the biased mode's are 1/M).
+        pub weights: RestirWeights = RestirWeights::Z
+            => key "restir_weights", help "light_sampler restir, unbiased mode: the MIS weights of the combined reservoirs, z (1/Z) or balance (their targets as densities, Bitterli eq. 22)";
+        /// Where visibility enters: reservoirs and their combination, or only the final shading.
+        pub visibility: RestirVisibility = RestirVisibility::Reuse
+            => key "restir_visibility", help "light_sampler restir: where visibility enters, reuse (every reservoir keeps only samples its surface sees; the unbiased weights trace a shadow ray per combined reservoir) or shading (unshadowed targets, one shadow ray for the shaded sample)";
+        /// Initial candidates per pixel and sample, drawn from `source`.
+        pub candidates: u32 = 16
+            => key "restir_candidates", help "light_sampler restir: initial candidates per pixel and sample",
+               check |v| (1..=1024).contains(v), "must be in 1..=1024";
+        /// The light sampler the initial candidates come from (uniform, power or tree; the
+        /// issue's design and the default: power).
+        pub source: LightSamplerKind = LightSamplerKind::Power
+            => key "restir_source", help "light_sampler restir: the light sampler the initial candidates come from (uniform, power or tree)",
+               check is_plain_light_sampler, "must be uniform, power or tree";
+        /// Spatial neighbours combined per pixel (0: no spatial reuse).
+        pub neighbours: u32 = 3
+            => key "restir_neighbours", help "light_sampler restir: spatial neighbours (0 = no spatial reuse, at most 8)",
+               check |v| *v <= RESTIR_MAX_NEIGHBOURS, "must be at most 8";
+        /// Radius (pixels) the neighbours are drawn in; `None`: auto, [`RestirSettings::AUTO_RADIUS`]
+        /// of the image's smaller side (`radius_pixels`).
+        pub radius: Option<f32> = None
+            => key "restir_radius", help "light_sampler restir: spatial radius in pixels, or auto: 4 % of the image's smaller side, at least 1.5 px",
+               check |v| v.is_none_or(|r| r.is_finite() && r >= 1.0), "must be finite and >= 1 pixel (or auto)";
+        /// Temporal reuse: the previous sample's reservoir at the pixel, its M clamped to this
+        /// many times the new reservoir's (0: no temporal reuse).
+        pub history: u32 = 20
+            => key "restir_history", help "light_sampler restir: temporal history clamp, × M (0 = no temporal reuse)";
+        /// Samples per independent chain: the history is dropped every this many samples, so
+        /// chains are independent of each other (docs/next-event-estimation.md, "ReSTIR DI",
+        /// says what this does to the statistics).
+        pub chain: u32 = 8
+            => key "restir_chain", help "light_sampler restir: samples per independent chain (history dropped at each start)",
+               check |v| *v >= 1, "must be at least 1 sample";
+        /// The light sampler of the vertices after the first (uniform, power or tree).
+        pub secondary: LightSamplerKind = LightSamplerKind::Tree
+            => key "restir_secondary", help "light_sampler restir: the light sampler of the later vertices (uniform, power or tree)",
+               check is_plain_light_sampler, "must be uniform, power or tree";
+    }
 }
 
 impl RestirSettings {
@@ -197,53 +188,27 @@ impl RestirSettings {
     }
 }
 
-impl Default for RestirSettings {
-    fn default() -> Self {
-        RestirSettings {
-            mode: RestirMode::Unbiased,
-            weights: RestirWeights::Z,
-            visibility: RestirVisibility::Reuse,
-            candidates: 16,
-            source: crate::lights::LightSamplerKind::Power,
-            neighbours: 3,
-            radius: None,
-            history: 20,
-            chain: 8,
-            secondary: crate::lights::LightSamplerKind::Tree,
-        }
+setting_enum! {
+    /// Which trace path the integrator's rays take (`--backend`). Both run the same integrator
+    /// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
+    pub enum Backend {
+        /// The faster one measured on this kind of device (`cargo xtask bench`, "The platform's
+        /// ceiling"): `query` on a CPU device such as lavapipe where ray queries are supported,
+        /// `pipeline` on GPUs (not yet measured there: the pipeline is the path GPU drivers
+        /// optimise first). The default.
+        Auto = "auto",
+        /// The ray-tracing pipeline: traceRayEXT with closest-hit and miss shaders.
+        Pipeline = "pipeline",
+        /// Ray queries (VK_KHR_ray_query) in a compute shader.
+        Query = "query",
     }
 }
 
-/// Which trace path the integrator's rays take (`--backend`). Both run the same integrator
-/// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Backend {
-    /// The faster one measured on this kind of device (`cargo xtask bench`, "The platform's
-    /// ceiling"): `query` on a CPU device such as lavapipe where ray queries are supported,
-    /// `pipeline` on GPUs (not yet measured there: the pipeline is the path GPU drivers
-    /// optimise first). The default.
-    Auto,
-    /// The ray-tracing pipeline: traceRayEXT with closest-hit and miss shaders.
-    Pipeline,
-    /// Ray queries (VK_KHR_ray_query) in a compute shader.
-    Query,
-}
-
-/// The trace path a renderer uses: [`Backend`] resolved on a device.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum TraceBackend {
-    Pipeline,
-    Query,
-}
-
-impl TraceBackend {
-    pub fn name(self) -> &'static str {
-        match self {
-            TraceBackend::Pipeline => "pipeline",
-            TraceBackend::Query => "query",
-        }
+setting_enum! {
+    /// The trace path a renderer uses: [`Backend`] resolved on a device.
+    pub enum TraceBackend {
+        Pipeline = "pipeline",
+        Query = "query",
     }
 }
 
@@ -386,82 +351,130 @@ impl ShaderFeatures {
     }
 }
 
-/// CLI overrides of the scene file's `[render]` (None = keep the file's value).
-#[derive(Debug, Clone, Default)]
-pub struct RenderOverrides {
-    pub width: Option<u32>,
-    pub height: Option<u32>,
-    pub spp: Option<u32>,
-    pub max_bounces: Option<u32>,
-    pub seed: Option<u32>,
-}
-
-/// Everything that decides the image besides the scene.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
-pub struct RenderSettings {
-    pub width: u32,
-    pub height: u32,
-    /// Samples per pixel in total.
-    pub spp: u32,
-    /// At most this many scattering events per path.
-    pub max_bounces: u32,
-    pub seed: u32,
-    pub integrator: Integrator,
-    /// Samples per pixel taken by one pass (one launch).
-    pub samples_per_pass: u32,
-    /// Russian roulette applies after this many scattering events.
-    pub rr_start_bounce: u32,
-    /// Ray origin offset along the geometric normal in world units (`OffsetMode::Fixed`).
-    /// Absolute, as the textbook epsilon is: an offset is a length, and its bias is one too —
-    /// BSDF rays leaving from 1e-3 above a floor see a light 1 m overhead 0.2% larger
-    /// (tests/nee.rs measured exactly that with an extent-relative offset). Scenes at other
-    /// scales set it, or use `OffsetMode::Robust`.
-    pub ray_offset: f32,
-    /// Where shadow rays end (`ShadowEnd`).
-    pub shadow_end: ShadowEnd,
-    /// `ShadowEnd::Relative`: shadow rays end at distance × (1 − tmax_epsilon).
-    pub tmax_epsilon: f32,
-    pub light_sampler: crate::lights::LightSamplerKind,
-    pub triangle_sampling: TriangleSampling,
-    pub mis_heuristic: crate::sampling::mis::MisHeuristic,
-    pub offset_mode: OffsetMode,
-    /// Debug switch (1 = correct): scales the light pdf the BSDF-hit side of MIS uses, planting
-    /// the classic inconsistent-pdf bug so tests can prove the MIS audit and the statistical
-    /// checks catch it.
-    pub debug_light_pdf_scale: f32,
-    /// Per-light NEE statistics (selections, unoccluded shadow rays, contributions); needs
-    /// float atomics (VK_EXT_shader_atomic_float), compiled in only when on.
-    pub light_stats: bool,
-    /// Debugging switch (`--all-features`): compile every scene feature in, not only those the
-    /// scene needs — the bench measures what specialisation saves with it.
-    pub all_features: bool,
-    /// The trace path (`Backend`).
-    pub backend: Backend,
-    /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
-    pub sampler: crate::sampling::sobol::SamplerKind,
-    /// `--light-sampler restir`'s parameters.
-    pub restir: RestirSettings,
-    /// Split the samples into two independent halves (independent seeds; under ReSTIR, whole
-    /// chains alternate) and accumulate one half's mean besides the whole's, so the render
-    /// can estimate its own error without a reference (`Renderer::error_estimate`;
-    /// docs/next-event-estimation.md, "Samplers"). Off by default: the halves change the
-    /// sample sequence (a Sobol render becomes two independent Sobol sequences of half the
-    /// length), so images are not bit-identical to a render without it.
-    pub error_estimate: bool,
-    /// The global index of the first sample this render takes (`neelab render --samples A..B`,
-    /// `--shard K/N`): it takes samples `first_sample .. first_sample + spp` of every pixel's
-    /// sequence — the same samples a render of all of them takes there, so ranges rendered
-    /// apart merge into it (`neelab merge`; docs/cluster.md). Not a settings key: the ranges of
-    /// one render share every setting but this.
-    pub first_sample: u32,
-    /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
-    #[serde(serialize_with = "serialize_aovs")]
-    pub aovs: Vec<super::aov::Aov>,
+settings_struct! {
+    /// Everything that decides the image besides the scene: the table of settings keys
+    /// (docs/settings.md is made from it).
+    #[derive(Debug, Clone, PartialEq, serde::Serialize)]
+    pub struct RenderSettings {
+        pub width: u32 = RenderSettings::DEFAULT_WIDTH
+            => key "width", help "image width in pixels (overrides [render] width)",
+               check |v| (1..=16384).contains(v), "must be within 1..=16384";
+        pub height: u32 = RenderSettings::DEFAULT_HEIGHT
+            => key "height", help "image height in pixels (overrides [render] height)",
+               check |v| (1..=16384).contains(v), "must be within 1..=16384";
+        /// Samples per pixel in total.
+        pub spp: u32 = RenderSettings::DEFAULT_SPP
+            => key "spp", help "samples per pixel (overrides [render] spp; the inspector's target)",
+               check |v| *v >= 1, "must be at least 1";
+        /// At most this many scattering events per path.
+        pub max_bounces: u32 = RenderSettings::DEFAULT_MAX_BOUNCES
+            => key "max_bounces", help "at most this many scattering events per path (0 = emitters seen directly only; overrides [render] max_bounces)";
+        pub seed: u32 = RenderSettings::DEFAULT_SEED
+            => key "seed", help "random seed (overrides [render] seed); same seed, same device: same bits";
+        pub integrator: Integrator = Integrator::Mis
+            => key "integrator", help "bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis";
+        pub light_sampler: LightSamplerKind = LightSamplerKind::Power
+            => key "light_sampler", help "how NEE chooses a light";
+        pub triangle_sampling: TriangleSampling = TriangleSampling::Area
+            => key "triangle_sampling", help "how NEE picks a point on a triangle light";
+        pub mis_heuristic: MisHeuristic = MisHeuristic::Power
+            => key "mis_heuristic", help "MIS heuristic of the mis integrator";
+        /// NEE splitting: light samples per vertex, with one BSDF sample, combined as Veach's
+        /// multi-sample model (docs/next-event-estimation.md, "NEE splitting").
+        pub light_samples: u32 = 1
+            => key "light_samples", help "NEE samples per vertex (N light samples and one BSDF sample; MIS counts the light strategy N times)",
+               check |v| (1..=MAX_LIGHT_SAMPLES).contains(v), "must be in 1..=64";
+        /// `light_samples` at the first this many vertices only, one NEE sample after them.
+        pub light_samples_depth: u32 = 0
+            => key "light_samples_depth", help "light_samples at the first D vertices only (1: the first hit), one NEE sample after them; 0: at every vertex";
+        pub offset_mode: OffsetMode = OffsetMode::ErrorBound
+            => key "offset_mode", help "error-bound: pbrt-v4's floating-point error bound of the hit point; fixed: origin + n × ray_offset; robust: Wächter & Binder's ulp offset";
+        /// Ray origin offset along the geometric normal in world units (`OffsetMode::Fixed`),
+        /// for every ray that leaves a surface (shadow and BSDF rays). Absolute, as the
+        /// textbook epsilon is: an offset is a length, and its bias is one too — BSDF rays
+        /// leaving from 1e-3 above a floor see a light 1 m overhead 0.2% larger (tests/nee.rs
+        /// measured exactly that with an extent-relative offset). Scenes at other scales set
+        /// it, or use `OffsetMode::Robust`. Read under its first name `shadow_offset` too.
+        pub ray_offset: f32 = 1e-4
+            => key "ray_offset" alias "shadow_offset", help "offset_mode fixed: every ray's origin offset along the geometric normal, in world units",
+               check |v| v.is_finite() && *v >= 0.0, "must be finite and >= 0";
+        /// Where shadow rays end (`ShadowEnd`).
+        pub shadow_end: ShadowEnd = ShadowEnd::Exact
+            => key "shadow_end", help "exact: point/spot lights at their distance, triangle light points pushed off the light by their error bound; relative: distance × (1 − tmax_epsilon)";
+        /// `ShadowEnd::Relative`: shadow rays end at distance × (1 − tmax_epsilon).
+        pub tmax_epsilon: f32 = 1e-3
+            => key "tmax_epsilon", help "shadow_end relative: shadow rays end at distance × (1 − E)",
+               check |v| (0.0..1.0).contains(v), "must be in [0, 1)";
+        /// Samples per pixel taken by one pass (one launch).
+        pub samples_per_pass: u32 = 1
+            => key "samples_per_pass", help "samples per pixel per pass (one ray-tracing launch)",
+               check |v| *v >= 1, "must be at least 1";
+        /// Russian roulette applies after this many scattering events.
+        pub rr_start_bounce: u32 = 3
+            => key "rr_start", help "Russian roulette after this many scattering events";
+        /// Debug switch (1 = correct): scales the light pdf the BSDF-hit side of MIS uses, planting
+        /// the classic inconsistent-pdf bug so tests can prove the MIS audit and the statistical
+        /// checks catch it.
+        pub debug_light_pdf_scale: f32 = 1.0
+            => key "debug_light_pdf_scale", help "debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is a planted bug that --aov mis_audit shows)",
+               check |v| v.is_finite() && *v > 0.0, "must be finite and > 0";
+        /// The trace path (`Backend`).
+        pub backend: Backend = Backend::Auto
+            => key "backend", help "trace path: pipeline (traceRayEXT, closest-hit and miss shaders) or query (ray queries in a compute shader, the same integrator source); auto picks the faster measured on the device's kind: query on lavapipe, pipeline on GPUs";
+        /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
+        pub sampler: SamplerKind = SamplerKind::Sobol
+            => key "sampler", help "the path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled Sobol, padded per dimension)";
+        /// Split the samples into two independent halves (independent seeds; under ReSTIR, whole
+        /// chains alternate) and accumulate one half's mean besides the whole's, so the render
+        /// can estimate its own error without a reference (`Renderer::error_estimate`;
+        /// docs/next-event-estimation.md, "Samplers"). Off by default: the halves change the
+        /// sample sequence (a Sobol render becomes two independent Sobol sequences of half the
+        /// length), so images are not bit-identical to a render without it.
+        pub error_estimate: bool = false
+            => key "error_estimate", help "two independent halves of the samples, so the render estimates its own error (relMSE, no reference needed); changes the sample sequence";
+        /// Debugging switch (`--all-features`): compile every scene feature in, not only those the
+        /// scene needs — the bench measures what specialisation saves with it.
+        pub all_features: bool = false
+            => key "all_features", help "debugging: compile every scene feature into the shaders, not only those the scene needs";
+        /// `--light-sampler restir`'s parameters.
+        pub restir: RestirSettings = RestirSettings::default() => nested keys;
+        /// Per-light NEE statistics (selections, unoccluded shadow rays, contributions); needs
+        /// float atomics (VK_EXT_shader_atomic_float), compiled in only when on.
+        pub light_stats: bool = false;
+        /// The global index of the first sample this render takes (`neelab render --samples A..B`,
+        /// `--shard K/N`): it takes samples `first_sample .. first_sample + spp` of every pixel's
+        /// sequence — the same samples a render of all of them takes there, so ranges rendered
+        /// apart merge into it (`neelab merge`; docs/cluster.md). Not a settings key: the ranges of
+        /// one render share every setting but this.
+        pub first_sample: u32 = 0;
+        /// AOVs to fill besides beauty (sorted, no duplicates); each costs only when present.
+        #[serde(serialize_with = "serialize_aovs")]
+        pub aovs: Vec<super::aov::Aov> = Vec::new();
+    }
 }
 
 fn serialize_aovs<S: serde::Serializer>(aovs: &[super::aov::Aov], s: S) -> Result<S::Ok, S::Error> {
     s.collect_seq(aovs.iter().map(|a| a.name()))
 }
+
+/// The GLSL `#define`s of every settings enum the shaders read, from the enums' declarations.
+pub fn settings_glsl_constants() -> Vec<(&'static str, u32)> {
+    [
+        LightSamplerKind::GLSL_CONSTANTS,
+        TriangleSampling::GLSL_CONSTANTS,
+        MisHeuristic::GLSL_CONSTANTS,
+        OffsetMode::GLSL_CONSTANTS,
+        ShadowEnd::GLSL_CONSTANTS,
+        SamplerKind::GLSL_CONSTANTS,
+        RestirMode::GLSL_CONSTANTS,
+        RestirWeights::GLSL_CONSTANTS,
+        RestirVisibility::GLSL_CONSTANTS,
+    ]
+    .concat()
+}
+
+/// The most NEE samples per vertex (`light_samples`).
+pub const MAX_LIGHT_SAMPLES: u32 = 64;
 
 /// The most spatial neighbours ReSTIR combines (the shader's fixed-size input array).
 pub const RESTIR_MAX_NEIGHBOURS: u32 = 8;
@@ -469,13 +482,12 @@ pub const RESTIR_MAX_NEIGHBOURS: u32 = 8;
 impl RenderSettings {
     /// Whether ReSTIR runs (`--light-sampler restir` with an integrator that does NEE).
     pub fn uses_restir(&self) -> bool {
-        self.light_sampler == crate::lights::LightSamplerKind::Restir
-            && matches!(self.integrator, Integrator::Nee | Integrator::Mis)
+        self.light_sampler == LightSamplerKind::Restir && matches!(self.integrator, Integrator::Nee | Integrator::Mis)
     }
 
-    /// The light sampler NEE uses at the vertices ReSTIR does not handle.
-    pub fn nee_light_sampler(&self) -> crate::lights::LightSamplerKind {
-        if self.light_sampler == crate::lights::LightSamplerKind::Restir {
+    /// The light sampler NEE uses at the vertices ReSTIR does not handle (never `Restir`).
+    pub fn nee_light_sampler(&self) -> LightSamplerKind {
+        if self.light_sampler == LightSamplerKind::Restir {
             self.restir.secondary
         } else {
             self.light_sampler
@@ -488,23 +500,29 @@ impl RenderSettings {
     pub const DEFAULT_MAX_BOUNCES: u32 = 8;
     pub const DEFAULT_SEED: u32 = 0;
 
-    /// The file's `[render]` values with CLI overrides applied, defaults for the rest.
-    pub fn resolve(file: &RenderConfig, cli: &RenderOverrides) -> RenderSettings {
+    /// The scene file's `[render]` values, defaults for the rest.
+    pub fn from_scene_file(file: &RenderConfig) -> RenderSettings {
+        let d = RenderSettings::default();
         RenderSettings {
-            width: cli.width.or(file.width).unwrap_or(Self::DEFAULT_WIDTH),
-            height: cli.height.or(file.height).unwrap_or(Self::DEFAULT_HEIGHT),
-            spp: cli.spp.or(file.spp).unwrap_or(Self::DEFAULT_SPP),
-            max_bounces: cli.max_bounces.or(file.max_bounces).unwrap_or(Self::DEFAULT_MAX_BOUNCES),
-            seed: cli.seed.or(file.seed).unwrap_or(Self::DEFAULT_SEED),
-            ..RenderSettings::default()
+            width: file.width.unwrap_or(d.width),
+            height: file.height.unwrap_or(d.height),
+            spp: file.spp.unwrap_or(d.spp),
+            max_bounces: file.max_bounces.unwrap_or(d.max_bounces),
+            seed: file.seed.unwrap_or(d.seed),
+            ..d
         }
+    }
+
+    /// Every settings key's description, in table order (docs/settings.md is made from it).
+    pub fn keys() -> Vec<crate::setting::KeyInfo> {
+        let mut out = Vec::new();
+        <RenderSettings as SettingsTable>::key_infos(&mut out);
+        out
     }
 
     /// Checks ranges; returns what is wrong.
     pub fn validate(&self) -> Result<(), String> {
-        if self.width == 0 || self.height == 0 || self.width > 16384 || self.height > 16384 {
-            return Err(format!("resolution {}×{} must be within 1..=16384", self.width, self.height));
-        }
+        self.check_ranges()?;
         // Shaders index the accumulations with 32-bit integers: two vec4 per pixel, and one
         // per pixel and AOV.
         let per_pixel = super::aov::slots(&self.aovs).len().max(2) as u64;
@@ -514,18 +532,6 @@ impl RenderSettings {
                 self.width, self.height, per_pixel
             ));
         }
-        if self.spp == 0 {
-            return Err("spp must be at least 1".into());
-        }
-        if self.samples_per_pass == 0 {
-            return Err("samples per pass must be at least 1".into());
-        }
-        if !(self.ray_offset.is_finite() && self.ray_offset >= 0.0) {
-            return Err(format!("ray offset must be finite and >= 0, got {}", self.ray_offset));
-        }
-        if !(self.debug_light_pdf_scale.is_finite() && self.debug_light_pdf_scale > 0.0) {
-            return Err(format!("debug light pdf scale must be finite and > 0, got {}", self.debug_light_pdf_scale));
-        }
         // ReSTIR indexes three planes of reservoirs with 32-bit integers.
         if self.uses_restir() && 3 * self.width as u64 * self.height as u64 > u32::MAX as u64 {
             return Err(format!(
@@ -533,62 +539,7 @@ impl RenderSettings {
                 self.width, self.height
             ));
         }
-        let r = &self.restir;
-        if r.candidates == 0 || r.candidates > 1024 {
-            return Err(format!("restir candidates must be in 1..=1024, got {}", r.candidates));
-        }
-        if r.neighbours > RESTIR_MAX_NEIGHBOURS {
-            return Err(format!("restir neighbours must be at most {RESTIR_MAX_NEIGHBOURS}, got {}", r.neighbours));
-        }
-        if let Some(radius) = r.radius {
-            if !(radius.is_finite() && radius >= 1.0) {
-                return Err(format!("restir radius must be finite and >= 1 pixel (or auto), got {radius}"));
-            }
-        }
-        if r.chain == 0 {
-            return Err("restir chain must be at least 1 sample".into());
-        }
-        if r.secondary == crate::lights::LightSamplerKind::Restir {
-            return Err("restir secondary sampler must be uniform, power or tree".into());
-        }
-        if r.source == crate::lights::LightSamplerKind::Restir {
-            return Err("restir candidate source must be uniform, power or tree".into());
-        }
-        if !(self.tmax_epsilon.is_finite() && (0.0..1.0).contains(&self.tmax_epsilon)) {
-            return Err(format!("t_max epsilon must be in [0, 1), got {}", self.tmax_epsilon));
-        }
         Ok(())
-    }
-}
-
-impl Default for RenderSettings {
-    fn default() -> Self {
-        RenderSettings {
-            width: Self::DEFAULT_WIDTH,
-            height: Self::DEFAULT_HEIGHT,
-            spp: Self::DEFAULT_SPP,
-            max_bounces: Self::DEFAULT_MAX_BOUNCES,
-            seed: Self::DEFAULT_SEED,
-            integrator: Integrator::Mis,
-            samples_per_pass: 1,
-            rr_start_bounce: 3,
-            ray_offset: 1e-4,
-            tmax_epsilon: 1e-3,
-            light_sampler: crate::lights::LightSamplerKind::Power,
-            triangle_sampling: TriangleSampling::Area,
-            mis_heuristic: crate::sampling::mis::MisHeuristic::Power,
-            offset_mode: OffsetMode::ErrorBound,
-            shadow_end: ShadowEnd::Exact,
-            aovs: Vec::new(),
-            debug_light_pdf_scale: 1.0,
-            light_stats: false,
-            all_features: false,
-            backend: Backend::Auto,
-            sampler: crate::sampling::sobol::SamplerKind::Sobol,
-            restir: RestirSettings::default(),
-            error_estimate: false,
-            first_sample: 0,
-        }
     }
 }
 
@@ -624,12 +575,71 @@ mod tests {
     }
 
     #[test]
-    fn cli_overrides_file_overrides_defaults() {
+    fn the_scene_files_render_values_override_defaults() {
         let file = RenderConfig { width: Some(64), spp: Some(8), ..Default::default() };
-        let cli = RenderOverrides { spp: Some(2), seed: Some(9), ..Default::default() };
-        let s = RenderSettings::resolve(&file, &cli);
-        assert_eq!((s.width, s.height, s.spp, s.seed), (64, RenderSettings::DEFAULT_HEIGHT, 2, 9));
+        let s = RenderSettings::from_scene_file(&file);
+        assert_eq!((s.width, s.height, s.spp, s.seed), (64, RenderSettings::DEFAULT_HEIGHT, 8, 0));
         assert!(s.validate().is_ok());
-        assert!(RenderSettings { spp: 0, ..s }.validate().is_err());
+    }
+
+    /// Every range check of the table fails on a value outside it, with the key in the message.
+    #[test]
+    fn range_checks_name_their_key() {
+        let d = RenderSettings::default();
+        let restir = |r: RestirSettings| RenderSettings { restir: r, ..d.clone() };
+        let r = RestirSettings::default();
+        for (bad, key) in [
+            (RenderSettings { width: 0, ..d.clone() }, "width"),
+            (RenderSettings { height: 16385, ..d.clone() }, "height"),
+            (RenderSettings { spp: 0, ..d.clone() }, "spp"),
+            (RenderSettings { samples_per_pass: 0, ..d.clone() }, "samples_per_pass"),
+            (RenderSettings { ray_offset: f32::INFINITY, ..d.clone() }, "ray_offset"),
+            (RenderSettings { ray_offset: -1e-6, ..d.clone() }, "ray_offset"),
+            (RenderSettings { tmax_epsilon: 1.0, ..d.clone() }, "tmax_epsilon"),
+            (RenderSettings { debug_light_pdf_scale: 0.0, ..d.clone() }, "debug_light_pdf_scale"),
+            (restir(RestirSettings { candidates: 0, ..r }), "restir_candidates"),
+            (restir(RestirSettings { neighbours: 9, ..r }), "restir_neighbours"),
+            (restir(RestirSettings { radius: Some(0.5), ..r }), "restir_radius"),
+            (restir(RestirSettings { chain: 0, ..r }), "restir_chain"),
+            (restir(RestirSettings { source: LightSamplerKind::Restir, ..r }), "restir_source"),
+            (restir(RestirSettings { secondary: LightSamplerKind::Restir, ..r }), "restir_secondary"),
+        ] {
+            let e = bad.validate().unwrap_err();
+            assert!(e.starts_with(key), "{key}: {e}");
+        }
+        assert!(d.validate().is_ok());
+    }
+
+    /// Every key parses what it formats, and the clap flags made from the table parse typed.
+    #[test]
+    fn keys_round_trip_and_flags_are_typed() {
+        let s = RenderSettings {
+            ray_offset: 3.25e-7,
+            integrator: Integrator::NeeBsdf,
+            error_estimate: true,
+            restir: RestirSettings { radius: Some(7.5), ..Default::default() },
+            ..Default::default()
+        };
+        let mut text = Vec::new();
+        s.assignments(&mut text);
+        let mut back = RenderSettings::default();
+        for (k, v) in &text {
+            assert!(back.apply_key(k, v).unwrap(), "{k}");
+        }
+        assert_eq!(back, s);
+        assert!(back.apply_key("shadow_offset", "2e-3").unwrap(), "the old name is read");
+        assert_eq!(back.ray_offset, 2e-3);
+        let mut args = Vec::new();
+        <RenderSettings as SettingsTable>::clap_args(&mut args);
+        let m = clap::Command::new("t")
+            .args(args)
+            .try_get_matches_from(["t", "--shadow-offset", "5e-5", "--integrator", "nee", "--error-estimate"])
+            .unwrap();
+        let mut flagged = RenderSettings::default();
+        flagged.apply_matches(&m);
+        assert_eq!((flagged.ray_offset, flagged.integrator, flagged.error_estimate), (5e-5, Integrator::Nee, true));
+        let unflagged =
+            RenderSettings { ray_offset: 1e-4, integrator: Integrator::Mis, error_estimate: false, ..flagged };
+        assert_eq!(unflagged, RenderSettings::default(), "only the flags given change anything");
     }
 }

@@ -1,24 +1,17 @@
 //! Multiple importance sampling weights. Twin of `shaders/lib/mis.glsl`. The integrator calls
 //! these only from its NEE branch and its emitter-hit branch.
 
-/// Which heuristic combines NEE and BSDF sampling (`--mis-heuristic`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MisHeuristic {
-    /// w = p_a² / (p_a² + p_b²) (Veach's power heuristic, β = 2).
-    Power,
-    /// w = p_a / (p_a + p_b).
-    Balance,
+crate::setting_enum! {
+    /// Which heuristic combines NEE and BSDF sampling (`--mis-heuristic`).
+    pub enum MisHeuristic {
+        /// w = p_a² / (p_a² + p_b²) (Veach's power heuristic, β = 2).
+        Power = "power" => "MIS_HEURISTIC_POWER" 0,
+        /// w = p_a / (p_a + p_b).
+        Balance = "balance" => "MIS_HEURISTIC_BALANCE" 1,
+    }
 }
 
 impl MisHeuristic {
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            MisHeuristic::Power => 0,
-            MisHeuristic::Balance => 1,
-        }
-    }
-
     /// The weight of the strategy with density `pdf_this` against the other's `pdf_other`
     /// (both per steradian, including light-selection probability). Guarded: an infinite
     /// `pdf_this` (a delta-like density) gets weight 1, an infinite `pdf_other` weight 0, two

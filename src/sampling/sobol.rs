@@ -19,23 +19,13 @@
 //! path's independent stream.
 use super::rng::pcg_hash;
 
-/// Which generator draws a path's random numbers (`--sampler`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, clap::ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum SamplerKind {
-    /// Independent uniform numbers (PCG32 per pixel and sample).
-    Independent,
-    /// Owen-scrambled, index-shuffled Sobol, padded per dimension.
-    Sobol,
-}
-
-impl SamplerKind {
-    /// The value the shaders read (`frame.sampler`).
-    pub fn gpu_value(self) -> u32 {
-        match self {
-            SamplerKind::Independent => 0,
-            SamplerKind::Sobol => 1,
-        }
+crate::setting_enum! {
+    /// Which generator draws a path's random numbers (`--sampler`).
+    pub enum SamplerKind {
+        /// Independent uniform numbers (PCG32 per pixel and sample).
+        Independent = "independent" => "SAMPLER_INDEPENDENT" 0,
+        /// Owen-scrambled, index-shuffled Sobol, padded per dimension.
+        Sobol = "sobol" => "SAMPLER_SOBOL" 1,
     }
 }
 

@@ -29,7 +29,7 @@ const WEIGHT_TOLERANCE: f32 = 1e-4;
 /// An enum's values as radio buttons, at most three to a row: a grid cell's height is the
 /// height its content asks for only when the rows are explicit — `horizontal_wrapped` in a
 /// grid cell wrapped "restir" onto the next row, over "triangle sampling".
-fn radio_enum<T: ValueEnum + PartialEq + Copy>(ui: &mut egui::Ui, value: &mut T) {
+fn radio_enum<T: ValueEnum + crate::setting::SettingValue + PartialEq + Copy>(ui: &mut egui::Ui, value: &mut T) {
     ui.vertical(|ui| {
         for row in T::value_variants().chunks(3) {
             ui.horizontal(|ui| {
@@ -66,6 +66,15 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
         ui.end_row();
         ui.label("MIS heuristic");
         radio_enum::<MisHeuristic>(ui, &mut s.mis_heuristic);
+        ui.end_row();
+        // NEE splitting (docs/next-event-estimation.md, "NEE splitting"): N light samples per
+        // vertex, at the first D vertices (0: all).
+        ui.label("light samples");
+        ui.horizontal(|ui| {
+            ui.add(egui::DragValue::new(&mut s.light_samples).range(1..=crate::render::MAX_LIGHT_SAMPLES));
+            ui.label("at depth <");
+            ui.add(egui::DragValue::new(&mut s.light_samples_depth).range(0..=64)).on_hover_text("0: every vertex");
+        });
         ui.end_row();
         ui.label("light sampler");
         radio_enum::<LightSamplerKind>(ui, &mut s.light_sampler);
@@ -135,7 +144,7 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
             radio_enum::<Backend>(ui, &mut s.backend);
             ui.end_row();
         }
-        ui.label("shadow offset");
+        ui.label("ray offset");
         ui.add(
             egui::Slider::new(&mut s.ray_offset, 1e-8..=1e-1)
                 .logarithmic(true)

@@ -237,7 +237,7 @@ pub fn report(root: &Path, o: &AovOptions) -> Result<PathBuf> {
         spp: o.spp,
         aovs: Aov::ALL.to_vec(),
         light_stats: device.info.float_atomic_add,
-        ..RenderSettings::resolve(&scene.render, &Default::default())
+        ..RenderSettings::from_scene_file(&scene.render)
     };
     let mut runs = Vec::new();
     for &integrator in &o.integrators {

@@ -127,7 +127,7 @@ pub fn settings(case: &Case, scene: &Scene, spp: u32, seed: u32) -> RenderSettin
         light_sampler: case.light_sampler,
         triangle_sampling: case.triangle_sampling,
         mis_heuristic: case.mis_heuristic,
-        ..RenderSettings::resolve(&scene.render, &Default::default())
+        ..RenderSettings::from_scene_file(&scene.render)
     }
 }
 

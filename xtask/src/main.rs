@@ -12,6 +12,8 @@
 //!   (see `golden.rs`); report in `target/golden/report.md`.
 //! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
 //!   `xtask/src/assets.rs` (`--check`: fails if the committed files differ).
+//! - `settings-doc [--check]`: writes the keys' table of docs/settings.md from the settings'
+//!   declarations (`--check`: fails if the page's table differs; tests/docs.rs checks it too).
 mod aov_report;
 mod assets;
 mod bench;
@@ -94,8 +96,25 @@ fn main() -> Result<()> {
             }
             Ok(())
         }
+        Some("settings-doc") => {
+            let path = root.join("docs/settings.md");
+            let page = std::fs::read_to_string(&path).with_context(|| format!("cannot read {}", path.display()))?;
+            let updated = neelab::cli::keys::with_settings_table(&page).map_err(anyhow::Error::msg)?;
+            if args.iter().any(|a| a == "--check") {
+                if updated != page {
+                    bail!(
+                        "{}: the keys' table differs from the declarations (run `cargo xtask settings-doc`)",
+                        path.display()
+                    );
+                }
+            } else if updated != page {
+                std::fs::write(&path, updated).with_context(|| format!("cannot write {}", path.display()))?;
+                println!("wrote {}", path.display());
+            }
+            Ok(())
+        }
         _ => {
-            eprintln!("usage: cargo xtask <test [cargo test args…] | golden [--bless] [--quick] [--case NAME] | aov SCENE [options] | bench [options] | gen-assets [--check]>");
+            eprintln!("usage: cargo xtask <test [cargo test args…] | golden [--bless] [--quick] [--case NAME] | aov SCENE [options] | bench [options] | gen-assets [--check] | settings-doc [--check]>");
             std::process::exit(2);
         }
     }

@@ -413,7 +413,7 @@ pub fn bench(root: &Path, o: &BenchOptions) -> Result<()> {
             height: size,
             spp: max_spp,
             seed: 1,
-            ..RenderSettings::resolve(&scene.render, &Default::default())
+            ..RenderSettings::from_scene_file(&scene.render)
         };
         o.apply_overrides(&mut base)?;
         let reference = match o.reference_dir.as_ref().map(|d| d.join(format!("{name}.exr"))).filter(|p| p.exists()) {
