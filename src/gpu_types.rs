@@ -193,8 +193,68 @@ gpu_struct! {
         pub launch_size: [u32; 2],
         /// RESTIR variants: `RESTIR_PHASE_*` (0 = the integrator itself).
         pub restir_phase: u32,
+        /// The measurement kernels' argument block (`GpuReorderArgs` of
+        /// shaders/reorder_bench.comp.glsl) by device address; 0 for renders.
+        pub kernel_args: u64,
     }
 }
+
+gpu_struct! {
+    /// The ray-reordering measurement's buffers and parameters (shaders/reorder_bench.comp.glsl,
+    /// `Renderer::reorder_benchmark`): one wave of bounce rays, traced in the integrator's
+    /// order and after a counting sort by a coherence key.
+    pub struct GpuReorderArgs {
+        /// `GpuQueuedRay` per ray in the integrator's order: ray s·P + p is sample s of pixel p.
+        pub rays: u64,
+        /// The coherence key of each ray (`REORDER_KEY_BITS` bits).
+        pub keys: u64,
+        /// 2^`key_bits` counters: the keys' histogram, then each key's next slot.
+        pub bins: u64,
+        /// The rays sorted by key (`GpuQueuedRay`).
+        pub sorted: u64,
+        /// One word per ray, written by the trace kernels so the traversal cannot be elided.
+        pub results: u64,
+        /// Rays in the wave (samples × pixels).
+        pub ray_count: u32,
+        /// `REORDER_KEY_*`: what the key orders by first.
+        pub key_kind: u32,
+        /// The scene's bounds: origins are quantised in them for the key's Morton code.
+        pub bounds_min: [f32; 3],
+        /// Samples per pixel in the wave (rays per invocation of the trace kernels).
+        pub samples: u32,
+        pub bounds_extent: [f32; 3],
+        /// Bits of the key in use (6..=`REORDER_KEY_BITS`): the key's top bits, 2^bits bins.
+        pub key_bits: u32,
+    }
+}
+
+gpu_struct! {
+    /// A ray waiting to be traced (the reordering measurement's queue). `tmax` 0: no ray (its
+    /// camera ray escaped); such rays sort last and are not traced.
+    pub struct GpuQueuedRay {
+        pub origin: [f32; 3],
+        pub tmax: f32,
+        pub direction: [f32; 3],
+        /// The ray's place in the integrator's order.
+        pub index: u32,
+    }
+}
+
+/// The most spatial neighbours ReSTIR combines (the shader's fixed-size input array).
+pub const RESTIR_MAX_NEIGHBOURS: u32 = 8;
+
+/// The smallest GGX α used: below it the NDF's peak no longer fits comfortably in f32
+/// (D(h = n) = 1/(π α²)); a rougher-than-asked highlight by < 1e-3 is invisible.
+pub const MIN_GGX_ALPHA: f32 = 1e-3;
+
+/// Bits of the reordering measurement's full coherence key (65 536 bins); a wave may use its
+/// top `GpuReorderArgs::key_bits`.
+pub const REORDER_KEY_BITS: u32 = 16;
+/// Key: direction octant (3 bits), direction within it (6 bits), origin Morton code (7 bits).
+pub const REORDER_KEY_DIRECTION_FIRST: u32 = 0;
+/// Key: origin Morton code (12 bits: 4 per axis), then direction octant (3 bits) and one bit
+/// of direction.
+pub const REORDER_KEY_ORIGIN_FIRST: u32 = 1;
 
 gpu_struct! {
     /// One TLAS instance's mesh data (indexed by `gl_InstanceCustomIndexEXT`). Addresses are
@@ -625,7 +685,7 @@ pub const LIGHT_TREE_DISTANCE_FLOOR: f32 = 0.01;
 pub const FLOAT_CONSTANTS: &[(&str, f32)] = &[
     ("MIN_SPHERICAL_SOLID_ANGLE", MIN_SPHERICAL_SOLID_ANGLE),
     ("REJECTION_SOLID_ANGLE", REJECTION_SOLID_ANGLE),
-    ("MIN_GGX_ALPHA", crate::materials::MIN_GGX_ALPHA),
+    ("MIN_GGX_ALPHA", MIN_GGX_ALPHA),
     ("LIGHT_TREE_DISTANCE_FLOOR", LIGHT_TREE_DISTANCE_FLOOR),
 ];
 
@@ -646,7 +706,7 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("RESTIR_PHASE_SHADE", 0),
     ("RESTIR_PHASE_INITIAL", 1),
     ("RESTIR_PHASE_SPATIAL", 2),
-    ("RESTIR_MAX_NEIGHBOURS", crate::render::RESTIR_MAX_NEIGHBOURS),
+    ("RESTIR_MAX_NEIGHBOURS", RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
     ("SAMPLER_DIMENSIONS_PER_BOUNCE", crate::sampling::sobol::DIMENSIONS_PER_BOUNCE),
@@ -669,6 +729,9 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("PROBE_NEE_SAMPLE_FAILED", PROBE_NEE_SAMPLE_FAILED),
     ("PROBE_NEE_BELOW_SURFACE", PROBE_NEE_BELOW_SURFACE),
     ("PROBE_NEE_BSDF_ZERO", PROBE_NEE_BSDF_ZERO),
+    ("REORDER_KEY_BITS", REORDER_KEY_BITS),
+    ("REORDER_KEY_DIRECTION_FIRST", REORDER_KEY_DIRECTION_FIRST),
+    ("REORDER_KEY_ORIGIN_FIRST", REORDER_KEY_ORIGIN_FIRST),
     ("SHADOW_HIT_OWN_TRIANGLE", SHADOW_HIT_OWN_TRIANGLE),
     ("SHADOW_HIT_LIGHT_TRIANGLE", SHADOW_HIT_LIGHT_TRIANGLE),
     ("SHADOW_HIT_NEAR_LIGHT", SHADOW_HIT_NEAR_LIGHT),
@@ -752,7 +815,7 @@ pub fn glsl_header() -> String {
     for (name, index, _) in DISPLAY_BINDINGS {
         s.push_str(&format!("#define {name} {index}\n"));
     }
-    for (name, value) in CONSTANTS.iter().chain(crate::render::settings_glsl_constants().iter()) {
+    for (name, value) in CONSTANTS.iter().chain(crate::setting::switches::glsl_constants().iter()) {
         s.push_str(&format!("#define {name} {value}u\n"));
     }
     for (name, value) in FLOAT_CONSTANTS {
@@ -774,6 +837,8 @@ pub fn glsl_header() -> String {
         GpuProbeVertex::glsl_definition(),
         GpuProbeLightStats::glsl_definition(),
         GpuDisplayParams::glsl_definition(),
+        GpuReorderArgs::glsl_definition(),
+        GpuQueuedRay::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -802,6 +867,8 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuProbeVertex>(),
         entry::<GpuProbeLightStats>(),
         entry::<GpuDisplayParams>(),
+        entry::<GpuReorderArgs>(),
+        entry::<GpuQueuedRay>(),
     ]
 }
 

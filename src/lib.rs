@@ -1,30 +1,43 @@
 //! neelab: a Vulkan ray-tracing path tracer built to get next event estimation right.
 //!
-//! Layers (each its own module; only `vk` contains `unsafe`):
-//! - [`vk`]: the thin Vulkan layer (device, memory, acceleration structures, pipelines).
-//! - [`gpu_types`]: host ↔ shader shared structs and binding indices (one definition).
-//! - [`shaders`]: GLSL sources and their compilation to SPIR-V (glslang) with feature defines.
-//! - [`scene`]: OBJ / glTF / TOML loading; [`materials`]: materials and BSDF twins;
-//!   [`sampling`]: sampling routines (CPU twins of the shader library).
-//! - [`render`]: the progressive renderer over those; [`output`]: EXR / PNG / stats files.
-//! - [`view`]: the interactive inspector (window, overlay, probe); [`cli`]: the command line.
-//! - [`bench`]: what accuracy costs in time — the measurement and report of `neelab bench`
-//!   and `cargo xtask bench`.
+//! Layers, lowest first (docs/architecture.md, "Layers"; a module uses its own layer and those
+//! below, never one above — tests/architecture.rs checks every path; only `vk` contains
+//! `unsafe`):
+//! 1. core: [`hash`] (content hashes), [`setting`] (how a setting is declared, and the
+//!    estimator's switches the shaders read), [`image`] (the image every layer passes around).
+//! 2. shared with the shaders, sampling, statistics: [`gpu_types`] (host ↔ shader structs,
+//!    constants and binding indices, one definition), [`sampling`] (CPU twins of the shader
+//!    library's sampling routines), [`stats`].
+//! 3. scene: [`scene`] (OBJ / glTF / TOML loading), [`materials`] (and their BSDF twins),
+//!    [`lights`] (the light list, its samplers and the light tree).
+//! 4. device: [`vk`] (the thin Vulkan layer), [`shaders`] (GLSL → SPIR-V with feature defines).
+//! 5. [`render`]: the progressive renderer, its settings and their vocabulary.
+//! 6. [`output`]: EXR / PNG / stats files, sample ranges and their merge.
+//! 7. frontends: [`cli`] (the command line), [`bench`] (what accuracy costs in time), [`view`]
+//!    (the interactive inspector).
 // `!(x > 0.0)` is written on purpose throughout: unlike `x <= 0.0` it is true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-pub mod bench;
-pub mod cli;
-pub mod gpu_types;
+// 1. core
 pub mod hash;
+pub mod image;
+pub mod setting;
+// 2. shared with the shaders, sampling, statistics
+pub mod gpu_types;
+pub mod sampling;
+pub mod stats;
+// 3. scene
 pub mod lights;
 pub mod materials;
-pub mod output;
-pub mod render;
-pub mod sampling;
 pub mod scene;
-pub mod setting;
+// 4. device
 pub mod shaders;
-pub mod stats;
-pub mod view;
 pub mod vk;
+// 5. render
+pub mod render;
+// 6. output
+pub mod output;
+// 7. frontends
+pub mod bench;
+pub mod cli;
+pub mod view;

@@ -161,8 +161,8 @@ fn render(args: RenderArgs) -> Result<(), Failure> {
     let mut batch = OutputBatch::default();
     let layers = if settings.aovs.is_empty() || range.is_some() { Vec::new() } else { renderer.aov_layers()? };
     if range.is_some() {
-        let header = neelab::render::ranges::range_header(&scene, &renderer, &device.info.name);
-        let channels = neelab::render::ranges::range_channels(&renderer)?;
+        let header = neelab::output::ranges::range_header(&scene, &renderer, &device.info.name);
+        let channels = neelab::output::ranges::range_channels(&renderer)?;
         batch.stage(&output, exr_channels_writer(settings.width, settings.height, channels, header))?;
     } else if layers.is_empty() {
         batch.stage(&output, exr_writer(&image))?;

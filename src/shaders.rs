@@ -39,6 +39,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("lib/trace_bench.glsl", include_str!("../shaders/lib/trace_bench.glsl")),
     ("trace_bench.rgen.glsl", include_str!("../shaders/trace_bench.rgen.glsl")),
     ("trace_bench.comp.glsl", include_str!("../shaders/trace_bench.comp.glsl")),
+    ("reorder_bench.comp.glsl", include_str!("../shaders/reorder_bench.comp.glsl")),
     ("lib/trace_pipeline.glsl", include_str!("../shaders/lib/trace_pipeline.glsl")),
     ("lib/trace_query.glsl", include_str!("../shaders/lib/trace_query.glsl")),
     ("lib/integrator.glsl", include_str!("../shaders/lib/integrator.glsl")),

@@ -3,7 +3,7 @@
 //! render tests do).
 #![forbid(unsafe_code)]
 
-use crate::output::Image;
+use crate::image::Image;
 use crate::sampling::chi2::ln_gamma;
 
 /// Complementary error function (Numerical Recipes `erfcc`, fractional error < 1.2e-7).
@@ -189,7 +189,7 @@ pub fn flip(test: &Image, reference: &Image) -> f64 {
     let to_ldr = |img: &Image| -> Vec<u8> {
         img.pixels
             .iter()
-            .flat_map(|p| p.map(|c| (crate::output::linear_to_srgb(c.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8))
+            .flat_map(|p| p.map(|c| (crate::image::linear_to_srgb(c.clamp(0.0, 1.0)) * 255.0 + 0.5) as u8))
             .collect()
     };
     let r = nv_flip::FlipImageRgb8::with_data(reference.width, reference.height, &to_ldr(reference));

@@ -1,7 +1,7 @@
 //! What the device costs: milliseconds per sample of a configuration (interleaved, best of
 //! several), what scene specialisation and AOVs cost, and the platform's ceiling — trace-only
 //! kernels through both backends against the full integrator's rays/s.
-use crate::render::{Aov, Backend, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel};
+use crate::render::{Aov, Backend, CoherenceKey, Integrator, RenderSettings, Renderer, TraceBackend, TraceKernel};
 use crate::scene::Scene;
 use crate::shaders::ShaderSources;
 use crate::vk::Device;
@@ -127,10 +127,111 @@ pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_s
         }
     }
     let default = base.backend.resolve(&device.info).map_err(anyhow::Error::msg)?;
+    let reordering = if device.info.ray_query { reordering(device, scene, base)? } else { Value::Null };
     Ok(json!({
         "kernels": kernels,
         "mis": integrator,
         "mis_over_bare_trace": ratios,
         "default_backend": default.name(),
+        "reordering": reordering,
     }))
+}
+
+/// Samples per pixel of the reordering measurement's waves: rays per wave = pixels × this.
+pub const REORDER_WAVE_SAMPLES: [u32; 4] = [1, 4, 16, 64];
+/// The key resolutions measured: the full key (65 536 bins) and a coarse one (1024 bins, a
+/// sort with less fixed cost).
+pub const REORDER_KEY_BITS: [u32; 2] = [16, 10];
+/// Each phase of a wave is timed this many times, interleaved; the fastest counts.
+const REORDER_REPEATS: u32 = 3;
+
+/// Ray reordering (docs/benchmarks.md, "Ray reordering"): per coherence key and wave size,
+/// the first bounce's rays traced in the integrator's order and sorted by the key, the sort's
+/// cost included in the net rate. Ray queries (the only backend whose rays a compute pass can
+/// sort).
+pub fn reordering(device: &Arc<Device>, scene: &Scene, base: &RenderSettings) -> Result<Value> {
+    let settings =
+        RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, backend: Backend::Query, ..base.clone() };
+    let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
+    let mut waves = Vec::new();
+    for samples in REORDER_WAVE_SAMPLES {
+        let mut keys = serde_json::Map::new();
+        let mut ordered = 0.0f64;
+        let mut wave = 0;
+        for key in CoherenceKey::ALL {
+            for bits in REORDER_KEY_BITS {
+                let m = r.reorder_benchmark(key, bits, samples, scene.bounds(), REORDER_REPEATS)?;
+                // Each key measures the integrator's order again: keep the best of them.
+                ordered = ordered.max(m.ordered_rays_per_second());
+                wave = m.wave;
+                keys.insert(
+                    format!("{}/{bits}", key.name()),
+                    json!({
+                        "rays": m.rays,
+                        "sorted_rays_per_second": m.sorted_rays_per_second(),
+                        "net_rays_per_second": m.net_rays_per_second(),
+                        "sort_seconds": m.sort.as_secs_f64(),
+                        "trace_seconds": m.sorted.as_secs_f64(),
+                    }),
+                );
+            }
+        }
+        for value in keys.values_mut() {
+            let (sorted, net) = (
+                value["sorted_rays_per_second"].as_f64().unwrap_or(0.0),
+                value["net_rays_per_second"].as_f64().unwrap_or(0.0),
+            );
+            value["gain"] = json!(sorted / ordered.max(1e-12));
+            value["net_gain"] = json!(net / ordered.max(1e-12));
+        }
+        waves.push(json!({
+            "samples_per_pixel": samples,
+            "wave_rays": wave,
+            "ordered_rays_per_second": ordered,
+            "keys": keys,
+        }));
+    }
+    Ok(json!({ "waves": waves }))
+}
+
+/// The reordering table of the ceiling: per wave, integrator order, then per key/bits the
+/// sorted rate (its gain) and the rate net of the sort (its gain).
+pub fn reordering_markdown(c: &Value) -> String {
+    let Some(waves) = c["reordering"]["waves"].as_array() else {
+        return String::new();
+    };
+    let Some(columns) =
+        waves.first().and_then(|w| w["keys"].as_object()).map(|k| k.keys().cloned().collect::<Vec<_>>())
+    else {
+        return String::new();
+    };
+    let mut md = String::from(
+        "Ray reordering (first-bounce rays in M rays/s through ray queries: the integrator's order, then sorted by \
+         key/bits with the gain, and net of the sort's cost with the net gain):\n\n| rays per wave | integrator order |",
+    );
+    for c in &columns {
+        md.push_str(&format!(" {c} |"));
+    }
+    md.push_str(&format!("\n|---:|---:|{}\n", "---:|".repeat(columns.len())));
+    for w in waves {
+        md.push_str(&format!(
+            "| {} ({} spp) | {:.2} |",
+            w["wave_rays"].as_u64().unwrap_or(0),
+            w["samples_per_pixel"].as_u64().unwrap_or(0),
+            w["ordered_rays_per_second"].as_f64().unwrap_or(0.0) / 1e6
+        ));
+        for c in &columns {
+            let v = &w["keys"][c.as_str()];
+            md.push_str(&format!(
+                " {:.2} ({:.2}×), net {:.2} ({:.2}×) |",
+                v["sorted_rays_per_second"].as_f64().unwrap_or(0.0) / 1e6,
+                v["gain"].as_f64().unwrap_or(0.0),
+                v["net_rays_per_second"].as_f64().unwrap_or(0.0) / 1e6,
+                v["net_gain"].as_f64().unwrap_or(0.0),
+            ));
+        }
+        md.push('\n');
+    }
+    md.push('\n');
+    md
 }

@@ -81,6 +81,9 @@ pub struct SceneOutcome {
     pub markdown: String,
     pub json: Value,
     pub result: report::SceneResult,
+    /// Seconds of the feature cost and the ceiling: measurements of the device, outside the
+    /// budget (which is for the estimators' comparison).
+    pub outside_budget_seconds: f64,
 }
 
 fn progress(len: u64) -> ProgressBar {
@@ -190,6 +193,7 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
     let runs = &all_repeats[0];
     let result = report::analyse(name, runs);
     plot::convergence(&plan.out.join(format!("{name}.png")), name, runs)?;
+    let device_measurements = std::time::Instant::now();
     let features = match plan.feature_cost_spp {
         Some(spp) => Some(ceiling::feature_cost(device, s.scene, &s.base, spp)?),
         None => None,
@@ -198,13 +202,15 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
         Some(t) => Some(ceiling::ceiling(device, s.scene, &s.base, t)?),
         None => None,
     };
+    let outside_budget_seconds = device_measurements.elapsed().as_secs_f64();
+    let in_budget_seconds = started.elapsed().as_secs_f64() - outside_budget_seconds;
     let mut md = result.markdown.clone();
     if let Some(budget) = s.budget {
         let spp: Vec<u32> = runs.iter().filter_map(|(_, p, _)| p.last().map(|p| p.spp)).collect();
         let _ = writeln!(
             md,
             "\nBudget {budget:.0} s for this scene: compiling its {} shader variants (and their first run) took {:.1} s, the reference {:.1} s ({} spp), then each of {renders} \
-             renders an equal share of what was left (at most {:.1} s), reaching {}–{} spp; {:.1} s in all.{}",
+             renders an equal share of what was left (at most {:.1} s), reaching {}–{} spp; {:.1} s in all{}.{}",
             bench_scene.variants,
             bench_scene.setup_seconds,
             reference_seconds_used - bench_scene.setup_seconds,
@@ -212,8 +218,13 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
             largest_share,
             spp.iter().min().copied().unwrap_or(0),
             spp.iter().max().copied().unwrap_or(0),
-            started.elapsed().as_secs_f64(),
-            if started.elapsed().as_secs_f64() > 1.1 * budget {
+            in_budget_seconds,
+            if outside_budget_seconds > 0.05 {
+                format!(" (and {outside_budget_seconds:.1} s measuring the device, feature cost and ceiling: outside the budget)")
+            } else {
+                String::new()
+            },
+            if in_budget_seconds > 1.1 * budget {
                 format!(
                     " **Over budget**: the floors (the setup, {} spp per reference, 8 spp per render) took more than it; \
                      a larger --budget or fewer --configs measure this scene better.",
@@ -242,6 +253,7 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
     }
     if let Some(c) = &ceiling {
         md.push_str(&ceiling_markdown(c));
+        md.push_str(&ceiling::reordering_markdown(c));
     }
     let mut entry = result.json.clone();
     let mut reference_json = reference.about.clone();
@@ -253,10 +265,11 @@ pub fn bench_scene(device: &Arc<Device>, plan: &BenchPlan, s: &SceneBench) -> Re
     entry["reference"] = reference_json;
     entry["budget_seconds"] = json!(s.budget);
     entry["seconds"] = json!(started.elapsed().as_secs_f64());
+    entry["outside_budget_seconds"] = json!(outside_budget_seconds);
     entry["feature_cost"] = features.unwrap_or(Value::Null);
     entry["ceiling"] = ceiling.unwrap_or(Value::Null);
     entry["repeats"] = repeat_summary.map_or(Value::Null, |(json, _)| json);
-    Ok(SceneOutcome { markdown: md, json: entry, result })
+    Ok(SceneOutcome { markdown: md, json: entry, result, outside_budget_seconds })
 }
 
 fn ceiling_markdown(c: &Value) -> String {
@@ -511,12 +524,18 @@ No configuration converged on every scene: no settings written."
         let _ = writeln!(md, "\nThe winner's settings: `{}` (`neelab render --settings`).", path.display());
     }
     let total = run_started.elapsed().as_secs_f64();
+    let outside_budget: f64 = outcomes.iter().map(|(_, o)| o.outside_budget_seconds).sum();
     let _ = writeln!(
         md,
-        "\nTotal bench time: {total:.0} s{}.",
-        req.budget.map_or(String::new(), |b| format!(" (budget {b:.0} s)"))
+        "\nTotal bench time: {total:.0} s{}{}.",
+        req.budget.map_or(String::new(), |b| format!(" (budget {b:.0} s)")),
+        if outside_budget > 0.05 {
+            format!(", {outside_budget:.0} s of it measuring the device (outside the budget)")
+        } else {
+            String::new()
+        }
     );
-    if let Some(b) = req.budget.filter(|&b| total > 1.1 * b) {
+    if let Some(b) = req.budget.filter(|&b| total - outside_budget > 1.1 * b) {
         eprintln!(
             "warning: the bench took {total:.0} s of a {b:.0} s budget: the floors (shader compiles, {} spp per reference, 8 spp per render) \
              need more on this machine; see each scene's budget line in the report",

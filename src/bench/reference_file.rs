@@ -123,7 +123,7 @@ pub fn load(path: &Path, scene: &Scene, base: &RenderSettings, camera: &Camera) 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::render::ranges::{range_channels, range_header};
+    use crate::output::ranges::{range_channels, range_header};
     use crate::render::{Integrator, Renderer};
     use crate::sampling::sobol::SamplerKind;
     use crate::shaders::ShaderSources;

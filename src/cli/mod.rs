@@ -4,7 +4,8 @@
 //!
 //! Precedence, lowest first: built-in defaults, the scene file's `[render]` (and camera),
 //! `--settings FILE`, then flags given on the command line.
-pub mod keys;
+/// The settings vocabulary (declared with the settings, in the render layer).
+pub use crate::render::keys;
 
 use crate::render::RenderSettings;
 use crate::scene::{Camera, Scene};

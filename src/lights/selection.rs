@@ -12,24 +12,7 @@
 //! below 2⁻²⁴). O(1) per sample.
 
 use crate::gpu_types::GpuAliasEntry;
-
-crate::setting_enum! {
-    /// `--light-sampler`.
-    pub enum LightSamplerKind {
-        /// One light of N uniformly: pmf 1/N (exactly: the share of the 32-bit words its bucket holds).
-        Uniform = "uniform" => "LIGHT_SAMPLER_UNIFORM" 0,
-        /// Proportional to the lights' power estimates (alias table).
-        Power = "power" => "LIGHT_SAMPLER_POWER" 1,
-        /// A light BVH walked by importance at the shading point (PBRT-v4's BVHLightSampler):
-        /// exact pmf, the same on the NEE and MIS sides.
-        Tree = "tree" => "LIGHT_SAMPLER_TREE" 2,
-        /// ReSTIR DI at the first hit (candidates from `power`, reservoirs reused over time and
-        /// space; `--restir-*`); the other vertices use `--restir-secondary`. The shaders never
-        /// read this value: the frame parameters carry `RenderSettings::nee_light_sampler`, and
-        /// ReSTIR is a shader variant of its own.
-        Restir = "restir" => "LIGHT_SAMPLER_RESTIR" 3,
-    }
-}
+pub use crate::setting::switches::LightSamplerKind;
 
 /// Where a light is chosen for: unused by `uniform` and `power`; the tree's pmf depends on
 /// it (the position and the geometric normal of the shading point).

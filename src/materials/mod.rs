@@ -9,9 +9,8 @@ use crate::gpu_types::{
 pub use crate::scene::texture::{TextureRef, UvTransform};
 use glam::Vec3;
 
-/// The smallest GGX α used: below it the NDF's peak no longer fits comfortably in f32
-/// (D(h = n) = 1/(π α²)); a rougher-than-asked highlight by < 1e-3 is invisible.
-pub const MIN_GGX_ALPHA: f32 = 1e-3;
+/// The smallest GGX α used (declared with the shaders' constants).
+pub use crate::gpu_types::MIN_GGX_ALPHA;
 
 /// Index of refraction where a file gives none (glTF's KHR_materials_ior default; OBJ `illum`
 /// 7 without `Ni`).

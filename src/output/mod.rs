@@ -1,38 +1,16 @@
-//! Images and what `neelab render` writes: linear EXR, tonemapped PNG, stats JSON. Every file
+//! What `neelab render` writes: linear EXR, tonemapped PNG, stats JSON. Every file
 //! is written to a temporary file beside the target and renamed, so a failure never leaves a
 //! half-written output behind.
 #![forbid(unsafe_code)]
 
 mod false_colour;
 pub mod merge;
+pub mod ranges;
 pub use false_colour::{false_colour_png_writer, false_colour_range, is_colour_layer, viridis, write_false_colour_png};
 
 use std::path::{Path, PathBuf};
 
-/// A linear Rec.709 RGB float image; row 0 is the top.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Image {
-    pub width: u32,
-    pub height: u32,
-    pub pixels: Vec<[f32; 3]>,
-}
-
-impl Image {
-    pub fn pixel(&self, x: u32, y: u32) -> [f32; 3] {
-        self.pixels[(y * self.width + x) as usize]
-    }
-
-    /// Mean of each channel.
-    pub fn mean(&self) -> [f64; 3] {
-        let mut m = [0.0f64; 3];
-        for p in &self.pixels {
-            for c in 0..3 {
-                m[c] += p[c] as f64;
-            }
-        }
-        m.map(|v| v / self.pixels.len().max(1) as f64)
-    }
-}
+pub use crate::image::{linear_to_srgb, Image};
 
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {message}", path.display())]
@@ -290,15 +268,6 @@ pub fn read_exr(path: &Path) -> Result<Image, OutputError> {
     let (width, height, pixels) = crate::scene::input::read_rgb_exr(path, "EXR image")
         .map_err(|e| OutputError { path: path.to_path_buf(), message: e.message })?;
     Ok(Image { width: width as u32, height: height as u32, pixels })
-}
-
-/// The sRGB transfer function of a linear value in [0, 1].
-pub fn linear_to_srgb(x: f32) -> f32 {
-    if x <= 0.003_130_8 {
-        12.92 * x
-    } else {
-        1.055 * x.powf(1.0 / 2.4) - 0.055
-    }
 }
 
 /// 8-bit sRGB PNG: linear values clamped to [0, 1] (no exposure, no tone curve), so the PNG

@@ -10,7 +10,7 @@
 //! made at the vertex after k scattering events has k + 1, and an emitter found by a BSDF ray
 //! after k scattering events has k; `direct` = 1 event, `indirect` = 2 or more.
 
-use crate::output::Image;
+use crate::image::Image;
 
 /// How an AOV's accumulated vec4 becomes a pixel.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -9,8 +9,8 @@
 
 pub mod aov;
 mod gpu_scene;
+pub mod keys;
 pub mod probe;
-pub mod ranges;
 mod renderer;
 mod settings;
 pub mod stop;
@@ -20,11 +20,13 @@ pub use aov::{Aov, AovLayer};
 pub use gpu_scene::GpuScene;
 pub use gpu_scene::SceneMemory;
 pub use probe::{Probe, ProbeRequest};
-pub use renderer::{MergeData, PassReport, RenderError, RenderTotals, Renderer, TraceKernel, TraceMeasurement};
+pub use renderer::{
+    CoherenceKey, MergeData, PassReport, RenderError, RenderTotals, Renderer, ReorderMeasurement, TraceKernel,
+    TraceMeasurement,
+};
 pub use settings::{
-    settings_glsl_constants, Backend, Integrator, OffsetMode, RenderSettings, RestirMode, RestirSettings,
-    RestirVisibility, RestirWeights, ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, MAX_LIGHT_SAMPLES,
-    RESTIR_MAX_NEIGHBOURS,
+    Backend, Integrator, OffsetMode, RenderSettings, RestirMode, RestirSettings, RestirVisibility, RestirWeights,
+    ShaderFeatures, ShadowEnd, TraceBackend, TriangleSampling, MAX_LIGHT_SAMPLES, RESTIR_MAX_NEIGHBOURS,
 };
 pub use stop::ErrorEstimate;
 pub use variants::{BuiltPipeline, PipelineBuild, VariantKey};

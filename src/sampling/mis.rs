@@ -1,15 +1,6 @@
 //! Multiple importance sampling weights. Twin of `shaders/lib/mis.glsl`. The integrator calls
 //! these only from its NEE branch and its emitter-hit branch.
-
-crate::setting_enum! {
-    /// Which heuristic combines NEE and BSDF sampling (`--mis-heuristic`).
-    pub enum MisHeuristic {
-        /// w = p_a² / (p_a² + p_b²) (Veach's power heuristic, β = 2).
-        Power = "power" => "MIS_HEURISTIC_POWER" 0,
-        /// w = p_a / (p_a + p_b).
-        Balance = "balance" => "MIS_HEURISTIC_BALANCE" 1,
-    }
-}
+pub use crate::setting::switches::MisHeuristic;
 
 impl MisHeuristic {
     /// The weight of the strategy with density `pdf_this` against the other's `pdf_other`

@@ -19,15 +19,7 @@
 //! path's independent stream.
 use super::rng::pcg_hash;
 
-crate::setting_enum! {
-    /// Which generator draws a path's random numbers (`--sampler`).
-    pub enum SamplerKind {
-        /// Independent uniform numbers (PCG32 per pixel and sample).
-        Independent = "independent" => "SAMPLER_INDEPENDENT" 0,
-        /// Owen-scrambled, index-shuffled Sobol, padded per dimension.
-        Sobol = "sobol" => "SAMPLER_SOBOL" 1,
-    }
-}
+pub use crate::setting::switches::SamplerKind;
 
 /// The draws of one bounce, in the order the integrator makes them.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -1,8 +1,8 @@
 //! The EXR of one sample range of a render (`neelab render --samples A..B`, `--shard K/N`):
 //! every layer as a merge needs it (`output::merge`; docs/cluster.md).
-use super::aov::{Aov, Normalization};
-use super::{RenderError, Renderer};
-use crate::output::merge;
+use super::merge;
+use crate::render::aov::{Aov, Normalization};
+use crate::render::{RenderError, Renderer};
 use crate::scene::Scene;
 
 /// The header of a range's EXR (`output::merge`'s attributes): what identifies the render it
@@ -16,7 +16,7 @@ pub fn range_header(scene: &Scene, renderer: &Renderer, device: &str) -> Vec<(St
     vec![
         (merge::VERSION.to_string(), env!("CARGO_PKG_VERSION").to_string()),
         (merge::SCENE_HASH.to_string(), format!("{:016x}", scene.content_hash())),
-        (merge::SETTINGS.to_string(), crate::cli::keys::range_settings_text(s, renderer.camera())),
+        (merge::SETTINGS.to_string(), crate::render::keys::range_settings_text(s, renderer.camera())),
         (merge::SAMPLES.to_string(), format!("{a}..{b}")),
         (merge::SEED.to_string(), s.seed.to_string()),
         (merge::DEVICE.to_string(), device.to_string()),
@@ -42,7 +42,7 @@ pub fn range_channels(renderer: &Renderer) -> Result<Vec<(String, Vec<f32>)>, Re
             out.push((format!("{}.{suffix}", layer.aov.name()), layer.pixels.iter().map(|p| p[c]).collect()));
         }
     }
-    let super::MergeData { counts, half } = renderer.merge_data()?;
+    let crate::render::MergeData { counts, half } = renderer.merge_data()?;
     for (aov, n) in counts {
         out.push((format!("{}.N", aov.name()), n));
     }

@@ -12,6 +12,8 @@
 //! Adding a numeric setting is one row here plus its use (in the shader: one field of
 //! `GpuFrameParams` and the line that reads it).
 
+pub mod switches;
+
 /// A value a settings key takes: parsed from and formatted to the text of `--set`, settings
 /// files and command lines.
 pub trait SettingValue: Sized + Clone + Send + Sync + 'static {
