@@ -9,8 +9,9 @@
 //! shaders, its GLSL constant and value — from which come the enum, `name()`, `gpu_value()`,
 //! clap's `ValueEnum`, serde and the GLSL `#define`s.
 //!
-//! Adding a numeric setting is one row here plus its use (in the shader: one field of
-//! `GpuFrameParams` and the line that reads it).
+//! Adding a numeric setting is one row of the table (`RenderSettings`, src/render/settings.rs)
+//! plus its use; one the shaders read also needs its `GpuFrameParams` field, the line packing
+//! it in `Renderer::frame_params` and the GLSL that reads it.
 
 pub mod switches;
 
