@@ -243,6 +243,13 @@ gpu_struct! {
 /// The most spatial neighbours ReSTIR combines (the shader's fixed-size input array).
 pub const RESTIR_MAX_NEIGHBOURS: u32 = 8;
 
+/// `GpuPassConstants::restir_phase`: the integrator alone (a probe, or shading after the
+/// phases below), ReSTIR's first launch of a sample (camera ray, initial candidates, temporal
+/// reuse), its second (spatial reuse, then the integrator shades the result).
+pub const RESTIR_PHASE_SHADE: u32 = 0;
+pub const RESTIR_PHASE_INITIAL: u32 = 1;
+pub const RESTIR_PHASE_SPATIAL: u32 = 2;
+
 /// The smallest GGX α used: below it the NDF's peak no longer fits comfortably in f32
 /// (D(h = n) = 1/(π α²)); a rougher-than-asked highlight by < 1e-3 is invisible.
 pub const MIN_GGX_ALPHA: f32 = 1e-3;
@@ -703,9 +710,9 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("NO_LIGHT", NO_LIGHT),
     ("NO_MATERIAL", NO_MATERIAL),
     ("NO_TEXTURE", NO_TEXTURE),
-    ("RESTIR_PHASE_SHADE", 0),
-    ("RESTIR_PHASE_INITIAL", 1),
-    ("RESTIR_PHASE_SPATIAL", 2),
+    ("RESTIR_PHASE_SHADE", RESTIR_PHASE_SHADE),
+    ("RESTIR_PHASE_INITIAL", RESTIR_PHASE_INITIAL),
+    ("RESTIR_PHASE_SPATIAL", RESTIR_PHASE_SPATIAL),
     ("RESTIR_MAX_NEIGHBOURS", RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),

@@ -62,11 +62,7 @@ pub struct RenderTotals {
 /// would overflow, and they carry at most a 1e-6 fraction of the light's energy.
 pub const MIN_LIGHT_COS: f32 = 1e-6;
 
-/// `GpuPassConstants::restir_phase` (the shaders' `RESTIR_PHASE_*`): the integrator alone
-/// (the probe, reading the last pass's reservoirs), or one of the two launches of a sample.
-const RESTIR_PHASE_SHADE: u32 = 0;
-const RESTIR_PHASE_INITIAL: u32 = 1;
-const RESTIR_PHASE_SPATIAL: u32 = 2;
+use crate::gpu_types::{RESTIR_PHASE_INITIAL, RESTIR_PHASE_SHADE, RESTIR_PHASE_SPATIAL};
 
 /// The part of a renderer that another renderer of the same scene can share (compare mode):
 /// the scene on the device and the layout every variant is built against.
