@@ -206,7 +206,7 @@ gpu_struct! {
     pub struct GpuReorderArgs {
         /// `GpuQueuedRay` per ray in the integrator's order: ray s·P + p is sample s of pixel p.
         pub rays: u64,
-        /// The coherence key of each ray (`REORDER_KEY_BITS` bits).
+        /// The coherence key of each ray (its top `key_bits` bits).
         pub keys: u64,
         /// 2^`key_bits` counters: the keys' histogram, then each key's next slot.
         pub bins: u64,

@@ -133,12 +133,12 @@ fn the_estimate_is_within_its_factor_of_the_true_error() {
 #[test]
 fn a_planted_correlation_between_the_halves_fails_the_check() {
     let dir = tempfile::tempdir().unwrap();
-    copy_shader_folder(dir.path());
-    let sampler = dir.path().join("lib/sampler.glsl");
-    let text = std::fs::read_to_string(&sampler).unwrap();
-    let planted = text.replace("if ((c & 1u) != 0u) seed = pcg_hash(seed ^ 0x68bc21ebu);", "");
-    assert_ne!(text, planted, "the plant must change sampler.glsl");
-    std::fs::write(&sampler, planted).unwrap();
+    plant_in_shader_copy(
+        dir.path(),
+        "lib/sampler.glsl",
+        "if ((c & 1u) != 0u) seed = pcg_hash(seed ^ 0x68bc21ebu);",
+        "",
+    );
     let shaders = ShaderSources::from_dir(dir.path()).unwrap();
     let scene = suite_scene("cornell");
     let (label, s) = configurations().remove(1);

@@ -635,13 +635,12 @@ fn generated_extreme_scenes_match_their_exact_values() {
 fn a_planted_largest_vertex_bound_fails_the_huge_ground() {
     let dir = tempfile::tempdir().unwrap();
     let shaders_dir = dir.path().join("shaders");
-    copy_shader_folder(&shaders_dir);
-    let hit = shaders_dir.join("lib/hit.glsl");
-    let text = std::fs::read_to_string(&hit).unwrap();
-    let planted = text
-        .replace("    vec3 s = abs(b.x) * a0 + abs(b.y) * a1 + abs(b.z) * a2;", "    vec3 s = max(a0, max(a1, a2));");
-    assert_ne!(text, planted, "the plant must change hit.glsl");
-    std::fs::write(&hit, planted).unwrap();
+    plant_in_shader_copy(
+        &shaders_dir,
+        "lib/hit.glsl",
+        "    vec3 s = abs(b.x) * a0 + abs(b.y) * a1 + abs(b.z) * a2;",
+        "    vec3 s = max(a0, max(a1, a2));",
+    );
     // Grounds of ±1e7 and more, where the old bound (γ7 × 1e7 = 4 and up, in lamp heights)
     // moved the hits by more than the lamp's height. (At ±1e5 its 0.1 lamp heights pass
     // unnoticed under a broad area lamp at these sample counts.)

@@ -54,13 +54,12 @@ fn the_sorted_wave_traces_the_same_rays() {
 #[test]
 fn a_planted_broken_sort_is_caught() {
     let dir = tempfile::tempdir().unwrap();
-    copy_shader_folder(dir.path());
-    let kernel = dir.path().join("reorder_bench.comp.glsl");
-    let text = std::fs::read_to_string(&kernel).unwrap();
-    let planted = text
-        .replace("sorted.v[atomicAdd(bins.v[keys.v[i]], 1u)] = rays.v[i];", "sorted.v[bins.v[keys.v[i]]] = rays.v[i];");
-    assert_ne!(text, planted, "the plant must change the scatter");
-    std::fs::write(&kernel, planted).unwrap();
+    plant_in_shader_copy(
+        dir.path(),
+        "reorder_bench.comp.glsl",
+        "sorted.v[atomicAdd(bins.v[keys.v[i]], 1u)] = rays.v[i];",
+        "sorted.v[bins.v[keys.v[i]]] = rays.v[i];",
+    );
     let shaders = ShaderSources::from_dir(dir.path()).unwrap();
     match measure(&Scene::load_default().unwrap(), shaders, CoherenceKey::DirectionFirst, 16, 2) {
         Ok((0, 0)) => {} // no ray queries on this device

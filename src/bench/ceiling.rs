@@ -141,7 +141,7 @@ pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_s
 pub const REORDER_WAVE_SAMPLES: [u32; 4] = [1, 4, 16, 64];
 /// The key resolutions measured: the full key (65 536 bins) and a coarse one (1024 bins, a
 /// sort with less fixed cost).
-pub const REORDER_KEY_BITS: [u32; 2] = [16, 10];
+pub const REORDER_KEY_RESOLUTIONS: [u32; 2] = [16, 10];
 /// Each phase of a wave is timed this many times, interleaved; the fastest counts.
 const REORDER_REPEATS: u32 = 3;
 
@@ -159,7 +159,7 @@ pub fn reordering(device: &Arc<Device>, scene: &Scene, base: &RenderSettings) ->
         let mut ordered = 0.0f64;
         let mut wave = 0;
         for key in CoherenceKey::ALL {
-            for bits in REORDER_KEY_BITS {
+            for bits in REORDER_KEY_RESOLUTIONS {
                 let m = r.reorder_benchmark(key, bits, samples, scene.bounds(), REORDER_REPEATS)?;
                 // Each key measures the integrator's order again: keep the best of them.
                 ordered = ordered.max(m.ordered_rays_per_second());

@@ -146,8 +146,6 @@ pub struct KeyInfo {
     pub help: &'static str,
     /// The built-in default, formatted.
     pub default: String,
-    /// A switch: a flag without a value.
-    pub switch: bool,
 }
 
 /// A settings struct made by [`settings_struct!`].
@@ -285,7 +283,6 @@ macro_rules! settings_struct {
                         value: <$ty as $crate::setting::SettingValue>::value_hint(),
                         help: $help,
                         default: $crate::setting::SettingValue::format_setting(&defaults.$field),
-                        switch: <$ty as $crate::setting::SettingValue>::IS_SWITCH,
                     }); )?
                     $( $crate::settings_struct!(@nested $nested);
                        <$ty as $crate::setting::SettingsTable>::key_infos(out); )?

@@ -90,6 +90,18 @@ pub fn copy_shader_folder(dst: &Path) {
     }
 }
 
+/// Copies `shaders/` into `dir` with one planted bug: `from` replaced by `to` in `file` (a path
+/// inside the shader folder). Panics if `from` is not there, so a plant that no longer applies
+/// cannot pass unnoticed.
+pub fn plant_in_shader_copy(dir: &Path, file: &str, from: &str, to: &str) {
+    copy_shader_folder(dir);
+    let path = dir.join(file);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let planted = text.replace(from, to);
+    assert_ne!(text, planted, "the plant must change {file}");
+    std::fs::write(&path, planted).unwrap();
+}
+
 /// A scene of the golden suite in `assets/scenes/<name>/<name>.toml`.
 pub fn suite_scene(name: &str) -> Scene {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("assets/scenes/{name}/{name}.toml"));
