@@ -191,9 +191,12 @@ fn a_race_renders_at_equal_device_time_and_names_its_leader() {
     }
     // A renders only while the racers' variants compile: all start together.
     let a_samples = i.a.totals().pixel_samples;
+    let before = spent(&i);
     i.step(BUDGET).unwrap();
     assert_eq!(i.a.totals().pixel_samples, a_samples, "the racers render instead of A");
     let seconds = spent(&i);
+    // That step's passes count too: the spread is bounded by the longest pass taken.
+    longest_pass = before.iter().zip(&seconds).map(|(b, a)| a - b).fold(longest_pass, f64::max);
     let (lo, hi) = seconds.iter().fold((f64::MAX, 0.0f64), |(lo, hi), &s| (lo.min(s), hi.max(s)));
     assert!(hi - lo <= longest_pass + 1e-9, "equal device time within one pass ({longest_pass} s): {seconds:?}");
     i.update_stats().unwrap();
