@@ -49,6 +49,33 @@ pub trait GlslStruct: Pod {
     }
 }
 
+/// Writes settings into the fields of `target` they name (`SettingsTable::shader_values`: the
+/// rows marked `shader FIELD`). Fails, naming it, on a field `T` lacks or of another type: a
+/// row that names a field wrongly (tests/settings_table.rs packs every row).
+pub fn write_shader_values<T: GlslStruct>(
+    target: &mut T,
+    values: &[(&'static str, crate::setting::ShaderValue)],
+) -> Result<(), String> {
+    use crate::setting::ShaderValue;
+    let fields = T::fields();
+    let bytes = bytemuck::bytes_of_mut(target);
+    for (name, value) in values {
+        let field = fields
+            .iter()
+            .find(|f| f.name == *name)
+            .ok_or_else(|| format!("{} has no field {name} (a settings row marked `shader {name}`)", T::NAME))?;
+        let (glsl, raw) = match value {
+            ShaderValue::Uint(v) => ("uint", v.to_ne_bytes()),
+            ShaderValue::Float(v) => ("float", v.to_ne_bytes()),
+        };
+        if field.glsl_type != glsl {
+            return Err(format!("{}.{name} is a {}, its setting a {glsl}", T::NAME, field.glsl_type));
+        }
+        bytes[field.offset..field.offset + 4].copy_from_slice(&raw);
+    }
+    Ok(())
+}
+
 /// Declares a struct shared with GLSL (see the module docs).
 macro_rules! gpu_struct {
     ($(#[$meta:meta])* pub struct $name:ident { $($(#[$fmeta:meta])* pub $field:ident : $ty:ty,)* }) => {

@@ -82,7 +82,7 @@ fn assert_backends_agree(scene: &Scene, settings: &RenderSettings, band_rows: Op
 fn small(integrator: Integrator) -> RenderSettings {
     // 37 × 29: neither a multiple of 8, so the compute dispatch has invocations past the
     // image on both axes; a backend that let them run would overwrite the next row's pixels.
-    RenderSettings { width: 37, height: 29, spp: 6, samples_per_pass: 3, integrator, ..Default::default() }
+    RenderSettings { width: 37, height: 29, spp: 6, samples_per_pass: Some(3), integrator, ..Default::default() }
 }
 
 #[test]

@@ -40,7 +40,7 @@ fn reference(name: &str) -> (Image, Image) {
         height: SIZE,
         spp: 4096,
         seed: 9_999,
-        samples_per_pass: 64,
+        samples_per_pass: Some(64),
         sampler: SamplerKind::Independent,
         ..RenderSettings::default()
     };

@@ -261,7 +261,7 @@ fn a_closed_box_keeps_a_bright_sky_out() {
     let text = std::fs::read_to_string(&path).unwrap() + "[environment]\ncolor = [10000, 10000, 10000]\n";
     std::fs::write(&path, text).unwrap();
     let scene = Scene::load(&path).unwrap();
-    let s = RenderSettings { samples_per_pass: 64, ..settings(50, 4000, 8, Integrator::Bsdf) };
+    let s = RenderSettings { samples_per_pass: Some(64), ..settings(50, 4000, 8, Integrator::Bsdf) };
     let (image, totals) = render(&scene, s);
     let escaped = image.pixels.iter().filter(|p| p[1] > 0.0).count();
     assert_eq!(

@@ -58,7 +58,7 @@ fn settings(integrator: Integrator, sampler: SamplerKind) -> RenderSettings {
         sampler,
         seed: 7,
         max_bounces: 4,
-        samples_per_pass: 3,
+        samples_per_pass: Some(3),
         aovs,
         ..RenderSettings::default()
     }

@@ -101,7 +101,9 @@ fn a_planted_light_pdf_bug_breaks_the_pair() {
 fn the_probe_sees_the_next_samples_and_leaves_accumulation_alone() {
     let device = device();
     let scene = Scene::load_default().unwrap();
-    let mut r = Renderer::new(&device, &scene, settings(Integrator::Mis), ShaderSources::default()).unwrap();
+    // One sample per pass: the probe's samples are the next pass's.
+    let one_per_pass = RenderSettings { samples_per_pass: Some(1), ..settings(Integrator::Mis) };
+    let mut r = Renderer::new(&device, &scene, one_per_pass, ShaderSources::default()).unwrap();
     r.render_pass().unwrap();
     let before = r.image().unwrap();
     let (x, y) = (SIZE / 2, SIZE - 4);

@@ -164,7 +164,9 @@ fn settings_change_between_passes_without_reloading() {
     use neelab::shaders::ShaderSources;
     let scene = Scene::load_default().unwrap();
     let device = device();
-    let mut r = Renderer::new(&device, &scene, settings(16, 16, 2, 2), ShaderSources::default()).unwrap();
+    // One sample per pass, so each pass shows (auto would take both samples in one launch).
+    let one_per_pass = RenderSettings { samples_per_pass: Some(1), ..settings(16, 16, 2, 2) };
+    let mut r = Renderer::new(&device, &scene, one_per_pass, ShaderSources::default()).unwrap();
     r.render_pass().unwrap();
     assert_eq!(r.totals().spp, 1);
     // Changing the resolution reallocates and resets accumulation.
@@ -247,8 +249,8 @@ fn a_variant_that_fails_to_compile_leaves_the_renderer_as_it_was() {
     std::fs::write(&integrator, text).unwrap();
     let scene = Scene::load_default().unwrap();
     let device = device();
-    let mut r =
-        Renderer::new(&device, &scene, settings(8, 8, 2, 2), ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
+    let one_per_pass = RenderSettings { samples_per_pass: Some(1), ..settings(8, 8, 2, 2) };
+    let mut r = Renderer::new(&device, &scene, one_per_pass, ShaderSources::from_dir(dir.path()).unwrap()).unwrap();
     r.render_pass().unwrap();
     let err = r
         .set_settings(RenderSettings { integrator: Integrator::Bsdf, ..r.settings().clone() })

@@ -66,7 +66,7 @@ fn settings(integrator: Integrator, light_sampler: LightSamplerKind, spp: u32, s
         max_bounces: 1,
         integrator,
         light_sampler,
-        samples_per_pass: 8,
+        samples_per_pass: Some(8),
         sampler: neelab::sampling::sobol::SamplerKind::Independent,
         ..RenderSettings::default()
     }
@@ -291,7 +291,8 @@ fn temporal_reuse_follows_a_moving_camera() {
     let (first, second) = (scene.camera_or_default(), moved_scene.camera_or_default());
     let (reference, reference_se) = reference(&moved_scene, 1);
     let device = device();
-    let base = RenderSettings { samples_per_pass: 1, ..settings(Integrator::Mis, LightSamplerKind::Restir, 64, 1) };
+    let base =
+        RenderSettings { samples_per_pass: Some(1), ..settings(Integrator::Mis, LightSamplerKind::Restir, 64, 1) };
     let mut renderer = Renderer::new(&device, &scene, base.clone(), ShaderSources::default()).unwrap();
     let replicas = 48;
     let (mut per_replica, mut reused) = (Vec::new(), Vec::new());

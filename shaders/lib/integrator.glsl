@@ -20,6 +20,13 @@
 #if defined(INTEGRATOR_NEE) || defined(INTEGRATOR_NEE_BSDF) || defined(INTEGRATOR_MIS)
 #define USE_NEE
 #endif
+// The MIS audit and the probe recompute, at each NEE sample, what the emitter-hit side would
+// weigh that direction with.
+#if defined(AOV_MIS_AUDIT) || defined(PROBE)
+#define NEE_RECORDS_BSDF_SIDE
+#endif
+
+#include "lib/path_events.glsl"
 
 float max3(vec3 v) { return max(v.x, max(v.y, v.z)); }
 
@@ -78,6 +85,42 @@ uint light_samples_at(uint scatterings) {
     return (frame.light_samples_depth == 0u || scatterings < frame.light_samples_depth) ? frame.light_samples : 1u;
 }
 
+#ifdef RESTIR
+#include "lib/restir.glsl"
+#endif
+
+// The light-selection pmf the emitter-hit weight assumes at the previous vertex (after
+// `scatterings` scattering events), times the NEE samples taken there (the multi-sample
+// model's n·p): under ReSTIR at the first hit, the proxy of ReSTIR's MIS weights
+// (restir_proxy_pmf, one sample); the light sampler's everywhere else.
+float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, uint scatterings, bool restir_vertex) {
+#ifdef RESTIR
+    if (restir_vertex) return restir_proxy_pmf(light, p, n);
+#endif
+    return float(light_samples_at(scatterings)) * light_pmf(light, p, n);
+}
+
+// The densities the emitter-hit side of MIS weighs emission found at y (direction wi from x,
+// the previous vertex, normal n, after `scatterings` scattering events) against: the selection
+// pmf NEE used there (previous_vertex_light_pmf: n·p under splitting, ReSTIR's proxy at its
+// vertex) and the light's solid-angle density (light_sample_pdf_solid_angle) × the debug scale
+// (frame.debug_light_pdf_scale: 1, or an error planted on this side for --aov mis_audit).
+struct EmitterSideDensity {
+    float pmf;
+    float pdf_light; // debug scale included
+    float pdf;       // pmf · pdf_light: the full density
+};
+
+EmitterSideDensity emitter_side_light_pdf(uint light, vec3 x, vec3 n, vec3 y, vec3 wi, uint scatterings,
+                                          bool restir_vertex) {
+    EmitterSideDensity d;
+    float pdf_sa = light_sample_pdf_solid_angle(light, x, y, wi);
+    d.pmf = previous_vertex_light_pmf(light, x, n, scatterings, restir_vertex);
+    d.pdf_light = pdf_sa * frame.debug_light_pdf_scale;
+    d.pdf = d.pmf * pdf_sa * frame.debug_light_pdf_scale;
+    return d;
+}
+
 #ifdef USE_NEE
 #if defined(AOV_SHADOW_CLASS) || defined(PROBE)
 // What blocked an occluded shadow ray: a second, closest-hit ray along it finds the nearest
@@ -97,64 +140,49 @@ uint classify_shadow_occluder(vec3 origin, vec3 direction, float tmax, uint own_
 // Sample `j` of the `n` NEE samples at a non-delta vertex after `scatterings` scattering
 // events: f·Le·G·V / (n·p_light), MIS-weighted for INTEGRATOR_MIS as Veach's multi-sample
 // model (n light samples and one BSDF sample: the light strategy's density counts n times).
-// Returns the weighted contribution (without the path throughput) and reports it, scaled by
-// `throughput`, to the AOVs; the probe records sample 0 at its vertex.
-vec3 estimate_direct_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
-                            vec3 throughput, uint scatterings, uint j, uint n, inout PathSampler path_sampler,
-                            inout uint rays) {
+// Returns the weighted contribution (without the path throughput); `e` tells what happened
+// (`throughput` only scales what it reports).
+vec3 nee_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng, vec3 throughput,
+                uint j, uint n, inout PathSampler path_sampler, inout uint rays, inout NeeEvent e) {
     uint u_select = sampler_bits_split(path_sampler, SAMPLER_SLOT_LIGHT_SELECT, j, n);
     vec2 u_light = sampler_2d_split(path_sampler, SAMPLER_SLOT_LIGHT_POINT, j, n);
-    // The probe's vertex record holds sample 0; the others count in its per-light statistics.
-    uint probe_at = j == 0u ? scatterings : PROBE_MAX_VERTICES;
-    if (frame.light_count == 0u) return vec3(0.0);
-    float pmf;
-    // The light is chosen for this shading point (the tree reads position and normal).
-    uint index = light_select(u_select, path_sampler.rng, hit.position, ng, pmf);
-    if (index == NO_LIGHT || !(pmf > 0.0)) {
-        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_NO_LIGHT);
+    if (frame.light_count == 0u) {
+        e.status = NEE_NO_LIGHTS;
         return vec3(0.0);
     }
-    if (scatterings == 0u && j == 0u) aov_light_id(index);
-#ifdef LIGHT_STATS
-    atomicAdd(light_stats[index].selections, 1u);
-#endif
-    probe_nee_selected(index);
+    // --- choose a light for this shading point (the tree reads position and normal) ---
+    e.light = light_select(u_select, path_sampler.rng, hit.position, ng, e.pmf);
+    if (e.light == NO_LIGHT || !(e.pmf > 0.0)) return vec3(0.0); // status stays NO_LIGHT
+    // --- a point (or direction) on it ---
     LightSample ls;
-    if (!sample_light(index, hit.position, u_light, ls)) {
-        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_SAMPLE_FAILED);
-        return vec3(0.0);
-    }
+    e.status = PROBE_NEE_SAMPLE_FAILED;
+    if (!sample_light(e.light, hit.position, u_light, ls)) return vec3(0.0);
     // The light must lie on the side of the surface the path arrived on.
-    if (dot(ls.wi, ng) <= 0.0) {
-        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_BELOW_SURFACE);
-        return vec3(0.0);
-    }
+    e.status = PROBE_NEE_BELOW_SURFACE;
+    if (dot(ls.wi, ng) <= 0.0) return vec3(0.0);
     vec3 wi_local = frame_to_local(shading, ls.wi);
     vec3 f = bsdf_eval(material, wo_local, wi_local);
-    if (!(max3(f) > 0.0)) {
-        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_BSDF_ZERO);
-        return vec3(0.0);
-    }
-    float light_pdf = pmf * ls.pdf;
+    e.status = PROBE_NEE_BSDF_ZERO;
+    if (!(max3(f) > 0.0)) return vec3(0.0);
+    e.pdf_light = ls.pdf;
+    e.is_delta = ls.is_delta;
     // The light strategy's density in the multi-sample model: n samples of it were taken.
-    float light_pdf_n = float(n) * light_pdf;
-    float bsdf_pdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
+    float light_pdf_n = float(n) * (e.pmf * ls.pdf);
+    e.pdf_bsdf = bsdf_pdf_solid_angle(material, wo_local, wi_local);
 
     // --- MIS weight (delta lights cannot be hit by BSDF sampling: weight 1) ---
 #ifdef INTEGRATOR_MIS
-    float w = ls.is_delta ? 1.0 : mis_weight(light_pdf_n, bsdf_pdf);
+    e.weight = ls.is_delta ? 1.0 : mis_weight(light_pdf_n, e.pdf_bsdf);
 #else
-    float w = 1.0;
+    e.weight = 1.0;
 #endif
-    // --- MIS audit: recompute both weights the way the BSDF-hit side would ---
-    float audit = -1.0;
-#ifdef AOV_MIS_AUDIT
+#ifdef NEE_RECORDS_BSDF_SIDE
+    // The emitter-hit side's weight for this direction, from the densities it would use.
     if (!ls.is_delta) {
-        GpuLight l = lights[index];
-        float light_pdf_other = float(n) * frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (l.kind == LIGHT_TRIANGLE
-            ? triangle_light_pdf_solid_angle(l, hit.position, hit.position + ls.wi * ls.distance)
-            : environment_pdf_solid_angle(ls.wi));
-        audit = abs(mis_weight(light_pdf_n, bsdf_pdf) + mis_weight(bsdf_pdf, light_pdf_other) - 1.0);
+        float light_pdf_other = emitter_side_light_pdf(e.light, hit.position, ng, hit.position + ls.wi * ls.distance,
+                                                       ls.wi, e.vertex, false).pdf;
+        e.weight_bsdf_side = bsdf_hit_weight(false, e.pdf_bsdf, light_pdf_other);
+        e.audit = abs(mis_weight(light_pdf_n, e.pdf_bsdf) + mis_weight(e.pdf_bsdf, light_pdf_other) - 1.0);
     }
 #endif
 
@@ -162,50 +190,34 @@ vec3 estimate_direct_sample(GpuMaterial material, Frame shading, vec3 wo_local, 
     vec3 origin = offset_ray_origin(hit.position, hit.position_error, ng);
     vec3 shadow_dir;
     float tmax;
-    if (!shadow_ray_to_light(lights[index], origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax)) {
-        probe_nee_rejected(probe_at, index, pmf, PROBE_NEE_SAMPLE_FAILED);
+    e.status = PROBE_NEE_SAMPLE_FAILED;
+    if (!shadow_ray_to_light(lights[e.light], origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax))
         return vec3(0.0);
-    }
+    e.status = PROBE_NEE_TRACED;
     rays += 1u;
-    bool visible = trace_unoccluded(origin, shadow_dir, tmax);
-    aov_nee_event(w, audit, pmf, ls.pdf, visible);
-#ifdef PROBE
-    // The weight the BSDF-hit side gives this direction, from the pdfs it would use.
-    float probe_w_bsdf_side = 0.0;
-    if (!ls.is_delta) {
-        GpuLight pl = lights[index];
-        float pdf_other = float(n) * frame.debug_light_pdf_scale * light_pmf(index, hit.position, ng) * (pl.kind == LIGHT_TRIANGLE
-            ? triangle_light_pdf_solid_angle(pl, hit.position, hit.position + ls.wi * ls.distance)
-            : environment_pdf_solid_angle(ls.wi));
-        probe_w_bsdf_side = bsdf_hit_weight(false, bsdf_pdf, pdf_other);
-    }
-#endif
-    if (!visible) {
+    e.visible = trace_unoccluded(origin, shadow_dir, tmax);
+    if (!e.visible) {
 #if defined(AOV_SHADOW_CLASS) || defined(PROBE)
         rays += 1u;
-        uint blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[index],
-                                                hit.position + ls.wi * ls.distance, ls.distance);
-        aov_shadow_class(blocker);
-#endif
-#ifdef PROBE
-        probe_nee_traced(probe_at, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, false, blocker,
-                         vec3(0.0), vec3(0.0));
+        e.blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[e.light],
+                                             hit.position + ls.wi * ls.distance, ls.distance);
 #endif
         return vec3(0.0);
     }
     vec3 unweighted = f * ls.radiance / light_pdf_n;
-    aov_contribution(TECH_NEE, scatterings + 1u, throughput * w * unweighted, throughput * unweighted);
-#ifdef PROBE
-    probe_nee_traced(probe_at, index, pmf, ls.pdf, bsdf_pdf, w, probe_w_bsdf_side, ls.is_delta, true,
-                     SHADOW_HIT_OCCLUDER, throughput * w * unweighted, throughput * unweighted);
-#endif
-#ifdef LIGHT_STATS
-    const vec3 lum = vec3(0.2126, 0.7152, 0.0722);
-    atomicAdd(light_stats[index].unoccluded, 1u);
-    atomicAdd(light_stats[index].contribution, dot(lum, throughput * w * unweighted));
-    atomicAdd(light_stats[index].contribution_unweighted, dot(lum, throughput * unweighted));
-#endif
-    return w * unweighted;
+    e.contribution = throughput * e.weight * unweighted;
+    e.contribution_unweighted = throughput * unweighted;
+    return e.weight * unweighted;
+}
+
+// One NEE sample, recorded.
+vec3 estimate_direct_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPayload hit, vec3 ng,
+                            vec3 throughput, uint scatterings, uint j, uint n, inout PathSampler path_sampler,
+                            inout uint rays) {
+    NeeEvent e = nee_event(scatterings, j);
+    vec3 contribution = nee_sample(material, shading, wo_local, hit, ng, throughput, j, n, path_sampler, rays, e);
+    record_nee(e);
+    return contribution;
 }
 
 // Every NEE sample at a non-delta vertex (light_samples_at), summed.
@@ -219,83 +231,83 @@ vec3 estimate_direct(GpuMaterial material, Frame shading, vec3 wo_local, GpuPath
 }
 #endif
 
-#ifdef RESTIR
-#include "lib/restir.glsl"
-#endif
+// The path's previous vertex: what the emitter-hit weight needs to know of where the current
+// ray came from and how it was sampled.
+struct PathVertex {
+    vec3 position;
+    // The geometric normal on the side the path arrived: with the position, what a light
+    // sampler that depends on the shading point (the tree) was given there.
+    vec3 normal;
+    float bsdf_pdf;
+    bool delta;  // a delta BSDF sample (or the camera): NEE could not have made it
+    bool restir; // ReSTIR lit it (restir_shade): weigh against ReSTIR's proxy density
+};
 
-// The light-selection pmf the emitter-hit weight assumes at the previous vertex (after
-// `scatterings` scattering events), times the NEE samples taken there (the multi-sample
-// model's n·p): under ReSTIR at the first hit, the proxy of ReSTIR's MIS weights
-// (restir_proxy_pmf, one sample); the light sampler's everywhere else.
-float previous_vertex_light_pmf(uint light, vec3 p, vec3 n, uint scatterings, bool restir_vertex) {
-#ifdef RESTIR
-    if (restir_vertex) return restir_proxy_pmf(light, p, n);
+// Emission `emitted` (Le) found at vertex `bounce` by the ray that arrived in `direction` — at
+// the point y of `light`, or escaping to the environment — weighed by MIS against the NEE at
+// the previous vertex that could have made the same sample, recorded; returned with the path
+// throughput.
+vec3 emitter_hit(uint bounce, uint light, vec3 y, vec3 direction, vec3 emitted, vec3 throughput, PathVertex prev) {
+    EmitterHitEvent e = EmitterHitEvent(bounce, light, max3(emitted) > 0.0, 0.0, 0.0, bounce > 0u ? prev.bsdf_pdf : 0.0,
+                                        1.0, vec3(0.0), vec3(0.0));
+    if (bounce > 0u) {
+        float light_pdf = 0.0;
+#if defined(INTEGRATOR_MIS) || defined(PROBE)
+        if (!prev.delta && light != NO_LIGHT) {
+            EmitterSideDensity d = emitter_side_light_pdf(light, prev.position, prev.normal, y, direction, bounce - 1u,
+                                                          prev.restir);
+            e.pmf = d.pmf;
+            e.pdf_light = d.pdf_light;
+            light_pdf = d.pdf;
+        }
 #endif
-    return float(light_samples_at(scatterings)) * light_pmf(light, p, n);
+        e.weight = bsdf_hit_weight(prev.delta, prev.bsdf_pdf, light_pdf);
+    }
+    vec3 contribution = throughput * emitted;
+    e.contribution = e.weight * contribution;
+    e.contribution_unweighted = contribution;
+    record_emitter_hit(e);
+    return e.weight * contribution;
 }
 
+// The closest hit of the ray leaving `origin` (ReSTIR's initial phase traced the first one of
+// its spatial pass already: same sampler, same jitter; the probe traces its own).
+GpuPathPayload trace_path_ray(vec3 origin, vec3 direction, uint bounce, uint pixel_index, inout uint rays) {
+    GpuPathPayload hit;
+#ifdef RESTIR
+    if (bounce == 0u && pass.restir_phase == RESTIR_PHASE_SPATIAL) return restir_primary_hit(pixel_index);
+#endif
+    trace_closest(origin, direction, RAY_TMAX, hit);
+    rays += 1u;
+    return hit;
+}
+
+// One camera sample's path: emission found by each ray (emitter_hit), NEE at each non-delta
+// vertex (estimate_direct, or ReSTIR's sample at the first hit), the BSDF sample that goes on,
+// and Russian roulette. Returns the radiance; everything else is reported through the events.
 vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
                 inout uint rays) {
     vec3 radiance = vec3(0.0);
     vec3 throughput = vec3(1.0);
-    // The vertex the current ray left and how it was sampled (for the emitter-hit weight).
-    vec3 prev_position = origin;
-    // The geometric normal (on the side the path arrived) of the previous vertex: with its
-    // position, what a light sampler that depends on the shading point (the tree) was given there.
-    vec3 prev_normal = vec3(0.0);
-    // ReSTIR lit the first hit: emission its BSDF ray finds is weighted against ReSTIR's
-    // proxy density (restir_shade), not against NEE's.
-    bool restir_at_first_hit = false;
-    float prev_bsdf_pdf = 0.0;
-    bool prev_delta = true;
+    PathVertex prev = PathVertex(origin, vec3(0.0), 0.0, true, false);
     // Product of the η² that transmissions took off the throughput (pbrt-v4's etaScale):
     // Russian roulette judges throughput × eta_scale, so entering glass does not cut paths.
     float eta_scale = 1.0;
     // The ray cone's width at the current ray's origin (0 at the pinhole).
     float cone_width = 0.0;
     for (uint bounce = 0u;; ++bounce) {
-        GpuPathPayload hit;
-#ifdef RESTIR
-        // ReSTIR's initial phase traced this sample's camera ray (same sampler, same jitter)
-        // and kept what it found; the probe (phase SHADE) traces its own.
-        if (bounce == 0u && pass.restir_phase == RESTIR_PHASE_SPATIAL) {
-            hit = restir_primary_hit(pixel_index);
-        } else
-#endif
-        {
-            trace_closest(origin, direction, RAY_TMAX, hit);
-            rays += 1u;
-        }
+        GpuPathPayload hit = trace_path_ray(origin, direction, bounce, pixel_index, rays);
         sampler_start_bounce(path_sampler, bounce);
 
-        // --- escaped: environment found by this ray ---
+        // --- escaped: the environment's emission ---
         if (hit.hit == 0u) {
-            if (bounce == 0u && first_sample) aov_first_hit(pixel_index, false, vec3(0.0), vec3(0.0), 0.0, vec3(0.0), 0u, 0u);
-            float w = 1.0;
-            if (bounce > 0u) {
-                float light_pdf = 0.0;
-#if defined(INTEGRATOR_MIS) && defined(FEATURE_ENVIRONMENT)
-                if (!prev_delta && frame.environment_light != NO_LIGHT)
-                    light_pdf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u)
-                              * environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
+            record_escape_vertex(bounce, first_sample, pixel_index, direction, throughput);
+#ifdef FEATURE_ENVIRONMENT
+            uint environment = frame.environment_light;
+#else
+            uint environment = NO_LIGHT; // the scene has none
 #endif
-                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
-            }
-            vec3 contribution = throughput * hit.env_radiance;
-            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
-#ifdef PROBE
-            probe_vertex(bounce, false, direction, NO_MATERIAL, throughput);
-            if (max3(hit.env_radiance) > 0.0) {
-                float pmf = 0.0, pdf = 0.0;
-                if (bounce > 0u && !prev_delta && frame.environment_light != NO_LIGHT) {
-                    pmf = previous_vertex_light_pmf(frame.environment_light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u);
-                    pdf = environment_pdf_solid_angle(direction) * frame.debug_light_pdf_scale;
-                }
-                probe_emitter_hit(bounce, frame.environment_light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w,
-                                  w * contribution, contribution);
-            }
-#endif
-            radiance += w * contribution;
+            radiance += emitter_hit(bounce, environment, direction, direction, hit.env_radiance, throughput, prev);
             break;
         }
 
@@ -310,38 +322,17 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         if (!front && max3(material.absorption) > 0.0)
             throughput *= exp(-material.absorption * distance(origin, hit.position));
 #endif
-        probe_vertex(bounce, true, hit.position, hit.material, throughput);
-        if (bounce == 0u && first_sample) {
-            aov_first_hit(pixel_index, true, material_albedo(material), ns, distance(origin, hit.position), hit.position, hit.primitive, hit.material);
-        }
+        record_surface_vertex(bounce, first_sample, pixel_index, hit, distance(origin, hit.position), material, ns,
+                              throughput);
 
-        // --- emitter hit: emission found by this ray (front side only) ---
+        // --- emitter hit: the surface's emission (front side only) ---
         if (front && max3(material.emission) > 0.0) {
-            float w = 1.0;
-            if (bounce > 0u) {
-                float light_pdf = 0.0;
-#if defined(INTEGRATOR_MIS) && defined(FEATURE_EMISSIVE_TRIANGLES)
-                if (!prev_delta && hit.light != NO_LIGHT)
-                    light_pdf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u)
-                              * triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position)
-                              * frame.debug_light_pdf_scale;
+#ifdef FEATURE_EMISSIVE_TRIANGLES
+            uint light = hit.light;
+#else
+            uint light = NO_LIGHT; // the scene has no triangle lights
 #endif
-                w = bsdf_hit_weight(prev_delta, prev_bsdf_pdf, light_pdf);
-            }
-            vec3 contribution = throughput * material.emission;
-            aov_contribution(bounce == 0u ? TECH_CAMERA : TECH_BSDF_HIT, bounce, w * contribution, contribution);
-#ifdef PROBE
-            {
-                float pmf = 0.0, pdf = 0.0;
-                if (bounce > 0u && !prev_delta && hit.light != NO_LIGHT) {
-                    pmf = previous_vertex_light_pmf(hit.light, prev_position, prev_normal, bounce - 1u, restir_at_first_hit && bounce == 1u);
-                    pdf = triangle_light_pdf_solid_angle(lights[hit.light], prev_position, hit.position) * frame.debug_light_pdf_scale;
-                }
-                probe_emitter_hit(bounce, hit.light, pmf, pdf, bounce > 0u ? prev_bsdf_pdf : 0.0, w, w * contribution,
-                                  contribution);
-            }
-#endif
-            radiance += w * contribution;
+            radiance += emitter_hit(bounce, light, hit.position, direction, material.emission, throughput, prev);
         }
 
         // `bounce` scattering events happened so far.
@@ -351,12 +342,13 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         vec3 wo_local = frame_to_local(shading, wo);
 
         // --- emitter sampling (NEE) ---
+        bool restir_lit = false;
 #ifdef USE_NEE
         if (!material_is_delta(material)) {
 #ifdef RESTIR
             if (bounce == 0u) {
                 radiance += restir_shade(pixel_index, material, shading, wo_local, rays);
-                restir_at_first_hit = true;
+                restir_lit = true;
             } else
 #endif
             radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, path_sampler, rays);
@@ -375,10 +367,7 @@ vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample
         if (transmitted ? dot(wi, ng) >= 0.0 : dot(wi, ng) <= 0.0) break;
         throughput *= bs.weight;
         eta_scale *= bs.eta_scale;
-        prev_position = hit.position;
-        prev_normal = ng;
-        prev_bsdf_pdf = bs.pdf_solid_angle;
-        prev_delta = bs.is_delta;
+        prev = PathVertex(hit.position, ng, bs.pdf_solid_angle, bs.is_delta, restir_lit);
 
         // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
         // component (× eta_scale) is below 1 can be cut, and it survives with exactly that

@@ -308,6 +308,18 @@ float triangle_light_pdf_solid_angle(GpuLight l, vec3 x, vec3 y) {
     return pdf_area_to_solid_angle(pdf_triangle_area(l.p0, l.p1, l.p2), dist2, cos_light, frame.min_light_cos);
 }
 
+// The light-side density, one function for every place that needs it (the emitter-hit MIS
+// weight, ReSTIR's weight, the MIS audit, the probe): the density per steradian with which
+// sample_light at x produces, on light `light`, the point y (triangle lights) or the direction
+// wi (the environment). Selection is not included (the caller multiplies its pmf); 0 for delta
+// lights, which no BSDF ray can find.
+float light_sample_pdf_solid_angle(uint light, vec3 x, vec3 y, vec3 wi) {
+    GpuLight l = lights[light];
+    if (l.kind == LIGHT_TRIANGLE) return triangle_light_pdf_solid_angle(l, x, y);
+    if (l.kind == LIGHT_ENVIRONMENT) return environment_pdf_solid_angle(wi);
+    return 0.0;
+}
+
 // Bound on the rounding of a point on triangle light `l` anywhere on it (the largest vertex
 // coordinate's: the per-term bound at its worst), plus how far its vertices can be from the
 // traced triangle's. Points of known barycentrics take triangle_point_error_at.

@@ -490,9 +490,8 @@ float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec
 #ifdef INTEGRATOR_MIS
     GpuLight l = lights[r.light];
     if (l.kind != LIGHT_TRIANGLE && l.kind != LIGHT_ENVIRONMENT) return 1.0; // BSDF sampling cannot hit a delta light
-    float pmf = restir_proxy_pmf(r.light, r.position, r.normal);
-    float light_pdf = pmf * (l.kind == LIGHT_TRIANGLE ? triangle_light_pdf_solid_angle(l, r.position, r.y)
-                                                      : environment_pdf_solid_angle(wi));
+    // The emitter-hit side's density without its debug scale: a planted error belongs to that side.
+    float light_pdf = restir_proxy_pmf(r.light, r.position, r.normal) * light_sample_pdf_solid_angle(r.light, r.position, r.y, wi);
     return mis_weight(light_pdf, bsdf_pdf_solid_angle(material, wo_local, frame_to_local(shading, wi)));
 #else
     return 1.0;

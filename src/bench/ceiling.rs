@@ -18,7 +18,7 @@ pub fn ms_per_spp_of(device: &Arc<Device>, scene: &Scene, variants: &[RenderSett
         let mut r = Renderer::new(
             device,
             scene,
-            RenderSettings { samples_per_pass: s.spp, ..s.clone() },
+            RenderSettings { samples_per_pass: Some(s.spp), ..s.clone() },
             ShaderSources::default(),
         )?;
         r.render_pass()?; // warm up

@@ -109,7 +109,7 @@ pub fn reference_settings(base: &RenderSettings, spp: u32, triangle_sampling: Tr
     RenderSettings {
         spp,
         seed: 4242,
-        samples_per_pass: 16,
+        samples_per_pass: Some(16),
         integrator: Integrator::Mis,
         sampler: SamplerKind::Independent,
         light_sampler: LightSamplerKind::Tree,
@@ -163,7 +163,11 @@ pub fn pick_reference_estimator(
 
 /// What the pilot renders for one candidate.
 pub fn pilot_settings(base: &RenderSettings, triangle_sampling: TriangleSampling) -> RenderSettings {
-    RenderSettings { error_estimate: true, samples_per_pass: 1, ..reference_settings(base, 1 << 20, triangle_sampling) }
+    RenderSettings {
+        error_estimate: true,
+        samples_per_pass: Some(1),
+        ..reference_settings(base, 1 << 20, triangle_sampling)
+    }
 }
 
 /// A rendered reference has at least this many spp (or its target, if lower), whatever the
@@ -267,7 +271,7 @@ pub fn file_reference(path: &Path, scene: &Scene, base: &RenderSettings) -> Resu
 
 /// What a series renders for `settings` (one sample per launch; passes double the count).
 pub fn series_settings(settings: RenderSettings) -> RenderSettings {
-    RenderSettings { samples_per_pass: 1, ..settings }
+    RenderSettings { samples_per_pass: Some(1), ..settings }
 }
 
 /// One configuration's progressive render, snapshotted at 1, 2, 4, … spp up to

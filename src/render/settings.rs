@@ -48,25 +48,25 @@ settings_struct! {
     #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
     pub struct RestirSettings {
         pub mode: RestirMode = RestirMode::Unbiased
-            => key "restir_mode", help "light_sampler restir: unbiased (weights that account for visibility) or biased (1/M)";
+            => key "restir_mode", shader restir_mode, help "light_sampler restir: unbiased (weights that account for visibility) or biased (1/M)";
         /// The unbiased mode's MIS weights (the biased mode's are 1/M).
         pub weights: RestirWeights = RestirWeights::Z
-            => key "restir_weights", help "light_sampler restir, unbiased mode: the MIS weights of the combined reservoirs, z (1/Z) or balance (their targets as densities, Bitterli eq. 22)";
+            => key "restir_weights", shader restir_weights, help "light_sampler restir, unbiased mode: the MIS weights of the combined reservoirs, z (1/Z) or balance (their targets as densities, Bitterli eq. 22)";
         /// Where visibility enters: reservoirs and their combination, or only the final shading.
         pub visibility: RestirVisibility = RestirVisibility::Reuse
-            => key "restir_visibility", help "light_sampler restir: where visibility enters, reuse (every reservoir keeps only samples its surface sees; the unbiased weights trace a shadow ray per combined reservoir) or shading (unshadowed targets, one shadow ray for the shaded sample)";
+            => key "restir_visibility", shader restir_visibility, help "light_sampler restir: where visibility enters, reuse (every reservoir keeps only samples its surface sees; the unbiased weights trace a shadow ray per combined reservoir) or shading (unshadowed targets, one shadow ray for the shaded sample)";
         /// Initial candidates per pixel and sample, drawn from `source`.
         pub candidates: u32 = 16
-            => key "restir_candidates", help "light_sampler restir: initial candidates per pixel and sample",
+            => key "restir_candidates", shader restir_candidates, help "light_sampler restir: initial candidates per pixel and sample",
                check |v| (1..=1024).contains(v), "must be in 1..=1024";
         /// The light sampler the initial candidates come from (uniform, power or tree; the
         /// issue's design and the default: power).
         pub source: LightSamplerKind = LightSamplerKind::Power
-            => key "restir_source", help "light_sampler restir: the light sampler the initial candidates come from (uniform, power or tree)",
+            => key "restir_source", shader restir_source, help "light_sampler restir: the light sampler the initial candidates come from (uniform, power or tree)",
                check is_plain_light_sampler, "must be uniform, power or tree";
         /// Spatial neighbours combined per pixel (0: no spatial reuse).
         pub neighbours: u32 = 3
-            => key "restir_neighbours", help "light_sampler restir: spatial neighbours (0 = no spatial reuse, at most 8)",
+            => key "restir_neighbours", shader restir_neighbours, help "light_sampler restir: spatial neighbours (0 = no spatial reuse, at most 8)",
                check |v| *v <= RESTIR_MAX_NEIGHBOURS, "must be at most 8";
         /// Radius (pixels) the neighbours are drawn in; `None`: auto, [`RestirSettings::AUTO_RADIUS`]
         /// of the image's smaller side (`radius_pixels`).
@@ -76,12 +76,12 @@ settings_struct! {
         /// Temporal reuse: the previous sample's reservoir at the pixel, its M clamped to this
         /// many times the new reservoir's (0: no temporal reuse).
         pub history: u32 = 20
-            => key "restir_history", help "light_sampler restir: temporal history clamp, × M (0 = no temporal reuse)";
+            => key "restir_history", shader restir_history, help "light_sampler restir: temporal history clamp, × M (0 = no temporal reuse)";
         /// Samples per independent chain: the history is dropped every this many samples, so
         /// chains are independent of each other (docs/next-event-estimation.md, "ReSTIR DI",
         /// says what this does to the statistics).
         pub chain: u32 = 8
-            => key "restir_chain", help "light_sampler restir: samples per independent chain (history dropped at each start)",
+            => key "restir_chain", shader restir_chain, help "light_sampler restir: samples per independent chain (history dropped at each start)",
                check |v| *v >= 1, "must be at least 1 sample";
         /// The light sampler of the vertices after the first (uniform, power or tree).
         pub secondary: LightSamplerKind = LightSamplerKind::Tree
@@ -275,10 +275,10 @@ settings_struct! {
     #[derive(Debug, Clone, PartialEq, serde::Serialize)]
     pub struct RenderSettings {
         pub width: u32 = RenderSettings::DEFAULT_WIDTH
-            => key "width", help "image width in pixels (overrides [render] width)",
+            => key "width", shader width, help "image width in pixels (overrides [render] width)",
                check |v| (1..=16384).contains(v), "must be within 1..=16384";
         pub height: u32 = RenderSettings::DEFAULT_HEIGHT
-            => key "height", help "image height in pixels (overrides [render] height)",
+            => key "height", shader height, help "image height in pixels (overrides [render] height)",
                check |v| (1..=16384).contains(v), "must be within 1..=16384";
         /// Samples per pixel in total.
         pub spp: u32 = RenderSettings::DEFAULT_SPP
@@ -286,27 +286,27 @@ settings_struct! {
                check |v| *v >= 1, "must be at least 1";
         /// At most this many scattering events per path.
         pub max_bounces: u32 = RenderSettings::DEFAULT_MAX_BOUNCES
-            => key "max_bounces", help "at most this many scattering events per path (0 = emitters seen directly only; overrides [render] max_bounces)";
+            => key "max_bounces", shader max_bounces, help "at most this many scattering events per path (0 = emitters seen directly only; overrides [render] max_bounces)";
         pub seed: u32 = RenderSettings::DEFAULT_SEED
-            => key "seed", help "random seed (overrides [render] seed); same seed, same device: same bits";
+            => key "seed", shader seed, help "random seed (overrides [render] seed); same seed, same device: same bits";
         pub integrator: Integrator = Integrator::Mis
             => key "integrator", help "bsdf | nee | nee+bsdf (double counting, wrong on purpose) | mis";
         pub light_sampler: LightSamplerKind = LightSamplerKind::Power
             => key "light_sampler", help "how NEE chooses a light";
         pub triangle_sampling: TriangleSampling = TriangleSampling::Area
-            => key "triangle_sampling", help "how NEE picks a point on a triangle light";
+            => key "triangle_sampling", shader triangle_sampling, help "how NEE picks a point on a triangle light";
         pub mis_heuristic: MisHeuristic = MisHeuristic::Power
-            => key "mis_heuristic", help "MIS heuristic of the mis integrator";
+            => key "mis_heuristic", shader mis_heuristic, help "MIS heuristic of the mis integrator";
         /// NEE splitting: light samples per vertex, with one BSDF sample, combined as Veach's
         /// multi-sample model (docs/next-event-estimation.md, "NEE splitting").
         pub light_samples: u32 = 1
-            => key "light_samples", help "NEE samples per vertex (N light samples and one BSDF sample; MIS counts the light strategy N times)",
+            => key "light_samples", shader light_samples, help "NEE samples per vertex (N light samples and one BSDF sample; MIS counts the light strategy N times)",
                check |v| (1..=MAX_LIGHT_SAMPLES).contains(v), "must be in 1..=64";
         /// `light_samples` at the first this many vertices only, one NEE sample after them.
         pub light_samples_depth: u32 = 0
-            => key "light_samples_depth", help "light_samples at the first D vertices only (1: the first hit), one NEE sample after them; 0: at every vertex";
+            => key "light_samples_depth", shader light_samples_depth, help "light_samples at the first D vertices only (1: the first hit), one NEE sample after them; 0: at every vertex";
         pub offset_mode: OffsetMode = OffsetMode::ErrorBound
-            => key "offset_mode", help "error-bound: pbrt-v4's floating-point error bound of the hit point; fixed: origin + n × ray_offset; robust: Wächter & Binder's ulp offset";
+            => key "offset_mode", shader offset_mode, help "error-bound: pbrt-v4's floating-point error bound of the hit point; fixed: origin + n × ray_offset; robust: Wächter & Binder's ulp offset";
         /// Ray origin offset along the geometric normal in world units (`OffsetMode::Fixed`),
         /// for every ray that leaves a surface (shadow and BSDF rays). Absolute, as the
         /// textbook epsilon is: an offset is a length, and its bias is one too — BSDF rays
@@ -314,34 +314,35 @@ settings_struct! {
         /// measured exactly that with an extent-relative offset). Scenes at other scales set
         /// it, or use `OffsetMode::Robust`. Read under its first name `shadow_offset` too.
         pub ray_offset: f32 = 1e-4
-            => key "ray_offset" alias "shadow_offset", help "offset_mode fixed: every ray's origin offset along the geometric normal, in world units",
+            => key "ray_offset" alias "shadow_offset", shader ray_offset, help "offset_mode fixed: every ray's origin offset along the geometric normal, in world units",
                check |v| v.is_finite() && *v >= 0.0, "must be finite and >= 0";
         /// Where shadow rays end (`ShadowEnd`).
         pub shadow_end: ShadowEnd = ShadowEnd::Exact
-            => key "shadow_end", help "exact: point/spot lights at their distance, triangle light points pushed off the light by their error bound; relative: distance × (1 − tmax_epsilon)";
+            => key "shadow_end", shader shadow_end, help "exact: point/spot lights at their distance, triangle light points pushed off the light by their error bound; relative: distance × (1 − tmax_epsilon)";
         /// `ShadowEnd::Relative`: shadow rays end at distance × (1 − tmax_epsilon).
         pub tmax_epsilon: f32 = 1e-3
-            => key "tmax_epsilon", help "shadow_end relative: shadow rays end at distance × (1 − E)",
+            => key "tmax_epsilon", shader tmax_epsilon, help "shadow_end relative: shadow rays end at distance × (1 − E)",
                check |v| (0.0..1.0).contains(v), "must be in [0, 1)";
-        /// Samples per pixel taken by one pass (one launch).
-        pub samples_per_pass: u32 = 1
-            => key "samples_per_pass", help "samples per pixel per pass (one ray-tracing launch)",
-               check |v| *v >= 1, "must be at least 1";
+        /// Samples per pixel taken by one pass (one launch); `None`: auto
+        /// ([`RenderSettings::samples_per_launch`]). The image is the same bits either way.
+        pub samples_per_pass: Option<u32> = None
+            => key "samples_per_pass", help "samples per pixel per pass (one ray-tracing launch), or auto: enough that a launch holds at least 65536 paths (at most 64 samples; each launch has a fixed cost)",
+               check |v| v.is_none_or(|n| n >= 1), "must be at least 1 (or auto)";
         /// Russian roulette applies after this many scattering events.
         pub rr_start_bounce: u32 = 3
-            => key "rr_start", help "Russian roulette after this many scattering events";
+            => key "rr_start", shader rr_start_bounce, help "Russian roulette after this many scattering events";
         /// Debug switch (1 = correct): scales the light pdf the BSDF-hit side of MIS uses, planting
         /// the classic inconsistent-pdf bug so tests can prove the MIS audit and the statistical
         /// checks catch it.
         pub debug_light_pdf_scale: f32 = 1.0
-            => key "debug_light_pdf_scale", help "debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is a planted bug that --aov mis_audit shows)",
+            => key "debug_light_pdf_scale", shader debug_light_pdf_scale, help "debug: scale the light pdf the BSDF-hit side of MIS uses (1 = correct; anything else is a planted bug that --aov mis_audit shows)",
                check |v| v.is_finite() && *v > 0.0, "must be finite and > 0";
         /// The trace path (`Backend`).
         pub backend: Backend = Backend::Auto
             => key "backend", help "trace path: pipeline (traceRayEXT, closest-hit and miss shaders) or query (ray queries in a compute shader, the same integrator source); auto picks the faster measured on the device's kind: query on lavapipe, pipeline on GPUs";
         /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
         pub sampler: SamplerKind = SamplerKind::Sobol
-            => key "sampler", help "the path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled Sobol, padded per dimension)";
+            => key "sampler", shader sampler_kind, help "the path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled Sobol, padded per dimension)";
         /// Split the samples into two independent halves (independent seeds; under ReSTIR, whole
         /// chains alternate) and accumulate one half's mean besides the whole's, so the render
         /// can estimate its own error without a reference (`Renderer::error_estimate`;
@@ -349,7 +350,7 @@ settings_struct! {
         /// sample sequence (a Sobol render becomes two independent Sobol sequences of half the
         /// length), so images are not bit-identical to a render without it.
         pub error_estimate: bool = false
-            => key "error_estimate", help "two independent halves of the samples, so the render estimates its own error (relMSE, no reference needed); changes the sample sequence";
+            => key "error_estimate", shader error_estimate, help "two independent halves of the samples, so the render estimates its own error (relMSE, no reference needed); changes the sample sequence";
         /// Debugging switch (`--all-features`): compile every scene feature in, not only those the
         /// scene needs — the bench measures what specialisation saves with it.
         pub all_features: bool = false
@@ -382,6 +383,25 @@ pub const MAX_LIGHT_SAMPLES: u32 = 64;
 pub use crate::gpu_types::RESTIR_MAX_NEIGHBOURS;
 
 impl RenderSettings {
+    /// Paths one launch should hold at least under `samples_per_pass = auto`: a launch has a
+    /// fixed cost (submission, synchronisation, the counters' readback, the idle tail of the
+    /// last workgroups; about 4 ms on lavapipe, measured at 64² where one sample takes 12 ms),
+    /// so small images take several samples per launch. 2¹⁶ paths keep that cost near 2 % there.
+    pub const AUTO_PATHS_PER_LAUNCH: u32 = 1 << 16;
+    /// The most samples per pixel `auto` puts in one launch (a pass stays short enough for
+    /// `--time-limit` and the progress bar).
+    pub const AUTO_MAX_SAMPLES_PER_LAUNCH: u32 = 64;
+
+    /// Samples per pixel one pass takes: `samples_per_pass`, or under `auto` the fewest that
+    /// give a launch [`Self::AUTO_PATHS_PER_LAUNCH`] paths (1 from 256×256 up).
+    pub fn samples_per_launch(&self) -> u32 {
+        self.samples_per_pass.unwrap_or_else(|| {
+            let pixels = (self.width as u64 * self.height as u64).max(1);
+            (Self::AUTO_PATHS_PER_LAUNCH as u64).div_ceil(pixels).clamp(1, Self::AUTO_MAX_SAMPLES_PER_LAUNCH as u64)
+                as u32
+        })
+    }
+
     /// Whether ReSTIR runs (`--light-sampler restir` with an integrator that does NEE).
     pub fn uses_restir(&self) -> bool {
         self.light_sampler == LightSamplerKind::Restir && matches!(self.integrator, Integrator::Nee | Integrator::Mis)
@@ -449,6 +469,84 @@ impl RenderSettings {
 mod tests {
     use super::*;
 
+    /// Every row marked `shader FIELD` packs into a frame-parameter field of its name and
+    /// type, and reads back as its value.
+    #[test]
+    fn every_shader_row_packs_into_its_frame_field() {
+        use crate::gpu_types::{write_shader_values, GlslStruct, GpuFrameParams};
+        use crate::setting::{SettingsTable, ShaderValue};
+        let settings =
+            RenderSettings { light_samples: 7, ray_offset: 0.25, error_estimate: true, ..Default::default() };
+        let mut values = Vec::new();
+        settings.shader_values(&mut values);
+        assert!(values.len() >= 20, "the shader-read rows: {values:?}");
+        let mut params = bytemuck::Zeroable::zeroed();
+        write_shader_values::<GpuFrameParams>(&mut params, &values).unwrap();
+        let bytes = bytemuck::bytes_of(&params);
+        for (name, value) in &values {
+            let field = GpuFrameParams::fields().into_iter().find(|f| f.name == *name).unwrap();
+            let word: [u8; 4] = bytes[field.offset..field.offset + 4].try_into().unwrap();
+            let read = match value {
+                ShaderValue::Uint(_) => ShaderValue::Uint(u32::from_ne_bytes(word)),
+                ShaderValue::Float(_) => ShaderValue::Float(f32::from_ne_bytes(word)),
+            };
+            assert_eq!(read, *value, "{name}");
+        }
+        assert_eq!(params.light_samples, 7);
+        assert_eq!(params.ray_offset, 0.25);
+        assert_eq!(params.error_estimate, 1);
+        assert_eq!(params.sampler_kind, SamplerKind::Sobol.gpu_value());
+        assert_eq!(params.rr_start_bounce, 3);
+        // A row naming a missing field, or one of another type, is refused by name.
+        let missing = write_shader_values::<GpuFrameParams>(&mut params, &[("no_such_field", ShaderValue::Uint(1))]);
+        assert!(missing.unwrap_err().contains("no_such_field"));
+        let mistyped = write_shader_values::<GpuFrameParams>(&mut params, &[("ray_offset", ShaderValue::Uint(1))]);
+        assert!(mistyped.unwrap_err().contains("ray_offset"));
+    }
+
+    /// `samples_per_pass = auto`: the fewest samples per launch that give 2¹⁶ paths, within
+    /// 1..=64; a number given is taken as it is.
+    #[test]
+    fn auto_samples_per_pass_fills_a_launch() {
+        let at = |width, height, samples_per_pass| {
+            RenderSettings { width, height, samples_per_pass, ..Default::default() }.samples_per_launch()
+        };
+        assert_eq!(at(64, 64, None), 16);
+        assert_eq!(at(256, 256, None), 1);
+        assert_eq!(at(1920, 1080, None), 1);
+        assert_eq!(at(100, 100, None), 7); // ⌈65536 / 10000⌉
+        assert_eq!(at(1, 1, None), 64);
+        assert_eq!(at(64, 64, Some(3)), 3);
+        assert_eq!(RenderSettings::default().samples_per_pass, None, "auto is the default");
+    }
+
+    /// A settings key whose name is a frame-parameter field is packed by its row: nothing
+    /// reaches the shaders by a second, hand-written route that could drift.
+    #[test]
+    fn keys_named_like_frame_fields_are_packed_by_their_rows() {
+        use crate::gpu_types::{GlslStruct, GpuFrameParams};
+        use crate::setting::SettingsTable;
+        let mut keys = Vec::new();
+        RenderSettings::key_infos(&mut keys);
+        let mut values = Vec::new();
+        RenderSettings::default().shader_values(&mut values);
+        let fields = GpuFrameParams::fields();
+        for key in keys {
+            // Derived, so packed by hand: NEE's light sampler (ReSTIR's first-hit sampler is not
+            // NEE's: `nee_light_sampler`) and the spatial radius (auto resolves against the size).
+            if key.key == "light_sampler" || key.key == "restir_radius" {
+                continue;
+            }
+            if fields.iter().any(|f| f.name == key.key) {
+                assert!(
+                    values.iter().any(|(n, _)| *n == key.key),
+                    "{} is a frame field but its row has no `shader`",
+                    key.key
+                );
+            }
+        }
+    }
+
     #[test]
     fn auto_backend_takes_ray_queries_only_on_a_cpu_device_that_has_them() {
         let info = |is_cpu: bool, ray_query: bool| crate::vk::DeviceInfo {
@@ -494,7 +592,7 @@ mod tests {
             (RenderSettings { width: 0, ..d.clone() }, "width"),
             (RenderSettings { height: 16385, ..d.clone() }, "height"),
             (RenderSettings { spp: 0, ..d.clone() }, "spp"),
-            (RenderSettings { samples_per_pass: 0, ..d.clone() }, "samples_per_pass"),
+            (RenderSettings { samples_per_pass: Some(0), ..d.clone() }, "samples_per_pass"),
             (RenderSettings { ray_offset: f32::INFINITY, ..d.clone() }, "ray_offset"),
             (RenderSettings { ray_offset: -1e-6, ..d.clone() }, "ray_offset"),
             (RenderSettings { tmax_epsilon: 1.0, ..d.clone() }, "tmax_epsilon"),

@@ -10,8 +10,10 @@
 //! clap's `ValueEnum`, serde and the GLSL `#define`s.
 //!
 //! Adding a numeric setting is one row of the table (`RenderSettings`, src/render/settings.rs)
-//! plus its use; one the shaders read also needs its `GpuFrameParams` field, the line packing
-//! it in `Renderer::frame_params` and the GLSL that reads it.
+//! plus its use. One the shaders read is marked `shader FIELD` in its row, which packs it into
+//! the frame parameters' field of that name (`SettingsTable::shader_values`, written by
+//! `gpu_types::write_shader_values`): its row, its `GpuFrameParams` field and the GLSL that
+//! reads it are the three places.
 
 pub mod switches;
 
@@ -84,6 +86,28 @@ impl SettingValue for bool {
     const IS_SWITCH: bool = true;
 }
 
+/// A count or `auto` (`None`): a value the renderer derives when not given.
+impl SettingValue for Option<u32> {
+    fn parse_setting(key: &str, text: &str) -> Result<Self, String> {
+        match text.trim() {
+            "auto" => Ok(None),
+            t => u32::parse_setting(key, t).map(Some),
+        }
+    }
+    fn format_setting(&self) -> String {
+        self.map_or("auto".to_string(), |v| v.format_setting())
+    }
+    fn toml_setting(&self) -> String {
+        self.map_or("\"auto\"".to_string(), |v| v.format_setting())
+    }
+    fn value_hint() -> String {
+        "integer, or `auto`".into()
+    }
+    fn value_placeholder() -> String {
+        "N|auto".into()
+    }
+}
+
 /// A number or `auto` (`None`): a value the renderer derives when not given.
 impl SettingValue for Option<f32> {
     fn parse_setting(key: &str, text: &str) -> Result<Self, String> {
@@ -133,6 +157,37 @@ impl SettingValue for Option<glam::Vec3> {
     }
 }
 
+/// A setting's value as the shaders read it: a GLSL `uint` or `float`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ShaderValue {
+    Uint(u32),
+    Float(f32),
+}
+
+/// A setting type the shaders can read (rows marked `shader FIELD`).
+pub trait ShaderSetting {
+    fn shader_value(&self) -> ShaderValue;
+}
+
+impl ShaderSetting for u32 {
+    fn shader_value(&self) -> ShaderValue {
+        ShaderValue::Uint(*self)
+    }
+}
+
+impl ShaderSetting for f32 {
+    fn shader_value(&self) -> ShaderValue {
+        ShaderValue::Float(*self)
+    }
+}
+
+/// GLSL has no bool in a buffer: 0 or 1.
+impl ShaderSetting for bool {
+    fn shader_value(&self) -> ShaderValue {
+        ShaderValue::Uint(*self as u32)
+    }
+}
+
 /// One key of a settings struct: what docs, help texts and clap are made from.
 #[derive(Debug, Clone)]
 pub struct KeyInfo {
@@ -164,6 +219,9 @@ pub trait SettingsTable {
     fn clap_args(out: &mut Vec<clap::Arg>);
     /// Applies the flags given on the command line (and only those).
     fn apply_matches(&mut self, matches: &clap::ArgMatches);
+    /// The values of the keys the shaders read (rows marked `shader FIELD`), each with the
+    /// name of the frame-parameter field it goes into, in declaration order.
+    fn shader_values(&self, out: &mut Vec<(&'static str, ShaderValue)>);
 }
 
 /// The clap flag of one key: `--key-with-dashes`, typed by its [`SettingValue`].
@@ -200,8 +258,10 @@ pub fn given<T: SettingValue>(matches: &clap::ArgMatches, key: &str) -> Option<T
 }
 
 /// Declares a settings struct: each field once, with its default and — for a settings key —
-/// `=> key "name" [alias "old"], help "…" [, check |v| condition, "must be …"]`. A field
-/// marked `=> nested keys` is a struct of its own [`SettingsTable`] whose keys count as this one's.
+/// `=> key "name" [alias "old"], [shader FIELD,] help "…" [, check |v| condition, "must be …"]`.
+/// `shader FIELD`: the shaders read the value, from the frame parameters' field FIELD
+/// ([`SettingsTable::shader_values`]; the type must be a [`ShaderSetting`]). A field marked
+/// `=> nested keys` is a struct of its own [`SettingsTable`] whose keys count as this one's.
 ///
 /// ```ignore
 /// settings_struct! {
@@ -210,6 +270,7 @@ pub fn given<T: SettingValue>(matches: &clap::ArgMatches, key: &str) -> Option<T
 ///     pub struct Example {
 ///         /// Doc of the field.
 ///         pub spp: u32 = 64 => key "spp", help "samples per pixel", check |v| *v >= 1, "must be at least 1";
+///         pub bounces: u32 = 8 => key "bounces", shader max_bounces, help "scattering events per path";
 ///         pub inner: Inner = Inner::default() => nested keys;
 ///         pub not_a_key: u32 = 0;
 ///     }
@@ -223,7 +284,7 @@ macro_rules! settings_struct {
             $(
                 $(#[$field_meta:meta])*
                 pub $field:ident : $ty:ty = $default:expr
-                $( => key $key:literal $(alias $alias:literal)?, help $help:literal
+                $( => key $key:literal $(alias $alias:literal)?, $(shader $shader:ident,)? help $help:literal
                     $(, check $check:expr, $message:literal)? )?
                 $( => nested $nested:ident )?
                 ;
@@ -326,6 +387,17 @@ macro_rules! settings_struct {
                        $crate::setting::SettingsTable::apply_matches(&mut self.$field, matches); )?
                 )*
             }
+
+            fn shader_values(&self, out: &mut Vec<(&'static str, $crate::setting::ShaderValue)>) {
+                $(
+                    $( $(
+                        out.push((stringify!($shader), $crate::setting::ShaderSetting::shader_value(&self.$field)));
+                    )? )?
+                    $( $crate::settings_struct!(@nested $nested);
+                       $crate::setting::SettingsTable::shader_values(&self.$field, out); )?
+                )*
+                let _ = out;
+            }
         }
     };
     // `=> nested keys`: the field's own keys count as this struct's.
@@ -365,6 +437,12 @@ macro_rules! setting_enum {
             }
             /// The GLSL `#define`s of the values.
             pub const GLSL_CONSTANTS: &'static [(&'static str, u32)] = &[ $( ($glsl, $value), )+ ];
+        }
+
+        impl $crate::setting::ShaderSetting for $name {
+            fn shader_value(&self) -> $crate::setting::ShaderValue {
+                $crate::setting::ShaderValue::Uint(self.gpu_value())
+            }
         }
     };
     (

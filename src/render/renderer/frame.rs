@@ -1,6 +1,9 @@
 //! The frame parameters the shaders read (`GpuFrameParams`), packed from the settings, the
 //! camera and the scene.
 use super::*;
+use crate::gpu_types::write_shader_values;
+use crate::setting::SettingsTable;
+use bytemuck::Zeroable;
 
 /// What the frame parameters need of the environment (its texels live on the device).
 #[derive(Debug, Clone, Copy)]
@@ -30,7 +33,9 @@ impl Renderer {
         let (history_forward, history_right, history_up) = history_camera.basis().unwrap_or((forward, right, up));
         let EnvironmentParams { color: env_color, scale: env_scale, width: env_width, height: env_height } =
             self.shared.environment;
-        GpuFrameParams {
+        // What is not a setting; the settings the shaders read are packed from their table
+        // rows (`shader FIELD`) below.
+        let mut params = GpuFrameParams {
             accumulation: self.accumulation.address(),
             aov_accumulation: self.aov_accumulation.address(),
             camera_origin: self.camera.from.to_array(),
@@ -38,37 +43,17 @@ impl Renderer {
             camera_right: right.to_array(),
             aspect: s.width as f32 / s.height as f32,
             camera_up: up.to_array(),
-            max_bounces: s.max_bounces,
             camera_forward: forward.to_array(),
-            seed: s.seed,
-            width: s.width,
-            height: s.height,
-            rr_start_bounce: s.rr_start_bounce,
-            ray_offset: s.ray_offset,
             env_color: env_color.to_array(),
             env_scale,
             env_width,
             env_height,
-            tmax_epsilon: s.tmax_epsilon,
             light_count: self.shared.light_count,
             light_sampler: s.nee_light_sampler().gpu_value(),
-            triangle_sampling: s.triangle_sampling.gpu_value(),
-            mis_heuristic: s.mis_heuristic.gpu_value(),
-            offset_mode: s.offset_mode.gpu_value(),
             environment_light: self.shared.environment_light,
             min_light_cos: MIN_LIGHT_COS,
-            debug_light_pdf_scale: s.debug_light_pdf_scale,
-            shadow_end: s.shadow_end.gpu_value(),
-            sampler_kind: s.sampler.gpu_value(),
             light_first_infinite: self.shared.light_first_infinite,
-            restir_mode: s.restir.mode.gpu_value(),
-            restir_candidates: s.restir.candidates,
-            restir_source: s.restir.source.gpu_value(),
-            restir_weights: s.restir.weights.gpu_value(),
-            restir_neighbours: s.restir.neighbours,
             restir_radius: s.restir.radius_pixels(s.width, s.height),
-            restir_history: s.restir.history,
-            restir_chain: s.restir.chain,
             reservoirs: self.reservoirs.address(),
             primary_hits: self.primary_hits.address(),
             history_camera_origin: history_camera.from.to_array(),
@@ -83,12 +68,13 @@ impl Renderer {
                 (self.restir_chain_offset + (chain - s.first_sample % chain) % chain) % chain
             },
             history_camera_forward: history_forward.to_array(),
-            restir_visibility: s.restir.visibility.gpu_value(),
-            error_estimate: s.error_estimate as u32,
-            light_samples: s.light_samples,
             half_accumulation: self.half_accumulation.address(),
-            light_samples_depth: s.light_samples_depth,
-            _reserved: 0,
-        }
+            ..GpuFrameParams::zeroed()
+        };
+        let mut values = Vec::new();
+        s.shader_values(&mut values);
+        write_shader_values(&mut params, &values)
+            .expect("every `shader FIELD` row names a field of its type (render::settings tests)");
+        params
     }
 }

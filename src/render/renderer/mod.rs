@@ -402,11 +402,11 @@ impl Renderer {
         self.clear_accumulation()
     }
 
-    /// Takes one pass of up to `samples_per_pass` samples per pixel (fewer at the end) over
+    /// Takes one pass of up to `samples_per_launch()` samples per pixel (fewer at the end) over
     /// the whole image (finishing a sweep of bands first, if one is in progress). Returns the
     /// samples per pixel completed (0 once complete).
     pub fn render_pass(&mut self) -> Result<u32, RenderError> {
-        let report = self.render_rows(self.settings.height, self.settings.samples_per_pass)?;
+        let report = self.render_rows(self.settings.height, self.settings.samples_per_launch())?;
         Ok(report.map_or(0, |r| r.spp_completed))
     }
 
