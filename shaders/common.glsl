@@ -91,7 +91,7 @@ vec3 material_albedo(GpuMaterial m) {
 #define PAYLOAD_SHADOW 1
 
 // What the closest-hit and miss shaders report to raygen, which runs the integrator:
-// GpuPathPayload (src/gpu_types.rs, shared because ReSTIR stores one per pixel).
+// GpuPathPayload (src/base/gpu_types.rs, shared because ReSTIR stores one per pixel).
 
 const float PI = 3.14159265358979323846;
 const float INV_PI = 0.31830988618379067154;

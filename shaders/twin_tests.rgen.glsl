@@ -4,7 +4,7 @@
 // shader library, chosen by a TWIN_* define, writing 8 floats to accumulation[2i .. 2i+1].
 // `pass.first_sample` carries the routine's parameter (for TWIN_BSDF a material index, bit 31
 // set to see the material from its back side; for TWIN_TEXTURE a texture index).
-// tests/shader_twins.rs compares the results with src/sampling, src/materials, src/lights.
+// tests/shader_twins.rs compares the results with src/base/sampling, src/world/materials, src/world/lights.
 #include "common.glsl"
 #include "lib/rng.glsl"
 #include "lib/sampler.glsl"

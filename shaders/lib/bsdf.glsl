@@ -1,4 +1,4 @@
-// BSDFs in the local shading frame (normal = +z, wo.z > 0). Twin of src/materials/bsdf.rs.
+// BSDFs in the local shading frame (normal = +z, wo.z > 0). Twin of src/world/materials/bsdf.rs.
 // bsdf_eval returns f·cos θi; bsdf_sample returns the weight f·cos θi / pdf. Transmission
 // sends wi below the surface (wi.z < 0) with the radiance factor 1/η² in its weight.
 

@@ -1,4 +1,4 @@
-// Environment radiance (conventions: docs/scenes.md). Twin of src/scene/environment.rs.
+// Environment radiance (conventions: docs/scenes.md). Twin of src/world/scene/environment.rs.
 
 vec2 env_direction_to_uv(vec3 d) {
     float u = atan(d.x, -d.z) * INV_TWO_PI;

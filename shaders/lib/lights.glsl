@@ -1,15 +1,15 @@
 // Light selection, light sampling and light pdfs for NEE and for the MIS weight of BSDF hits.
-// Twin of src/lights/{selection,environment}.rs and the triangle routines of src/sampling.
+// Twin of src/world/lights/{selection,environment}.rs and the triangle routines of src/base/sampling.
 // Requires lib/sampling.glsl and lib/environment.glsl.
 
-// --- light selection: sample(x) → (light, pmf) and pmf(light) (twin of src/lights/selection.rs) ---
+// --- light selection: sample(x) → (light, pmf) and pmf(light) (twin of src/world/lights/selection.rs) ---
 
 // The first 32-bit word of bucket b of n: ⌈b·2³²/n⌉.
 uint64_t bucket_start(uint b, uint n) {
     return ((uint64_t(b) << 32) + uint64_t(n - 1u)) / uint64_t(n);
 }
 
-// --- the light tree (twin of src/lights/tree.rs): importance at (p, n), child probabilities
+// --- the light tree (twin of src/world/lights/tree.rs): importance at (p, n), child probabilities
 // quantised to 2^-24, one fresh 24-bit draw per level, so the pmf is exact and NEE and MIS read
 // the same product. `precise` keeps the compiler from contracting or reordering the arithmetic
 // differently at the two call sites. ---

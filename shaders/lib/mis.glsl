@@ -1,4 +1,4 @@
-// MIS weights. Twin of src/sampling/mis.rs. Called only from the NEE branch and the
+// MIS weights. Twin of src/base/sampling/mis.rs. Called only from the NEE branch and the
 // emitter-hit branch of the integrator.
 
 // Weight of the strategy with density pdf_this against pdf_other (per steradian, light

@@ -1,4 +1,4 @@
-// Counter-based random numbers. Twin of src/sampling/rng.rs (bit for bit).
+// Counter-based random numbers. Twin of src/base/sampling/rng.rs (bit for bit).
 
 uint pcg_hash(uint v) {
     uint state = v * 747796405u + 2891336453u;

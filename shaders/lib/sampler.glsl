@@ -1,6 +1,6 @@
 // The path's random numbers (`--sampler`, frame.sampler_kind): independent PCG32 numbers, or an
 // Owen-scrambled, index-shuffled Sobol sequence padded per dimension (Burley 2020). Twin of
-// src/sampling/sobol.rs, bit for bit; docs/next-event-estimation.md "Samplers" gives the dimension budget:
+// src/base/sampling/sobol.rs, bit for bit; docs/next-event-estimation.md "Samplers" gives the dimension budget:
 //   dimension 0                    camera jitter (2-D)
 //   1 + 5b + SLOT_LIGHT_SELECT     bounce b: which light (32 bits)
 //   1 + 5b + SLOT_LIGHT_POINT      bounce b: the point on the light (2-D)

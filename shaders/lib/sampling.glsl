@@ -1,5 +1,5 @@
 // Sampling routines, each returning value and pdf, next to the pdf evaluation.
-// Twin of src/sampling/{frame,warp}.rs.
+// Twin of src/base/sampling/{frame,warp}.rs.
 
 struct Frame { vec3 tangent; vec3 bitangent; vec3 normal; };
 
@@ -66,10 +66,10 @@ vec3 sample_uniform_sphere(vec2 u, out float pdf_sa) {
     return vec3(r * cos(phi), r * sin(phi), z);
 }
 
-// --- spherical triangles (Arvo 1995; twin of src/sampling/spherical_triangle.rs) ---
+// --- spherical triangles (Arvo 1995; twin of src/base/sampling/spherical_triangle.rs) ---
 
 // Regimes (MIN_SPHERICAL_SOLID_ANGLE, REJECTION_SOLID_ANGLE, REJECTION_TRIES come from
-// shared_layout.glsl; reasons in src/sampling/spherical_triangle.rs): area sampling below the
+// shared_layout.glsl; reasons in src/base/sampling/spherical_triangle.rs): area sampling below the
 // minimum, Arvo up to the rejection threshold, rejection from the hemisphere above it.
 
 float spherical_triangle_solid_angle(vec3 p, vec3 v0, vec3 v1, vec3 v2) {

@@ -841,7 +841,7 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
 pub fn glsl_header() -> String {
-    let mut s = String::from("// Generated from src/gpu_types.rs — do not edit.\n");
+    let mut s = String::from("// Generated from src/base/gpu_types.rs — do not edit.\n");
     s.push_str("#ifndef NEELAB_SHARED_LAYOUT\n#define NEELAB_SHARED_LAYOUT\n");
     for (name, index, _) in BINDINGS {
         s.push_str(&format!("#define {name} {index}\n"));
