@@ -207,8 +207,8 @@ def write_ply(name, vertices, triangles):
 
 
 class MitsubaRenderer:
-    def __init__(self, mi, dr, scene_dict, batch_spp):
-        self.mi, self.dr = mi, dr
+    def __init__(self, mi, scene_dict, batch_spp):
+        self.mi = mi
         self.scene = mi.load_dict(scene_dict)
         self.batch_spp = batch_spp
 
@@ -282,7 +282,6 @@ def main():
     )
     args = parser.parse_args()
 
-    import drjit as dr
     import mitsuba as mi
 
     mi.set_variant("llvm_ad_rgb")
@@ -316,7 +315,7 @@ def main():
             variants["power-weighted emitters"] = True
         renderers = {
             label: MitsubaRenderer(
-                mi, dr,
+                mi,
                 mitsuba_scene(mi, scene, args.size, args.size, bounces, rr_depth, weights, args.mitsuba_sampler),
                 args.batch_spp,
             )
@@ -353,12 +352,12 @@ def main():
                 for label, renderer in renderers.items():
                     renderer.render(spp, 99)  # warm-up: kernels of this size compiled and cached
                     image, seconds = renderer.render(spp, repeat + 1)
-                    error, raw = rel_mse(image, reference, reference_variance)
+                    error, _ = rel_mse(image, reference, reference_variance)
                     rows.setdefault((f"Mitsuba · {label}", spp), []).append((error, seconds))
                 for name, flags in configs:
                     image, seconds = render_neelab(mi, args.neelab, scene_path, args.size, args.size, spp,
                                                    repeat + 1, bounce_flags + flags.split(), workdir)
-                    error, raw = rel_mse(image, reference, reference_variance)
+                    error, _ = rel_mse(image, reference, reference_variance)
                     rows.setdefault((f"neelab · {name}", spp), []).append((error, seconds))
                 print(f"  repeat {repeat + 1}, {spp} spp done", flush=True)
 
