@@ -86,34 +86,17 @@ impl SettingValue for bool {
     const IS_SWITCH: bool = true;
 }
 
-/// A count or `auto` (`None`): a value the renderer derives when not given.
-impl SettingValue for Option<u32> {
-    fn parse_setting(key: &str, text: &str) -> Result<Self, String> {
-        match text.trim() {
-            "auto" => Ok(None),
-            t => u32::parse_setting(key, t).map(Some),
-        }
-    }
-    fn format_setting(&self) -> String {
-        self.map_or("auto".to_string(), |v| v.format_setting())
-    }
-    fn toml_setting(&self) -> String {
-        self.map_or("\"auto\"".to_string(), |v| v.format_setting())
-    }
-    fn value_hint() -> String {
-        "integer, or `auto`".into()
-    }
-    fn value_placeholder() -> String {
-        "N|auto".into()
-    }
-}
+/// A number a setting can leave to the renderer: `auto` (`None`) or the number.
+pub trait AutoNumber: SettingValue + Copy {}
+impl AutoNumber for u32 {}
+impl AutoNumber for f32 {}
 
 /// A number or `auto` (`None`): a value the renderer derives when not given.
-impl SettingValue for Option<f32> {
+impl<T: AutoNumber> SettingValue for Option<T> {
     fn parse_setting(key: &str, text: &str) -> Result<Self, String> {
         match text.trim() {
             "auto" => Ok(None),
-            t => f32::parse_setting(key, t).map(Some),
+            t => T::parse_setting(key, t).map(Some),
         }
     }
     fn format_setting(&self) -> String {
@@ -123,10 +106,10 @@ impl SettingValue for Option<f32> {
         self.map_or("\"auto\"".to_string(), |v| v.format_setting())
     }
     fn value_hint() -> String {
-        "number, or `auto`".into()
+        format!("{}, or `auto`", T::value_hint())
     }
     fn value_placeholder() -> String {
-        "X|auto".into()
+        format!("{}|auto", T::value_placeholder())
     }
 }
 
