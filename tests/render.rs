@@ -293,6 +293,49 @@ fn band_passes_equal_full_passes() {
     assert_eq!(device.validation_error_count(), 0);
 }
 
+/// Path regeneration (integrate_pixel: a lane whose path ended starts its pixel's next sample
+/// in the same loop) takes the same samples in the same order as one sample per launch: the
+/// mean, the variance, the per-technique AOVs, the error estimate's half and the ray count
+/// come out bit for bit the same whether a launch holds 1, 3 or 8 samples. A path state that
+/// leaked from one sample into the next (radiance, throughput, the MIS memory of the previous
+/// vertex) would change them.
+#[test]
+fn regenerated_paths_equal_one_sample_per_launch() {
+    use neelab::render::aov::Aov;
+    use neelab::render::Renderer;
+    use neelab::shaders::ShaderSources;
+    let scene = Scene::load_default().unwrap();
+    let device = device();
+    let aovs = vec![Aov::Nee, Aov::BsdfHit, Aov::Bounce3Plus, Aov::Depth];
+    let run = |samples_per_pass: u32| {
+        let s = RenderSettings {
+            samples_per_pass: Some(samples_per_pass),
+            aovs: aovs.clone(),
+            error_estimate: true,
+            ..settings(12, 10, 8, 8)
+        };
+        let mut r = Renderer::new(&device, &scene, s, ShaderSources::default()).unwrap();
+        while !r.is_complete() {
+            r.render_pass().unwrap();
+        }
+        let (mean, variance) = r.image_with_variance().unwrap();
+        let layers: Vec<Vec<[f32; 4]>> = r.aov_layers().unwrap().into_iter().map(|l| l.pixels).collect();
+        let half = r.merge_data().unwrap().half;
+        (mean, variance, layers, half, r.totals().rays_traced)
+    };
+    let one = run(1);
+    assert!(one.4 > 12 * 10 * 8, "paths longer than their camera ray");
+    for samples_per_pass in [3, 8] {
+        let regenerated = run(samples_per_pass);
+        assert!(one.0 == regenerated.0, "mean, {samples_per_pass} samples per launch");
+        assert!(one.1 == regenerated.1, "variance, {samples_per_pass} samples per launch");
+        assert!(one.2 == regenerated.2, "AOVs, {samples_per_pass} samples per launch");
+        assert!(one.3 == regenerated.3, "error-estimate half, {samples_per_pass} samples per launch");
+        assert_eq!(one.4, regenerated.4, "rays traced, {samples_per_pass} samples per launch");
+    }
+    assert_eq!(device.validation_error_count(), 0);
+}
+
 /// The camera moves without reloading; a camera that cannot form a view is refused.
 #[test]
 fn camera_changes_reset_and_bad_cameras_are_refused() {
