@@ -83,7 +83,7 @@ fn an_edited_shader_folder_is_reloaded_live() {
     // Edit the integrator: every path's radiance is multiplied by 0, so the box goes dark.
     let integrator = dir.path().join("lib/integrator.glsl");
     let original = std::fs::read_to_string(&integrator).unwrap();
-    let text = original.replace("vec3 l = path.radiance;", "vec3 l = 0.0 * path.radiance;");
+    let text = original.replace("vec3 l = trace_path(", "vec3 l = 0.0 * trace_path(");
     assert_ne!(text, original, "the edit applies");
     // The watch compares modification times: make sure this edit gets a new one.
     std::thread::sleep(Duration::from_millis(20));

@@ -293,14 +293,14 @@ fn band_passes_equal_full_passes() {
     assert_eq!(device.validation_error_count(), 0);
 }
 
-/// Path regeneration (integrate_pixel: a lane whose path ended starts its pixel's next sample
-/// in the same loop) takes the same samples in the same order as one sample per launch: the
-/// mean, the variance, the per-technique AOVs, the error estimate's half and the ray count
-/// come out bit for bit the same whether a launch holds 1, 3 or 8 samples. A path state that
-/// leaked from one sample into the next (radiance, throughput, the MIS memory of the previous
-/// vertex) would change them.
+/// How many samples a launch holds (samples_per_pass: 1, 3 or 8) changes nothing but speed:
+/// each pixel takes the same samples in the same order, so the mean, the variance, the
+/// per-technique AOVs, the error estimate's half and the ray count come out bit for bit the
+/// same. A path state that leaked from one sample into the next inside a launch (radiance,
+/// throughput, the MIS memory of the previous vertex) would change them; so would a launch
+/// that restarted the sample indices.
 #[test]
-fn regenerated_paths_equal_one_sample_per_launch() {
+fn samples_per_launch_change_nothing_but_speed() {
     use neelab::render::aov::Aov;
     use neelab::render::Renderer;
     use neelab::shaders::ShaderSources;
@@ -326,12 +326,12 @@ fn regenerated_paths_equal_one_sample_per_launch() {
     let one = run(1);
     assert!(one.4 > 12 * 10 * 8, "paths longer than their camera ray");
     for samples_per_pass in [3, 8] {
-        let regenerated = run(samples_per_pass);
-        assert!(one.0 == regenerated.0, "mean, {samples_per_pass} samples per launch");
-        assert!(one.1 == regenerated.1, "variance, {samples_per_pass} samples per launch");
-        assert!(one.2 == regenerated.2, "AOVs, {samples_per_pass} samples per launch");
-        assert!(one.3 == regenerated.3, "error-estimate half, {samples_per_pass} samples per launch");
-        assert_eq!(one.4, regenerated.4, "rays traced, {samples_per_pass} samples per launch");
+        let batched = run(samples_per_pass);
+        assert!(one.0 == batched.0, "mean, {samples_per_pass} samples per launch");
+        assert!(one.1 == batched.1, "variance, {samples_per_pass} samples per launch");
+        assert!(one.2 == batched.2, "AOVs, {samples_per_pass} samples per launch");
+        assert!(one.3 == batched.3, "error-estimate half, {samples_per_pass} samples per launch");
+        assert_eq!(one.4, batched.4, "rays traced, {samples_per_pass} samples per launch");
     }
     assert_eq!(device.validation_error_count(), 0);
 }

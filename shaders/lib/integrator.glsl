@@ -282,150 +282,114 @@ GpuPathPayload trace_path_ray(vec3 origin, vec3 direction, uint bounce, uint pix
     return hit;
 }
 
-// A camera sample's path between two of its rays: where the next ray starts, what the path
-// has gathered and what it carries. trace_path_segment advances it by one ray.
-struct PathState {
-    vec3 origin;
-    vec3 direction;
-    uint bounce; // scattering events so far: the vertex the next ray finds is number `bounce`
-    vec3 radiance;
-    vec3 throughput;
-    PathVertex prev;
+// One camera sample's path: emission found by each ray (emitter_hit), NEE at each non-delta
+// vertex (estimate_direct, or ReSTIR's sample at the first hit), the BSDF sample that goes on,
+// and Russian roulette. Returns the radiance; everything else is reported through the events.
+vec3 trace_path(vec3 origin, vec3 direction, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
+                inout uint rays) {
+    vec3 radiance = vec3(0.0);
+    vec3 throughput = vec3(1.0);
+    PathVertex prev = PathVertex(origin, vec3(0.0), 0.0, true, false);
     // Product of the η² that transmissions took off the throughput (pbrt-v4's etaScale):
     // Russian roulette judges throughput × eta_scale, so entering glass does not cut paths.
-    float eta_scale;
-    // The ray cone's width at the next ray's origin (0 at the pinhole).
-    float cone_width;
-};
+    float eta_scale = 1.0;
+    // The ray cone's width at the current ray's origin (0 at the pinhole).
+    float cone_width = 0.0;
+    for (uint bounce = 0u;; ++bounce) {
+        GpuPathPayload hit = trace_path_ray(origin, direction, bounce, pixel_index, rays);
+        sampler_start_bounce(path_sampler, bounce);
 
-PathState path_start(vec3 origin, vec3 direction) {
-    return PathState(origin, direction, 0u, vec3(0.0), vec3(1.0), PathVertex(origin, vec3(0.0), 0.0, true, false),
-                     1.0, 0.0);
-}
-
-// One ray of a camera sample's path and what happens where it ends: emission found
-// (emitter_hit), NEE at a non-delta vertex (estimate_direct, or ReSTIR's sample at the first
-// hit), the BSDF sample that goes on, and Russian roulette. Returns whether the path goes on;
-// its radiance accumulates in path.radiance, everything else is reported through the events.
-bool trace_path_segment(inout PathState path, uint pixel_index, bool first_sample, inout PathSampler path_sampler,
-                        inout uint rays) {
-    uint bounce = path.bounce;
-    GpuPathPayload hit = trace_path_ray(path.origin, path.direction, bounce, pixel_index, rays);
-    sampler_start_bounce(path_sampler, bounce);
-    vec3 direction = path.direction;
-
-    // --- escaped: the environment's emission ---
-    if (hit.hit == 0u) {
-        record_escape_vertex(bounce, first_sample, pixel_index, direction, path.throughput);
+        // --- escaped: the environment's emission ---
+        if (hit.hit == 0u) {
+            record_escape_vertex(bounce, first_sample, pixel_index, direction, throughput);
 #ifdef FEATURE_ENVIRONMENT
-        uint environment = frame.environment_light;
+            uint environment = frame.environment_light;
 #else
-        uint environment = NO_LIGHT; // the scene has none
+            uint environment = NO_LIGHT; // the scene has none
 #endif
-        path.radiance += emitter_hit(bounce, environment, direction, direction, hit.env_radiance, path.throughput,
-                                     path.prev);
-        return false;
-    }
-
-    path.cone_width += camera_cone_spread() * distance(path.origin, hit.position);
-    GpuMaterial material = surface_material(hit, direction, path.cone_width);
-    vec3 wo = -direction;
-    bool front = dot(hit.geo_normal, wo) > 0.0;
-    vec3 ng, ns;
-    oriented_normals(hit, wo, ng, ns);
-#ifdef FEATURE_DIELECTRIC
-    // A ray reaching the back of a surface crossed the medium behind it: Beer–Lambert.
-    if (!front && max3(material.absorption) > 0.0)
-        path.throughput *= exp(-material.absorption * distance(path.origin, hit.position));
-#endif
-    record_surface_vertex(bounce, first_sample, pixel_index, hit, distance(path.origin, hit.position), material, ns,
-                          path.throughput);
-
-    // --- emitter hit: the surface's emission (front side only) ---
-    if (front && max3(material.emission) > 0.0) {
-#ifdef FEATURE_EMISSIVE_TRIANGLES
-        uint light = hit.light;
-#else
-        uint light = NO_LIGHT; // the scene has no triangle lights
-#endif
-        path.radiance += emitter_hit(bounce, light, hit.position, direction, material.emission, path.throughput,
-                                     path.prev);
-    }
-
-    // `bounce` scattering events happened so far.
-    if (bounce >= frame.max_bounces) return false;
-
-    Frame shading = frame_from_normal(ns);
-    vec3 wo_local = frame_to_local(shading, wo);
-
-    // --- emitter sampling (NEE) ---
-    bool restir_lit = false;
-#ifdef USE_NEE
-    if (!material_is_delta(material)) {
-#ifdef RESTIR
-        if (bounce == 0u) {
-            path.radiance += restir_shade(pixel_index, material, shading, wo_local, rays);
-            restir_lit = true;
-        } else
-#endif
-        path.radiance += path.throughput * estimate_direct(material, shading, wo_local, hit, ng, path.throughput,
-                                                           bounce, path_sampler, rays);
-    }
-#endif
-
-    // --- BSDF sampling ---
-    float u_lobe = sampler_1d(path_sampler, SAMPLER_SLOT_LOBE);
-    vec2 u_dir = sampler_2d(path_sampler, SAMPLER_SLOT_DIRECTION);
-    BsdfSample bs;
-    if (!bsdf_sample(material, wo_local, front, vec3(u_lobe, u_dir), bs)) return false;
-    vec3 wi = frame_to_world(shading, bs.wi);
-    // A reflection must leave above the geometric surface and a transmission below it;
-    // shading normals can break that: such samples are absorbed.
-    bool transmitted = bs.wi.z < 0.0;
-    if (transmitted ? dot(wi, ng) >= 0.0 : dot(wi, ng) <= 0.0) return false;
-    path.throughput *= bs.weight;
-    path.eta_scale *= bs.eta_scale;
-    path.prev = PathVertex(hit.position, ng, bs.pdf_solid_angle, bs.is_delta, restir_lit);
-
-    // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
-    // component (× eta_scale) is below 1 can be cut, and it survives with exactly that
-    // probability, so survivors are never amplified above 1 and full-energy paths (albedo
-    // 1) go on. The random number is drawn either way: every path uses the same
-    // dimensions. ---
-    if (bounce + 1u >= frame.rr_start_bounce) {
-        float u_rr = sampler_1d(path_sampler, SAMPLER_SLOT_ROULETTE);
-        float q = max3(path.throughput) * path.eta_scale;
-        if (q < 1.0) {
-            if (u_rr >= q) return false;
-            path.throughput /= q;
+            radiance += emitter_hit(bounce, environment, direction, direction, hit.env_radiance, throughput, prev);
+            break;
         }
+
+        cone_width += camera_cone_spread() * distance(origin, hit.position);
+        GpuMaterial material = surface_material(hit, direction, cone_width);
+        vec3 wo = -direction;
+        bool front = dot(hit.geo_normal, wo) > 0.0;
+        vec3 ng, ns;
+        oriented_normals(hit, wo, ng, ns);
+#ifdef FEATURE_DIELECTRIC
+        // A ray reaching the back of a surface crossed the medium behind it: Beer–Lambert.
+        if (!front && max3(material.absorption) > 0.0)
+            throughput *= exp(-material.absorption * distance(origin, hit.position));
+#endif
+        record_surface_vertex(bounce, first_sample, pixel_index, hit, distance(origin, hit.position), material, ns,
+                              throughput);
+
+        // --- emitter hit: the surface's emission (front side only) ---
+        if (front && max3(material.emission) > 0.0) {
+#ifdef FEATURE_EMISSIVE_TRIANGLES
+            uint light = hit.light;
+#else
+            uint light = NO_LIGHT; // the scene has no triangle lights
+#endif
+            radiance += emitter_hit(bounce, light, hit.position, direction, material.emission, throughput, prev);
+        }
+
+        // `bounce` scattering events happened so far.
+        if (bounce >= frame.max_bounces) break;
+
+        Frame shading = frame_from_normal(ns);
+        vec3 wo_local = frame_to_local(shading, wo);
+
+        // --- emitter sampling (NEE) ---
+        bool restir_lit = false;
+#ifdef USE_NEE
+        if (!material_is_delta(material)) {
+#ifdef RESTIR
+            if (bounce == 0u) {
+                radiance += restir_shade(pixel_index, material, shading, wo_local, rays);
+                restir_lit = true;
+            } else
+#endif
+            radiance += throughput * estimate_direct(material, shading, wo_local, hit, ng, throughput, bounce, path_sampler, rays);
+        }
+#endif
+
+        // --- BSDF sampling ---
+        float u_lobe = sampler_1d(path_sampler, SAMPLER_SLOT_LOBE);
+        vec2 u_dir = sampler_2d(path_sampler, SAMPLER_SLOT_DIRECTION);
+        BsdfSample bs;
+        if (!bsdf_sample(material, wo_local, front, vec3(u_lobe, u_dir), bs)) break;
+        vec3 wi = frame_to_world(shading, bs.wi);
+        // A reflection must leave above the geometric surface and a transmission below it;
+        // shading normals can break that: such samples are absorbed.
+        bool transmitted = bs.wi.z < 0.0;
+        if (transmitted ? dot(wi, ng) >= 0.0 : dot(wi, ng) <= 0.0) break;
+        throughput *= bs.weight;
+        eta_scale *= bs.eta_scale;
+        prev = PathVertex(hit.position, ng, bs.pdf_solid_angle, bs.is_delta, restir_lit);
+
+        // --- Russian roulette (pbrt-v4's rule): only a path whose throughput's largest
+        // component (× eta_scale) is below 1 can be cut, and it survives with exactly that
+        // probability, so survivors are never amplified above 1 and full-energy paths (albedo
+        // 1) go on. The random number is drawn either way: every path uses the same
+        // dimensions. ---
+        if (bounce + 1u >= frame.rr_start_bounce) {
+            float u_rr = sampler_1d(path_sampler, SAMPLER_SLOT_ROULETTE);
+            float q = max3(throughput) * eta_scale;
+            if (q < 1.0) {
+                if (u_rr >= q) break;
+                throughput /= q;
+            }
+        }
+
+        origin = offset_ray_origin(hit.position, hit.position_error, transmitted ? -ng : ng);
+        direction = wi;
     }
-
-    path.origin = offset_ray_origin(hit.position, hit.position_error, transmitted ? -ng : ng);
-    path.direction = wi;
-    path.bounce = bounce + 1u;
-    return true;
-}
-
-// Sample `sample_index` of the pixel: its sampler, its camera ray, the events' per-sample state.
-PathState camera_path(uvec2 pixel, uint pixel_index, uint s, out PathSampler path_sampler) {
-    uint sample_index = pass.first_sample + s;
-    path_sampler = path_sampler_new(pixel_index, sample_index, frame.seed);
-    aov_begin_sample();
-    probe_begin_sample(s, pass.probe_detail_samples);
-    vec2 jitter = sampler_camera(path_sampler);
-    return path_start(frame.camera_origin, camera_ray_direction(vec2(pixel) + jitter));
+    return radiance;
 }
 
 // Takes `pass.sample_count` samples of one pixel and accumulates them.
-//
-// Path regeneration (Novák et al. 2010): one loop over the rays of all the pixel's samples,
-// not a loop over samples around a loop over bounces. The invocations of a subgroup run in
-// lock-step (on a CPU driver the lanes of one SIMD register; on a GPU a warp), so with nested
-// loops a lane whose path ended idles until the longest path of its subgroup has ended; here
-// it starts its pixel's next sample at once, and each trip around the loop traces a ray in
-// every lane that still has samples left. The samples and their order per pixel are the same,
-// so the image is the same bit for bit.
 void integrate_pixel(uvec2 pixel) {
     uint pixel_index = pixel.y * frame.width + pixel.x;
     vec4 mean_n = accumulation[2u * pixel_index];
@@ -435,15 +399,14 @@ void integrate_pixel(uvec2 pixel) {
     vec3 m2 = m2_nonfinite.rgb;
     uint nonfinite = 0u;
     uint rays = 0u;
-    uint s = 0u;
-    PathSampler path_sampler;
-    PathState path;
-    if (pass.sample_count > 0u) path = camera_path(pixel, pixel_index, 0u, path_sampler);
-    while (s < pass.sample_count) {
+    for (uint s = 0u; s < pass.sample_count; ++s) {
         uint sample_index = pass.first_sample + s;
-        if (trace_path_segment(path, pixel_index, sample_index == 0u, path_sampler, rays)) continue;
-        // Sample s is complete.
-        vec3 l = path.radiance;
+        PathSampler path_sampler = path_sampler_new(pixel_index, sample_index, frame.seed);
+        aov_begin_sample();
+        probe_begin_sample(s, pass.probe_detail_samples);
+        vec2 jitter = sampler_camera(path_sampler);
+        vec3 direction = camera_ray_direction(vec2(pixel) + jitter);
+        vec3 l = trace_path(frame.camera_origin, direction, pixel_index, sample_index == 0u, path_sampler, rays);
         probe_end_sample(l);
         // Non-finite samples are dropped and counted, never averaged in silently.
         if (any(isnan(l)) || any(isinf(l))) {
@@ -465,8 +428,6 @@ void integrate_pixel(uvec2 pixel) {
             }
 #endif
         }
-        s += 1u;
-        if (s < pass.sample_count) path = camera_path(pixel, pixel_index, s, path_sampler);
     }
 #ifndef PROBE
     // (A probe only looks: it leaves accumulation and counters alone.)

@@ -39,75 +39,55 @@ uint trace_shadow_ray(GpuPathPayload hit, vec3 ng, inout Rng rng) {
     return 1u;
 }
 
-// A kernel sample's path between two of its closest-hit rays.
-struct KernelPath {
-    vec3 origin;
-    vec3 direction;
-    vec3 throughput;
-    uint bounce;
-    Rng rng;
-};
-
-KernelPath kernel_path_start(uvec2 pixel, uint sample_index) {
+uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
     Rng rng = rng_new(pixel.y * frame.width + pixel.x, sample_index, frame.seed);
     vec3 direction = trace_camera_direction(vec2(pixel) + rng_next_2d(rng));
-    return KernelPath(frame.camera_origin, direction, vec3(1.0), 0u, rng);
-}
-
-// Traces the path's next closest-hit ray and what the kernel traces from its hit; returns
-// whether the path goes on (the integrator's trace_path_segment, without the shading).
-bool kernel_path_segment(inout KernelPath path, inout uint rays) {
+    vec3 origin = frame.camera_origin;
     GpuPathPayload hit;
-    rays += 1u;
-    bool found = trace_closest(path.origin, path.direction, RAY_TMAX, hit);
+    uint rays = 1u;
+    bool found = trace_closest(origin, direction, RAY_TMAX, hit);
 #if defined(TRACE_PRIMARY)
-    return false;
+    return rays;
 #else
-    if (!found || path.bounce >= max(frame.max_bounces, 1u)) return false;
-    vec3 ng = dot(hit.geo_normal, path.direction) < 0.0 ? hit.geo_normal : -hit.geo_normal;
+    vec3 throughput = vec3(1.0);
+    for (uint bounce = 0u; found && bounce < max(frame.max_bounces, 1u); ++bounce) {
+        vec3 ng = dot(hit.geo_normal, direction) < 0.0 ? hit.geo_normal : -hit.geo_normal;
 #if defined(TRACE_SHADOW)
-    for (uint k = 0u; k < 4u; ++k) rays += trace_shadow_ray(hit, ng, path.rng);
-    return false;
+        for (uint k = 0u; k < 4u; ++k) rays += trace_shadow_ray(hit, ng, rng);
+        return rays;
 #else
 #if defined(TRACE_MIS_MIX)
-    rays += trace_shadow_ray(hit, ng, path.rng);
+        rays += trace_shadow_ray(hit, ng, rng);
 #endif
-    float pdf;
-    vec3 local = sample_cosine_hemisphere(rng_next_2d(path.rng), pdf);
-    path.direction = frame_to_world(frame_from_normal(ng), local);
-    path.origin = offset_ray_origin(hit.position, hit.position_error, ng);
+        float pdf;
+        vec3 local = sample_cosine_hemisphere(rng_next_2d(rng), pdf);
+        direction = frame_to_world(frame_from_normal(ng), local);
+        origin = offset_ray_origin(hit.position, hit.position_error, ng);
 #if defined(TRACE_MIS_MIX)
-    // The integrator's path lengths: throughput by albedo, its roulette rule.
-    GpuMaterial m = materials[hit.material];
-    path.throughput *= material_albedo(m);
-    if (path.bounce + 1u >= frame.rr_start_bounce) {
-        float u_rr = rng_next(path.rng);
-        float q = max(path.throughput.x, max(path.throughput.y, path.throughput.z));
-        if (q < 1.0) {
-            if (u_rr >= q) return false;
-            path.throughput /= q;
+        // The integrator's path lengths: throughput by albedo, its roulette rule.
+        GpuMaterial m = materials[hit.material];
+        throughput *= material_albedo(m);
+        if (bounce + 1u >= frame.rr_start_bounce) {
+            float u_rr = rng_next(rng);
+            float q = max(throughput.x, max(throughput.y, throughput.z));
+            if (q < 1.0) {
+                if (u_rr >= q) break;
+                throughput /= q;
+            }
         }
+#endif
+        rays += 1u;
+        found = trace_closest(origin, direction, RAY_TMAX, hit);
+#endif
     }
-#endif
-    path.bounce += 1u;
-    return true;
-#endif
+    return rays;
 #endif
 }
 
-// The pixel's pass.sample_count samples, with the integrator's path regeneration
-// (integrate_pixel): a lane whose path ended starts its next sample at once.
 void trace_kernel(uvec2 pixel) {
     if (pixel.x >= frame.width || pixel.y >= frame.height) return;
     uint rays = 0u;
-    uint s = 0u;
-    KernelPath path;
-    if (pass.sample_count > 0u) path = kernel_path_start(pixel, pass.first_sample);
-    while (s < pass.sample_count) {
-        if (kernel_path_segment(path, rays)) continue;
-        s += 1u;
-        if (s < pass.sample_count) path = kernel_path_start(pixel, pass.first_sample + s);
-    }
+    for (uint s = 0u; s < pass.sample_count; ++s) rays += trace_kernel_sample(pixel, pass.first_sample + s);
     uint before = atomicAdd(counters.rays_traced_low, rays);
     if (before + rays < before) atomicAdd(counters.rays_traced_high, 1u);
 }
