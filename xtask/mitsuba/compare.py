@@ -271,6 +271,11 @@ def main():
     parser.add_argument("--out", type=Path, required=True, help="folder for report.md and results.json")
     parser.add_argument("--size", type=int, default=64, help="image width and height (both renderers)")
     parser.add_argument("--max-bounces", type=int, help="default: the scene's")
+    parser.add_argument(
+        "--rr-start", type=int, default=3,
+        help="Russian roulette after this many scattering events, both renderers (neelab's rr_start, Mitsuba's"
+             " rr_depth; default 3, neelab's default)",
+    )
     parser.add_argument("--spp", type=int, nargs="+", default=[16, 64, 256])
     parser.add_argument("--reference-spp", type=int, default=65536)
     parser.add_argument("--batch-spp", type=int, default=1024, help="Mitsuba samples per render call")
@@ -294,21 +299,22 @@ def main():
     ]
     args.out.mkdir(parents=True, exist_ok=True)
     workdir = Path(tempfile.mkdtemp(prefix="neelab-compare-"))
-    results = {"mitsuba": mi.__version__, "size": args.size, "scenes": {}}
+    results = {"mitsuba": mi.__version__, "size": args.size, "rr_start": args.rr_start, "scenes": {}}
     lines = [
         f"# neelab against Mitsuba {mi.__version__} (`llvm_ad_rgb`, `path`)",
         "",
         f"{args.size}×{args.size}, reference {args.reference_spp} spp by Mitsuba; efficiency = 1/(relMSE × s),"
         f" render time only (setup and kernel compilation excluded on both sides); {args.repeats} repeats,"
-        " interleaved; ratios are neelab's efficiency over Mitsuba's in the same repeat, median over repeats.",
+        " interleaved; ratios are neelab's efficiency over Mitsuba's in the same repeat, median over repeats."
+        f" Russian roulette after {args.rr_start} scattering events on both sides.",
         "",
     ]
     for scene_path in args.scene:
         scene = read_scene(scene_path)
         bounces = args.max_bounces if args.max_bounces is not None else scene["render"].get("max_bounces", 8)
         # Mitsuba's Russian roulette starts at rr_depth scattering events, as neelab's at its
-        # rr_start_bounce (default 3): equal settings.
-        rr_depth = 3
+        # rr_start: equal settings (neelab's default, 3, unless --rr-start says otherwise).
+        rr_depth = args.rr_start
         emitters = sum(1 for m in scene["meshes"] if max(m["Ke"]) > 0)
         variants = {"uniform emitters": False}
         if emitters > 1:
@@ -338,6 +344,7 @@ def main():
             reference_variance = np.var(images, axis=0, ddof=1) / batches
             np.savez(cached, mean=reference, variance=reference_variance)
         bounce_flags = ["--max-bounces", str(args.max_bounces)] if args.max_bounces is not None else []
+        bounce_flags += ["--rr-start", str(args.rr_start)]
 
         # Same image? neelab's first configuration at a high count against the reference.
         check, _ = render_neelab(mi, args.neelab, scene_path, args.size, args.size, 4 * max(args.spp), 7,
