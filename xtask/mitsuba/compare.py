@@ -343,12 +343,12 @@ def main():
             reference = np.mean(images, axis=0)
             reference_variance = np.var(images, axis=0, ddof=1) / batches
             np.savez(cached, mean=reference, variance=reference_variance)
-        bounce_flags = ["--max-bounces", str(args.max_bounces)] if args.max_bounces is not None else []
-        bounce_flags += ["--rr-start", str(args.rr_start)]
+        setting_flags = ["--max-bounces", str(args.max_bounces)] if args.max_bounces is not None else []
+        setting_flags += ["--rr-start", str(args.rr_start)]
 
         # Same image? neelab's first configuration at a high count against the reference.
         check, _ = render_neelab(mi, args.neelab, scene_path, args.size, args.size, 4 * max(args.spp), 7,
-                                 bounce_flags + configs[0][1].split(), workdir)
+                                 setting_flags + configs[0][1].split(), workdir)
         ratio = float(check.mean() / reference.mean())
         check_mse, _ = rel_mse(check, reference, reference_variance)
         print(f"  neelab/Mitsuba mean ratio {ratio:.4f}, relMSE {check_mse:.3e}", flush=True)
@@ -363,7 +363,7 @@ def main():
                     rows.setdefault((f"Mitsuba · {label}", spp), []).append((error, seconds))
                 for name, flags in configs:
                     image, seconds = render_neelab(mi, args.neelab, scene_path, args.size, args.size, spp,
-                                                   repeat + 1, bounce_flags + flags.split(), workdir)
+                                                   repeat + 1, setting_flags + flags.split(), workdir)
                     error, _ = rel_mse(image, reference, reference_variance)
                     rows.setdefault((f"neelab · {name}", spp), []).append((error, seconds))
                 print(f"  repeat {repeat + 1}, {spp} spp done", flush=True)
