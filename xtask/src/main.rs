@@ -8,6 +8,8 @@
 //!   analysis are host code), validation off unless `NEELAB_VALIDATION=1`.
 //! - `aov SCENE [--integrators …] [--light-samplers …] [--size N] [--spp N] [--out DIR]`:
 //!   AOV EXRs of every combination and a Markdown + PNG report (see `aov_report.rs`).
+//! - `cost [--config 'LABEL=FLAGS' …] SCENE…`: instructions per path on lavapipe, counted by
+//!   valgrind (deterministic, unlike this machine's timings; see `cost.rs`).
 //! - `golden [--bless] [--quick] [--case NAME]`: the golden-image and statistical suite
 //!   (see `golden.rs`); report in `target/golden/report.md`.
 //! - `gen-assets [--check]`: writes the scenes under `assets/` from the generators in
@@ -17,6 +19,7 @@
 mod aov_report;
 mod assets;
 mod bench;
+mod cost;
 mod golden;
 mod scenes;
 
@@ -88,6 +91,11 @@ fn main() -> Result<()> {
             }
             bench::bench(&root, &options)
         }
+        Some("cost") => {
+            let report = cost::cost(&cost::CostOptions::parse(&args[1..], &root)?)?;
+            print!("{report}");
+            Ok(())
+        }
         Some("gen-assets") => {
             let check = args.iter().any(|a| a == "--check");
             let differing = assets::write_all(&root.join("assets"), check)?;
@@ -114,7 +122,7 @@ fn main() -> Result<()> {
             Ok(())
         }
         _ => {
-            eprintln!("usage: cargo xtask <test [cargo test args…] | golden [--bless] [--quick] [--case NAME] | aov SCENE [options] | bench [options] | gen-assets [--check] | settings-doc [--check]>");
+            eprintln!("usage: cargo xtask <test [cargo test args…] | golden [--bless] [--quick] [--case NAME] | aov SCENE [options] | bench [options] | cost [options] SCENE… | gen-assets [--check] | settings-doc [--check]>");
             std::process::exit(2);
         }
     }
