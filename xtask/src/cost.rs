@@ -10,8 +10,8 @@
 //! cache under valgrind's CPU identity; not counted), then at `lo` and at `hi` spp. The
 //! difference of the last two is the instructions of `(hi − lo) × pixels` paths: setup, BVH
 //! builds, kernel compilation and readback cancel. Rays come from the same two runs'
-//! `--stats-json`. A fourth run repeats `lo` and the table states the largest relative spread
-//! of those repeats, the measurement's own error.
+//! `--stats-json`. A fourth run repeats `lo`; the table states what that spread makes of the
+//! per-path figures, the measurement's own error.
 //!
 //! What the count does not see: cache misses and memory stalls (small for the suite's scenes,
 //! whose BVHs fit in L2), the second core (valgrind runs the driver's threads one at a time,
@@ -175,8 +175,9 @@ fn render_counted(
 pub struct Cell {
     pub instructions_per_path: f64,
     pub rays_per_path: f64,
-    /// |repeat − first| / first of the `lo` run's instruction count.
-    pub repeat_spread: f64,
+    /// How far the per-path figure can be off, relative: the `lo` count's repeat spread
+    /// (|repeat − first| / first) taken as each count's error, through the difference.
+    pub relative_uncertainty: f64,
 }
 
 impl Cell {
@@ -197,15 +198,19 @@ pub fn cell_from_counts(lo: (u64, u64), hi: (u64, u64), lo_repeat: u64, paths: u
             hi.1
         );
     }
+    let spread = (lo_repeat as f64 - lo.0 as f64).abs() / lo.0 as f64;
     Ok(Cell {
         instructions_per_path: (hi.0 - lo.0) as f64 / paths as f64,
         rays_per_path: (hi.1 - lo.1) as f64 / paths as f64,
-        repeat_spread: (lo_repeat as f64 - lo.0 as f64).abs() / lo.0 as f64,
+        relative_uncertainty: spread * (lo.0 + hi.0) as f64 / (hi.0 - lo.0) as f64,
     })
 }
 
 fn measure(o: &CostOptions, config: &CostConfig, scene: &Path, scratch: &Path) -> Result<Cell> {
     let binary = config.binary.as_deref().unwrap_or(&o.neelab);
+    if !binary.is_file() {
+        bail!("{}: no neelab binary there (cargo build --release, or --neelab BIN)", binary.display());
+    }
     // The first run compiles the variant into Mesa's cache under valgrind's CPU identity.
     render_counted(binary, scene, o.size, 1, &config.flags, scratch)?;
     let lo = render_counted(binary, scene, o.size, o.spp_lo, &config.flags, scratch)?;
@@ -229,12 +234,12 @@ pub fn table(o: &CostOptions, cells: &[(PathBuf, Vec<Cell>)]) -> String {
         "| scene | configuration | instructions/path | rays/path | instructions/ray | cost ratio | per-ray ratio |"
     );
     let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|");
-    let mut spread: f64 = 0.0;
+    let mut uncertainty: f64 = 0.0;
     for (scene, row) in cells {
         let name = scene.file_stem().map_or_else(|| scene.display().to_string(), |n| n.to_string_lossy().into_owned());
         let base = row[0];
         for (config, cell) in o.configs.iter().zip(row) {
-            spread = spread.max(cell.repeat_spread);
+            uncertainty = uncertainty.max(cell.relative_uncertainty);
             let _ = writeln!(
                 s,
                 "| {name} | {} | {:.0} | {:.3} | {:.0} | {:.3} | {:.3} |",
@@ -249,7 +254,8 @@ pub fn table(o: &CostOptions, cells: &[(PathBuf, Vec<Cell>)]) -> String {
     }
     let _ = writeln!(
         s,
-        "\nRepeatability: the largest relative difference between two counts of the same render was {spread:.1e}."
+        "\nRepeatability: from the spread between two counts of the same render, each per-path figure is good to \
+         ±{uncertainty:.1e} (relative)."
     );
     for c in &o.configs {
         let bin = c.binary.as_deref().unwrap_or(&o.neelab);
@@ -301,7 +307,8 @@ mod tests {
         assert_eq!(cell.instructions_per_path, 2_000.0);
         assert_eq!(cell.rays_per_path, 5.0);
         assert_eq!(cell.instructions_per_ray(), 400.0);
-        assert!((cell.repeat_spread - 1e-3).abs() < 1e-12);
+        // The 1e-3 spread of each count, through the difference: 1e-3 × 42 000 / 40 000.
+        assert!((cell.relative_uncertainty - 1.05e-3).abs() < 1e-12);
         // A compile inside the smaller run shows up as a negative difference: refused.
         assert!(cell_from_counts((50_000, 10), (41_000, 110), 50_000, 20).is_err());
     }
