@@ -5,13 +5,17 @@
 //! change needs dozens of interleaved pairs to show. On llvmpipe the shaders are CPU code, and
 //! the instructions they execute are a deterministic function of the scene, the settings and
 //! the seed: `valgrind --tool=cachegrind --cache-sim=no` counts them (its "I refs") to within
-//! about 1e-4 between repeats. Each cell of the table renders the scene three times under
-//! valgrind at the same seed: once at 1 spp (which compiles the shader variant into Mesa's
-//! cache under valgrind's CPU identity; not counted), then at `lo` and at `hi` spp. The
-//! difference of the last two is the instructions of `(hi − lo) × pixels` paths: setup, BVH
-//! builds, kernel compilation and readback cancel. Rays come from the same two runs'
-//! `--stats-json`. A fourth run repeats `lo`; the table states what that spread makes of the
-//! per-path figures, the measurement's own error.
+//! about 1e-4 between repeats. With `--branch-sim=yes` it also counts the branches its
+//! simulated predictor misses: each costs a CPU a pipeline flush (15–20 cycles), which an
+//! instruction count does not show, and which accounts for part of the difference between a
+//! count and a timing (docs/benchmarks.md, "Counting instructions").
+//!
+//! Each cell renders the scene under valgrind at the same seed four times: at 1 spp (which
+//! compiles the shader variant into Mesa's cache under valgrind's CPU identity; not counted),
+//! at `lo` and at `hi` spp, whose difference is the cost of `(hi − lo) × pixels` paths (setup,
+//! BVH builds, kernel compilation and readback cancel), and at `lo` again: the spread of that
+//! repeat, carried through the difference, is the per-path figures' stated uncertainty. Rays
+//! come from the runs' `--stats-json`.
 //!
 //! What the count does not see: cache misses and memory stalls (small for the suite's scenes,
 //! whose BVHs fit in L2), the second core (valgrind runs the driver's threads one at a time,
@@ -113,18 +117,25 @@ impl CostOptions {
     }
 }
 
-/// The "I refs" total of a cachegrind run's summary (`==PID== I   refs:      1,844,620,778`).
-pub fn parse_instruction_refs(valgrind_stderr: &str) -> Option<u64> {
+/// The first number after `key` in a cachegrind summary (`==PID== I   refs:      1,844,620,778`,
+/// `==PID== Mispredicts:      14,931,394  ( 12,732,111 cond + …)`).
+pub fn parse_summary_count(valgrind_stderr: &str, key: &str) -> Option<u64> {
     valgrind_stderr.lines().find_map(|line| {
-        let rest = line.split_once("I   refs:")?.1;
-        rest.trim().replace(',', "").parse().ok()
+        let rest = line.split_once(key)?.1;
+        rest.split_whitespace().next()?.replace(',', "").parse().ok()
     })
 }
 
-/// One render under valgrind: its instruction count and the rays it traced.
-struct Counted {
-    instructions: u64,
-    rays: u64,
+const INSTRUCTIONS_KEY: &str = "I   refs:";
+const MISPREDICTS_KEY: &str = "Mispredicts:";
+
+/// One render under valgrind: its instructions, its mispredicted branches (cachegrind's
+/// simulated predictor) and the rays it traced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Counted {
+    pub instructions: u64,
+    pub mispredicts: u64,
+    pub rays: u64,
 }
 
 fn render_counted(
@@ -138,7 +149,7 @@ fn render_counted(
     let stats = scratch.join("stats.json");
     let _ = std::fs::remove_file(&stats);
     let mut cmd = Command::new("valgrind");
-    cmd.args(["--tool=cachegrind", "--cache-sim=no", "--cachegrind-out-file=/dev/null"])
+    cmd.args(["--tool=cachegrind", "--cache-sim=no", "--branch-sim=yes", "--cachegrind-out-file=/dev/null"])
         .arg(binary)
         .arg("render")
         .arg(scene)
@@ -162,18 +173,23 @@ fn render_counted(
             tail.into_iter().rev().collect::<Vec<_>>().join("\n")
         );
     }
-    let instructions =
-        parse_instruction_refs(&stderr).context("valgrind printed no \"I refs\" line (is it cachegrind?)")?;
+    let instructions = parse_summary_count(&stderr, INSTRUCTIONS_KEY)
+        .context("valgrind printed no \"I refs\" line (is it cachegrind?)")?;
+    let mispredicts = parse_summary_count(&stderr, MISPREDICTS_KEY)
+        .context("valgrind printed no \"Mispredicts\" line (cachegrind without --branch-sim?)")?;
     let text = std::fs::read_to_string(&stats).with_context(|| format!("cannot read {}", stats.display()))?;
     let json: serde_json::Value = serde_json::from_str(&text).with_context(|| format!("{}", stats.display()))?;
     let rays = json["rays_traced"].as_u64().context("the stats JSON has no rays_traced")?;
-    Ok(Counted { instructions, rays })
+    Ok(Counted { instructions, mispredicts, rays })
 }
 
 /// The cost of one (scene, configuration) cell.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Cell {
     pub instructions_per_path: f64,
+    /// Branches the simulated predictor missed, per path: each costs a pipeline flush
+    /// (15–20 cycles on a current x86 core), which instructions alone do not show.
+    pub mispredicts_per_path: f64,
     pub rays_per_path: f64,
     /// How far the per-path figure can be off, relative: the `lo` count's repeat spread
     /// (|repeat − first| / first) taken as each count's error, through the difference.
@@ -186,23 +202,27 @@ impl Cell {
     }
 }
 
-/// Per-path figures from the two counted runs (`paths` = (hi − lo) × pixels).
-pub fn cell_from_counts(lo: (u64, u64), hi: (u64, u64), lo_repeat: u64, paths: u64) -> Result<Cell> {
-    if hi.0 <= lo.0 || hi.1 <= lo.1 {
+/// Per-path figures from the two counted runs (`paths` = (hi − lo) × pixels) and the
+/// instruction count of the repeated `lo` run.
+pub fn cell_from_counts(lo: Counted, hi: Counted, lo_repeat: u64, paths: u64) -> Result<Cell> {
+    if hi.instructions <= lo.instructions || hi.rays <= lo.rays || hi.mispredicts < lo.mispredicts {
         bail!(
             "the render at more spp counted no more instructions or rays than the smaller one \
              (instructions {} then {}, rays {} then {}): a shader compiled inside the smaller run, or the render did not run",
-            lo.0,
-            hi.0,
-            lo.1,
-            hi.1
+            lo.instructions,
+            hi.instructions,
+            lo.rays,
+            hi.rays
         );
     }
-    let spread = (lo_repeat as f64 - lo.0 as f64).abs() / lo.0 as f64;
+    let spread = (lo_repeat as f64 - lo.instructions as f64).abs() / lo.instructions as f64;
+    let per_path = |a: u64, b: u64| (b - a) as f64 / paths as f64;
     Ok(Cell {
-        instructions_per_path: (hi.0 - lo.0) as f64 / paths as f64,
-        rays_per_path: (hi.1 - lo.1) as f64 / paths as f64,
-        relative_uncertainty: spread * (lo.0 + hi.0) as f64 / (hi.0 - lo.0) as f64,
+        instructions_per_path: per_path(lo.instructions, hi.instructions),
+        mispredicts_per_path: per_path(lo.mispredicts, hi.mispredicts),
+        rays_per_path: per_path(lo.rays, hi.rays),
+        relative_uncertainty: spread * (lo.instructions + hi.instructions) as f64
+            / (hi.instructions - lo.instructions) as f64,
     })
 }
 
@@ -217,7 +237,7 @@ fn measure(o: &CostOptions, config: &CostConfig, scene: &Path, scratch: &Path) -
     let hi = render_counted(binary, scene, o.size, o.spp_hi, &config.flags, scratch)?;
     let repeat = render_counted(binary, scene, o.size, o.spp_lo, &config.flags, scratch)?;
     let paths = (o.spp_hi - o.spp_lo) as u64 * o.size as u64 * o.size as u64;
-    cell_from_counts((lo.instructions, lo.rays), (hi.instructions, hi.rays), repeat.instructions, paths)
+    cell_from_counts(lo, hi, repeat.instructions, paths)
 }
 
 /// The Markdown table: one row per scene and configuration, ratios against the first.
@@ -231,9 +251,9 @@ pub fn table(o: &CostOptions, cells: &[(PathBuf, Vec<Cell>)]) -> String {
     );
     let _ = writeln!(
         s,
-        "| scene | configuration | instructions/path | rays/path | instructions/ray | cost ratio | per-ray ratio |"
+        "| scene | configuration | instructions/path | rays/path | instructions/ray | mispredicts/path | cost ratio | per-ray ratio | mispredicts ratio |"
     );
-    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "|---|---|---:|---:|---:|---:|---:|---:|---:|");
     let mut uncertainty: f64 = 0.0;
     for (scene, row) in cells {
         let name = scene.file_stem().map_or_else(|| scene.display().to_string(), |n| n.to_string_lossy().into_owned());
@@ -242,13 +262,15 @@ pub fn table(o: &CostOptions, cells: &[(PathBuf, Vec<Cell>)]) -> String {
             uncertainty = uncertainty.max(cell.relative_uncertainty);
             let _ = writeln!(
                 s,
-                "| {name} | {} | {:.0} | {:.3} | {:.0} | {:.3} | {:.3} |",
+                "| {name} | {} | {:.0} | {:.3} | {:.0} | {:.1} | {:.3} | {:.3} | {:.3} |",
                 config.label,
                 cell.instructions_per_path,
                 cell.rays_per_path,
                 cell.instructions_per_ray(),
+                cell.mispredicts_per_path,
                 cell.instructions_per_path / base.instructions_per_path,
-                cell.instructions_per_ray() / base.instructions_per_ray()
+                cell.instructions_per_ray() / base.instructions_per_ray(),
+                cell.mispredicts_per_path / base.mispredicts_per_path
             );
         }
     }
@@ -295,22 +317,28 @@ mod tests {
         let stderr = "==12261== Cachegrind, a high-precision tracing profiler\n\
                       ==12261== \n\
                       ==12261== I   refs:      1,844,620,778\n";
-        assert_eq!(parse_instruction_refs(stderr), Some(1_844_620_778));
-        assert_eq!(parse_instruction_refs("==1== I1  misses: 5\n"), None);
+        assert_eq!(parse_summary_count(stderr, INSTRUCTIONS_KEY), Some(1_844_620_778));
+        assert_eq!(parse_summary_count("==1== I1  misses: 5\n", INSTRUCTIONS_KEY), None);
         // A PID's digits are not part of the count.
-        assert_eq!(parse_instruction_refs("==99999== I   refs:      12\n"), Some(12));
+        assert_eq!(parse_summary_count("==99999== I   refs:      12\n", INSTRUCTIONS_KEY), Some(12));
+        // The branch simulator's total, not its parts.
+        let branches = "==12751== Branches:        346,932,493  (332,699,453 cond + 14,233,040 ind)\n\
+                        ==12751== Mispredicts:      14,931,394  ( 12,732,111 cond +  2,199,283 ind)\n";
+        assert_eq!(parse_summary_count(branches, MISPREDICTS_KEY), Some(14_931_394));
     }
 
     #[test]
     fn a_cell_is_the_difference_of_two_runs_per_path() {
-        let cell = cell_from_counts((1_000, 10), (41_000, 110), 1_001, 20).unwrap();
+        let counted = |instructions, mispredicts, rays| Counted { instructions, mispredicts, rays };
+        let cell = cell_from_counts(counted(1_000, 30, 10), counted(41_000, 90, 110), 1_001, 20).unwrap();
         assert_eq!(cell.instructions_per_path, 2_000.0);
+        assert_eq!(cell.mispredicts_per_path, 3.0);
         assert_eq!(cell.rays_per_path, 5.0);
         assert_eq!(cell.instructions_per_ray(), 400.0);
         // The 1e-3 spread of each count, through the difference: 1e-3 × 42 000 / 40 000.
         assert!((cell.relative_uncertainty - 1.05e-3).abs() < 1e-12);
         // A compile inside the smaller run shows up as a negative difference: refused.
-        assert!(cell_from_counts((50_000, 10), (41_000, 110), 50_000, 20).is_err());
+        assert!(cell_from_counts(counted(50_000, 30, 10), counted(41_000, 90, 110), 50_000, 20).is_err());
     }
 
     #[test]
