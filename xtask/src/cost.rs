@@ -8,7 +8,7 @@
 //! about 1e-4 between repeats. With `--branch-sim=yes` it also counts the branches its
 //! simulated predictor misses: each costs a CPU a pipeline flush (15–20 cycles), which an
 //! instruction count does not show, and which accounts for part of the difference between a
-//! count and a timing (docs/benchmarks.md, "Counting instructions").
+//! count and a timing (docs/benchmarks.md, "Counting instructions: cargo xtask cost").
 //!
 //! Each cell renders the scene under valgrind at the same seed four times: at 1 spp (which
 //! compiles the shader variant into Mesa's cache under valgrind's CPU identity; not counted),
