@@ -15,7 +15,11 @@
 #include "lib/probe.glsl"
 
 #include "lib/hit.glsl"
+#ifdef SOFTWARE_TRAVERSAL
+#include "lib/trace_software.glsl"
+#else
 #include "lib/trace_query.glsl"
+#endif
 #include "lib/integrator.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -9,7 +9,11 @@
 #include "lib/lights.glsl"
 #include "lib/hit.glsl"
 
+#ifdef SOFTWARE_TRAVERSAL
+#include "lib/trace_software.glsl"
+#else
 #include "lib/trace_query.glsl"
+#endif
 #include "lib/trace_bench.glsl"
 
 layout(local_size_x = 8, local_size_y = 8) in;

@@ -28,7 +28,7 @@ fn solid(i: u32, j: u32) -> bool {
 
 /// Through the holes of a masked quad (cutoff 0.5, NEAREST) the camera sees the red sky; the
 /// solid cells show their emission: exactly, pixel by pixel, through the pipeline's any-hit
-/// shader and the ray-query loop alike.
+/// shader, the ray-query loop and the software traversal alike.
 #[test]
 fn the_camera_sees_through_the_holes() {
     let dir = tempfile::tempdir().unwrap();
@@ -42,7 +42,7 @@ fn the_camera_sees_through_the_holes() {
     assert_eq!(scene.materials[0].alpha_mode, AlphaMode::Mask { cutoff: 0.5 });
     assert!(ShaderFeatures::of(&scene).alpha_mask);
     let n = 16;
-    for backend in [Backend::Pipeline, Backend::Query] {
+    for backend in [Backend::Pipeline, Backend::Query, Backend::Software] {
         let (image, _) = render(&scene, settings(n, 4, 0, backend));
         for y in 0..n {
             for x in 0..n {
@@ -145,7 +145,7 @@ fn shadow_rays_pass_the_holes_as_real_holes() {
     let (masked, holes) = (scene("masked"), scene("holes"));
     assert!(ShaderFeatures::of(&masked).alpha_mask && !ShaderFeatures::of(&holes).alpha_mask);
     let n = 48u32;
-    for backend in [Backend::Pipeline, Backend::Query] {
+    for backend in [Backend::Pipeline, Backend::Query, Backend::Software] {
         let s = RenderSettings { integrator: Integrator::Mis, ..settings(n, 4, 1, backend) };
         let (a, _) = render(&masked, s.clone());
         let (b, _) = render(&holes, s);
@@ -219,12 +219,18 @@ fn a_masked_emitter_emits_only_where_it_is_solid() {
 
 /// glTF doubleSided: a single-sided quad (the default) is invisible from behind — the camera
 /// sees the sky through it (every ray culls back faces alike, shadow rays included) — while
-/// from the front it is there; a double-sided one is seen from both sides. Exactly, on both
-/// backends. (tests/scenes.rs: under a mirroring transform the front stays the front.)
+/// from the front it is there; a double-sided one is seen from both sides. Exactly, on every
+/// backend. (tests/scenes.rs: under a mirroring transform the front stays the front.)
 #[test]
 fn single_sided_gltf_surfaces_vanish_from_behind() {
     let dir = tempfile::tempdir().unwrap();
-    for (double_sided, backend) in [(false, Backend::Pipeline), (false, Backend::Query), (true, Backend::Query)] {
+    for (double_sided, backend) in [
+        (false, Backend::Pipeline),
+        (false, Backend::Query),
+        (false, Backend::Software),
+        (true, Backend::Query),
+        (true, Backend::Software),
+    ] {
         let material = json!({"doubleSided": double_sided, "emissiveFactor": [0.2, 0.3, 0.4],
                               "pbrMetallicRoughness": {"baseColorFactor": [0, 0, 0, 1]}});
         // The quad faces +z, the camera at z = 2 sees its front...

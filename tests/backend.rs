@@ -1,13 +1,14 @@
-//! `--backend pipeline|query`: the integrator's one source traced through the ray-tracing
-//! pipeline and through ray queries in a compute shader gives the same images, AOVs, band
-//! passes and path probes. On a CPU device (lavapipe, where both compile through the same
+//! `--backend pipeline|query|software`: the integrator's one source traced through the
+//! ray-tracing pipeline and through ray queries in a compute shader gives the same images, AOVs,
+//! band passes and path probes. On a CPU device (lavapipe, where both compile through the same
 //! LLVM back end) they are bit-identical; anywhere else they must agree within their
-//! standard errors.
+//! standard errors. neelab's own traversal (`software`) finds the same hits as the device's
+//! with other roundings: the same paths, images equal to rounding, on every suite scene.
 mod common;
 
 use neelab::lights::LightSamplerKind;
 use neelab::output::Image;
-use neelab::render::{Aov, Backend, Integrator, ProbeRequest, RenderSettings, Renderer, TraceBackend};
+use neelab::render::{Aov, Backend, Integrator, ProbeRequest, RenderSettings, Renderer, TraceBackend, TraceKernel};
 use neelab::scene::Scene;
 use neelab::shaders::ShaderSources;
 
@@ -24,7 +25,11 @@ fn render(scene: &Scene, settings: &RenderSettings, backend: Backend, band_rows:
     let device = common::device();
     let settings = RenderSettings { backend, ..settings.clone() };
     let mut r = Renderer::new(&device, scene, settings.clone(), ShaderSources::default()).unwrap();
-    let expected = if backend == Backend::Query { TraceBackend::Query } else { TraceBackend::Pipeline };
+    let expected = match backend {
+        Backend::Query => TraceBackend::Query,
+        Backend::Software => TraceBackend::Software,
+        _ => TraceBackend::Pipeline,
+    };
     assert_eq!(r.trace_backend(&settings), expected);
     while !r.is_complete() {
         match band_rows {
@@ -123,6 +128,67 @@ fn band_passes_agree_through_both_backends() {
     assert_backends_agree(&scene, &small(Integrator::Mis), Some(5), "bands of 5 rows");
 }
 
+/// neelab's own BVH against the device's (ray queries) on one scene and settings. The two
+/// trace the same rays with the same random numbers and find the same hits, but compute t
+/// and the barycentrics with other roundings, so pixels differ in their last bits and a
+/// path now and then takes another branch. Two checks: the whole-image sums within 4
+/// standard errors (as for the other backends), and the images equal to rounding — the mean
+/// absolute difference below 1e-4 of the mean (measured: 3e-8 to 2e-6 on the suite at 64²,
+/// 256 spp). A wrong hit anywhere — a culled face seen, a mirrored winding, swapped
+/// barycentrics, a missed leaf — moves whole regions and fails the second by orders of
+/// magnitude; the rays traced must agree to 1e-3.
+fn assert_software_traversal_agrees(scene: &Scene, settings: &RenderSettings, what: &str) {
+    let device = common::device();
+    if !device.info.ray_query {
+        eprintln!("skipped: {} has no VK_KHR_ray_query", device.info.name);
+        return;
+    }
+    let a = render(scene, settings, Backend::Query, None);
+    let b = render(scene, settings, Backend::Software, None);
+    assert_eq!(a.spp, b.spp);
+    let (mut abs_diff, mut total) = (0.0f64, 0.0f64);
+    for c in 0..3 {
+        let (mut diff, mut var) = (0.0f64, 0.0f64);
+        for i in 0..a.image.pixels.len() {
+            let d = a.image.pixels[i][c] as f64 - b.image.pixels[i][c] as f64;
+            diff += d;
+            abs_diff += d.abs();
+            total += (a.image.pixels[i][c] as f64).abs();
+            var += (a.variance.pixels[i][c] as f64 + b.variance.pixels[i][c] as f64) / a.spp as f64;
+        }
+        let z = if var > 0.0 { diff / var.sqrt() } else { diff / 1e-30 };
+        assert!(z.abs() < 4.0, "{what}: channel {c}: query − software = {diff} ({z:.2} standard errors)");
+    }
+    assert!(total > 0.0, "{what}: a black image tests nothing");
+    let relative = abs_diff / total;
+    assert!(relative < 1e-4, "{what}: the software traversal's image differs by {relative:.2e} of the mean");
+    let rays = (a.rays as f64 - b.rays as f64).abs() / a.rays.max(1) as f64;
+    assert!(rays < 1e-3, "{what}: rays traced {} against {}", a.rays, b.rays);
+}
+
+#[test]
+fn the_software_traversal_finds_the_same_paths_on_every_suite_scene() {
+    // Every scene of assets/scenes, so a scene added later is checked too.
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes");
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.path().join(format!("{}.toml", e.file_name().to_string_lossy())).exists())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert!(names.len() >= 10, "suite scenes: {names:?}");
+    for name in &names {
+        let scene = common::suite_scene(name);
+        assert_software_traversal_agrees(&scene, &small(Integrator::Mis), name);
+    }
+    let scene = common::suite_scene("cornell");
+    for integrator in Integrator::ALL {
+        let settings = RenderSettings { aovs: Aov::ALL.to_vec(), ..small(integrator) };
+        assert_software_traversal_agrees(&scene, &settings, integrator.name());
+    }
+}
+
 #[test]
 fn the_path_probe_reads_the_same_through_both_backends() {
     let device = common::device();
@@ -147,13 +213,40 @@ fn the_path_probe_reads_the_same_through_both_backends() {
 }
 
 #[test]
-fn auto_picks_ray_queries_on_a_cpu_device_and_the_pipeline_on_a_gpu() {
+fn auto_picks_the_software_traversal_on_a_cpu_device_and_the_pipeline_on_a_gpu() {
     let device = common::device();
     let expected =
-        if device.info.is_cpu && device.info.ray_query { TraceBackend::Query } else { TraceBackend::Pipeline };
+        if device.info.is_cpu && device.info.ray_query { TraceBackend::Software } else { TraceBackend::Pipeline };
     assert_eq!(Backend::Auto.resolve(&device.info), Ok(expected));
     let settings = RenderSettings { width: 8, height: 8, spp: 1, ..Default::default() };
     let scene = common::suite_scene("cornell");
     let r = Renderer::new(&device, &scene, settings.clone(), ShaderSources::default()).unwrap();
     assert_eq!(r.trace_backend(&settings), expected);
+}
+
+/// The bench's trace-only kernels (`neelab bench --ceiling`) compile and trace through every
+/// backend, and trace the same rays: identical counts through the pipeline and ray queries on
+/// a CPU device, the software traversal's within 1e-3 (its hits end the same paths, to rounding).
+#[test]
+fn the_trace_only_kernels_run_through_every_backend() {
+    let device = common::device();
+    if !device.info.ray_query {
+        return;
+    }
+    let scene = common::suite_scene("cornell");
+    let mut r = Renderer::new(&device, &scene, small(Integrator::Mis), ShaderSources::default()).unwrap();
+    for kernel in TraceKernel::ALL {
+        let [pipeline, query, software] = [TraceBackend::Pipeline, TraceBackend::Query, TraceBackend::Software]
+            .map(|backend| r.trace_benchmark(kernel, backend, 2).unwrap().rays);
+        assert!(pipeline >= 2 * 37 * 29, "{kernel:?}: {pipeline} rays");
+        if device.info.is_cpu {
+            assert_eq!(pipeline, query, "{kernel:?}");
+        }
+        let difference = (query as f64 - software as f64).abs() / query as f64;
+        assert!(
+            difference < 1e-3,
+            "{kernel:?}: {software} rays through the software traversal, {query} through queries"
+        );
+    }
+    assert_eq!(device.validation_error_count(), 0);
 }

@@ -256,6 +256,55 @@ gpu_struct! {
 }
 
 gpu_struct! {
+    /// A node of the software BVH (`--backend software`, `scene::bvh`): both children's
+    /// bounds, so that one visit tests two boxes (Aila and Laine's layout for lock-step lanes).
+    /// A child whose `count` is 0 is the node at `index`; otherwise it is a leaf of `count`
+    /// triangles from `index` in the triangle list. An empty child is a box no ray meets.
+    pub struct GpuBvhNode {
+        pub left_min: [f32; 3],
+        pub left_index: u32,
+        pub left_max: [f32; 3],
+        pub left_count: u32,
+        pub right_min: [f32; 3],
+        pub right_index: u32,
+        pub right_max: [f32; 3],
+        pub right_count: u32,
+    }
+}
+
+gpu_struct! {
+    /// A triangle of the software BVH in world space (the instance transform applied), with
+    /// where it came from: the hit is rebuilt from the instance's own vertices (`surface_hit`)
+    /// as on the hardware paths.
+    pub struct GpuBvhTriangle {
+        pub v0: [f32; 3],
+        /// Index of the instance (`GpuInstance`, the TLAS's custom index).
+        pub instance: u32,
+        pub v1: [f32; 3],
+        /// The triangle's index in its mesh.
+        pub primitive: u32,
+        pub v2: [f32; 3],
+        /// `BVH_TRIANGLE_*`.
+        pub flags: u32,
+    }
+}
+
+gpu_struct! {
+    /// An instance's transform both ways, as the ray query's
+    /// `rayQueryGetIntersectionObjectToWorldEXT` / `WorldToObject` give it (mat4x3 columns).
+    pub struct GpuInstanceTransform {
+        pub object_to_world_0: [f32; 3],
+        pub object_to_world_1: [f32; 3],
+        pub object_to_world_2: [f32; 3],
+        pub object_to_world_3: [f32; 3],
+        pub world_to_object_0: [f32; 3],
+        pub world_to_object_1: [f32; 3],
+        pub world_to_object_2: [f32; 3],
+        pub world_to_object_3: [f32; 3],
+    }
+}
+
+gpu_struct! {
     /// A ray waiting to be traced (the reordering measurement's queue). `tmax` 0: no ray (its
     /// camera ray escaped); such rays sort last and are not traced.
     pub struct GpuQueuedRay {
@@ -696,6 +745,16 @@ pub const LIGHT_ENVIRONMENT: u32 = 4;
 pub const LIGHT_TREE_LEAF: u32 = 1;
 /// `GpuLightTreeNode::flags`: the node's lights emit on both sides.
 pub const LIGHT_TREE_TWO_SIDED: u32 = 2;
+/// `GpuBvhTriangle::flags`: single-sided (culled from behind by every ray, as the TLAS's
+/// instances without `TRIANGLE_FACING_CULL_DISABLE`).
+pub const BVH_TRIANGLE_CULL_BACK: u32 = 1;
+/// `GpuBvhTriangle::flags`: the instance transform mirrors (negative determinant), so the
+/// world-space winding is the object-space winding reversed.
+pub const BVH_TRIANGLE_MIRRORED: u32 = 2;
+/// `GpuBvhTriangle::flags`: alpha-masked material (a candidate hit counts where it is solid).
+pub const BVH_TRIANGLE_ALPHA: u32 = 4;
+/// The software traversal's stack (entries per lane); `scene::bvh` builds no deeper tree.
+pub const BVH_STACK_SIZE: u32 = 64;
 /// "No light" in light-id buffers and `GpuFrameParams::environment_light`.
 pub const NO_LIGHT: u32 = u32::MAX;
 /// "No texture" in `GpuMaterial`'s texture indices.
@@ -742,6 +801,10 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("RESTIR_PHASE_SPATIAL", RESTIR_PHASE_SPATIAL),
     ("RESTIR_MAX_NEIGHBOURS", RESTIR_MAX_NEIGHBOURS),
     ("LIGHT_TREE_LEAF", LIGHT_TREE_LEAF),
+    ("BVH_TRIANGLE_CULL_BACK", BVH_TRIANGLE_CULL_BACK),
+    ("BVH_TRIANGLE_MIRRORED", BVH_TRIANGLE_MIRRORED),
+    ("BVH_TRIANGLE_ALPHA", BVH_TRIANGLE_ALPHA),
+    ("BVH_STACK_SIZE", BVH_STACK_SIZE),
     ("LIGHT_TREE_TWO_SIDED", LIGHT_TREE_TWO_SIDED),
     ("SAMPLER_DIMENSIONS_PER_BOUNCE", crate::sampling::sobol::DIMENSIONS_PER_BOUNCE),
     ("SAMPLER_CAMERA_DIMENSION", crate::sampling::sobol::CAMERA_DIMENSION),
@@ -807,6 +870,9 @@ pub mod binding {
     pub const LIGHT_TREE_NODES: u32 = 15;
     pub const LIGHT_TREE_TRAILS: u32 = 16;
     pub const TEXTURES: u32 = 17;
+    pub const BVH_NODES: u32 = 18;
+    pub const BVH_TRIANGLES: u32 = 19;
+    pub const INSTANCE_TRANSFORMS: u32 = 20;
 }
 
 /// What kind of descriptor a binding is.
@@ -837,6 +903,9 @@ pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_LIGHT_TREE_NODES", binding::LIGHT_TREE_NODES, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_TREE_TRAILS", binding::LIGHT_TREE_TRAILS, BindingKind::StorageBuffer),
     ("BINDING_TEXTURES", binding::TEXTURES, BindingKind::Textures),
+    ("BINDING_BVH_NODES", binding::BVH_NODES, BindingKind::StorageBuffer),
+    ("BINDING_BVH_TRIANGLES", binding::BVH_TRIANGLES, BindingKind::StorageBuffer),
+    ("BINDING_INSTANCE_TRANSFORMS", binding::INSTANCE_TRANSFORMS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).
@@ -873,6 +942,9 @@ pub fn glsl_header() -> String {
         GpuDisplayParams::glsl_definition(),
         GpuReorderArgs::glsl_definition(),
         GpuQueuedRay::glsl_definition(),
+        GpuBvhNode::glsl_definition(),
+        GpuBvhTriangle::glsl_definition(),
+        GpuInstanceTransform::glsl_definition(),
     ] {
         s.push_str(&def);
     }
@@ -903,6 +975,9 @@ pub fn all_structs() -> Vec<(&'static str, Vec<GlslField>, usize)> {
         entry::<GpuDisplayParams>(),
         entry::<GpuReorderArgs>(),
         entry::<GpuQueuedRay>(),
+        entry::<GpuBvhNode>(),
+        entry::<GpuBvhTriangle>(),
+        entry::<GpuInstanceTransform>(),
     ]
 }
 

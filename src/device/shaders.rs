@@ -42,6 +42,7 @@ const EMBEDDED: &[(&str, &str)] = &[
     ("reorder_bench.comp.glsl", include_str!("../../shaders/reorder_bench.comp.glsl")),
     ("lib/trace_pipeline.glsl", include_str!("../../shaders/lib/trace_pipeline.glsl")),
     ("lib/trace_query.glsl", include_str!("../../shaders/lib/trace_query.glsl")),
+    ("lib/trace_software.glsl", include_str!("../../shaders/lib/trace_software.glsl")),
     ("lib/path_events.glsl", include_str!("../../shaders/lib/path_events.glsl")),
     ("lib/integrator.glsl", include_str!("../../shaders/lib/integrator.glsl")),
     ("integrator.comp.glsl", include_str!("../../shaders/integrator.comp.glsl")),

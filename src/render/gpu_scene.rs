@@ -1,8 +1,9 @@
 //! A scene uploaded to the device: mesh buffers, one BLAS per mesh, the TLAS, materials and
 //! environment texels. Built once per scene; settings changes never rebuild it.
-use crate::gpu_types::{GpuInstance, GpuLight, GpuMaterial};
+use crate::gpu_types::{GpuInstance, GpuInstanceTransform, GpuLight, GpuMaterial};
 use crate::lights::{EnvironmentDistribution, LightList};
 use crate::materials::AlphaMode;
+use crate::scene::bvh::TriangleBvh;
 use crate::scene::texture::{Encoding, MipLevel, Texture, Wrap};
 use crate::scene::{Environment, Scene};
 use crate::vk::{
@@ -147,6 +148,11 @@ pub struct GpuScene {
     pub light_tree_trails: Buffer,
     pub environment_cdf: Buffer,
     pub textures: GpuTextures,
+    /// The software backend's tree (`scene::bvh`), its triangles and each instance's
+    /// transforms (`--backend software`; the hardware backends never read them).
+    pub bvh_nodes: Buffer,
+    pub bvh_triangles: Buffer,
+    pub instance_transforms: Buffer,
     _light_ids: Vec<Option<Buffer>>,
 }
 
@@ -154,6 +160,22 @@ fn row_major_3x4(m: &Mat4) -> [f32; 12] {
     let r = |i: usize| [m.x_axis[i], m.y_axis[i], m.z_axis[i], m.w_axis[i]];
     let (a, b, c) = (r(0), r(1), r(2));
     [a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3], c[0], c[1], c[2], c[3]]
+}
+
+/// An instance's transform both ways, as mat4x3 columns (what the ray query reports).
+fn instance_transform(m: &Mat4) -> GpuInstanceTransform {
+    let inverse = m.inverse();
+    let column = |m: &Mat4, i: usize| -> [f32; 3] { m.col(i).truncate().into() };
+    GpuInstanceTransform {
+        object_to_world_0: column(m, 0),
+        object_to_world_1: column(m, 1),
+        object_to_world_2: column(m, 2),
+        object_to_world_3: column(m, 3),
+        world_to_object_0: column(&inverse, 0),
+        world_to_object_1: column(&inverse, 1),
+        world_to_object_2: column(&inverse, 2),
+        world_to_object_3: column(&inverse, 3),
+    }
 }
 
 impl GpuScene {
@@ -270,7 +292,20 @@ impl GpuScene {
         };
         let environment_cdf = Buffer::from_slice(device, &env_cdf, BufferUsage::STORAGE_BUFFER, "environment CDF")?;
         let textures = GpuTextures::upload(device, &scene.textures)?;
+        let bvh = TriangleBvh::build(scene);
+        let bvh_nodes = Buffer::from_slice(device, &bvh.nodes, BufferUsage::STORAGE_BUFFER, "software BVH nodes")?;
+        let bvh_triangles =
+            Buffer::from_slice(device, &bvh.triangles, BufferUsage::STORAGE_BUFFER, "software BVH triangles")?;
+        let transforms: Vec<GpuInstanceTransform> =
+            scene.instances.iter().map(|i| instance_transform(&i.transform)).collect();
+        // A buffer may not be empty: a scene without instances gets one identity.
+        let transforms = if transforms.is_empty() { vec![instance_transform(&Mat4::IDENTITY)] } else { transforms };
+        let instance_transforms =
+            Buffer::from_slice(device, &transforms, BufferUsage::STORAGE_BUFFER, "instance transforms")?;
         Ok(GpuScene {
+            bvh_nodes,
+            bvh_triangles,
+            instance_transforms,
             textures,
             tlas,
             _blases: blases,
@@ -305,6 +340,7 @@ impl GpuScene {
         SceneMemory {
             blas_bytes: self._blases.iter().map(|b| b.size_bytes()).sum(),
             tlas_bytes: self.tlas.size_bytes() + self.instances.size(),
+            software_bvh_bytes: self.bvh_nodes.size() + self.bvh_triangles.size() + self.instance_transforms.size(),
             geometry_bytes: mesh_bytes,
             light_bytes: self.lights.size()
                 + self.light_alias.size()
@@ -320,6 +356,8 @@ pub struct SceneMemory {
     pub blas_bytes: u64,
     /// The TLAS and the per-instance records.
     pub tlas_bytes: u64,
+    /// The software backend's tree, triangles and instance transforms.
+    pub software_bvh_bytes: u64,
     /// Vertex, index, normal, material-id and light-id buffers.
     pub geometry_bytes: u64,
     /// The light list and its alias table.

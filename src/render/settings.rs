@@ -111,14 +111,22 @@ setting_enum! {
     /// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
     pub enum Backend {
         /// The faster one measured on this kind of device (`cargo xtask bench`, "The platform's
-        /// ceiling"): `query` on a CPU device such as lavapipe where ray queries are supported,
-        /// `pipeline` on GPUs (not yet measured there: the pipeline is the path GPU drivers
-        /// optimise first). The default.
+        /// ceiling", and docs/benchmarks.md, "A software traversal"): `software` on a CPU
+        /// device such as lavapipe where ray queries are supported (0.95–1.94× the speed of
+        /// `query` on six suite scenes, 1.27× on geometric mean), `pipeline` on GPUs (not yet
+        /// measured there: the pipeline is the path GPU drivers optimise first, and their
+        /// traversal is hardware). The default.
         Auto = "auto",
         /// The ray-tracing pipeline: traceRayEXT with closest-hit and miss shaders.
         Pipeline = "pipeline",
         /// Ray queries (VK_KHR_ray_query) in a compute shader.
         Query = "query",
+        /// neelab's own BVH (`scene::bvh`) walked by the compute shader itself
+        /// (shaders/lib/trace_software.glsl): no driver traversal. Built for CPU devices,
+        /// where the driver's traversal is shader code too (docs/benchmarks.md, "A software
+        /// traversal"); compiled as the `query` kernel is, so it needs VK_KHR_ray_query too, and
+        /// shaderFloat64 (the hits its f32 test cannot decide are decided in f64).
+        Software = "software",
     }
 }
 
@@ -127,6 +135,7 @@ setting_enum! {
     pub enum TraceBackend {
         Pipeline = "pipeline",
         Query = "query",
+        Software = "software",
     }
 }
 
@@ -140,6 +149,13 @@ impl Backend {
                 "--backend query needs VK_KHR_ray_query, which {} does not support (use --backend pipeline)",
                 device.name
             )),
+            Backend::Software if device.ray_query && device.float64 => Ok(TraceBackend::Software),
+            Backend::Software => Err(format!(
+                "--backend software needs VK_KHR_ray_query and shaderFloat64, which {} does not both support \
+                 (use --backend pipeline)",
+                device.name
+            )),
+            Backend::Auto if device.ray_query && device.float64 && device.is_cpu => Ok(TraceBackend::Software),
             Backend::Auto if device.ray_query && device.is_cpu => Ok(TraceBackend::Query),
             Backend::Auto => Ok(TraceBackend::Pipeline),
         }
@@ -339,7 +355,7 @@ settings_struct! {
                check |v| v.is_finite() && *v > 0.0, "must be finite and > 0";
         /// The trace path (`Backend`).
         pub backend: Backend = Backend::Auto
-            => key "backend", help "trace path: pipeline (traceRayEXT, closest-hit and miss shaders) or query (ray queries in a compute shader, the same integrator source); auto picks the faster measured on the device's kind: query on lavapipe, pipeline on GPUs";
+            => key "backend", help "trace path: pipeline (traceRayEXT, closest-hit and miss shaders), query (ray queries in a compute shader, the same integrator source) or software (neelab's own BVH walked by that compute shader); auto picks the faster measured on the device's kind: software on lavapipe, pipeline on GPUs";
         /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
         pub sampler: SamplerKind = SamplerKind::Sobol
             => key "sampler", shader sampler_kind, help "the path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled Sobol, padded per dimension)";
@@ -548,8 +564,8 @@ mod tests {
     }
 
     #[test]
-    fn auto_backend_takes_ray_queries_only_on_a_cpu_device_that_has_them() {
-        let info = |is_cpu: bool, ray_query: bool| crate::vk::DeviceInfo {
+    fn auto_backend_takes_the_software_traversal_only_on_a_cpu_device_that_can_run_it() {
+        let info = |is_cpu: bool, ray_query: bool, float64: bool| crate::vk::DeviceInfo {
             name: "test device".into(),
             kind: String::new(),
             is_cpu,
@@ -562,16 +578,25 @@ mod tests {
             min_scratch_offset_alignment: 128,
             float_atomic_add: false,
             ray_query,
+            float64,
             timestamp_period_ns: 1.0,
             timestamp_valid_bits: 64,
         };
-        assert_eq!(Backend::Auto.resolve(&info(true, true)), Ok(TraceBackend::Query));
-        assert_eq!(Backend::Auto.resolve(&info(true, false)), Ok(TraceBackend::Pipeline));
-        assert_eq!(Backend::Auto.resolve(&info(false, true)), Ok(TraceBackend::Pipeline));
-        assert_eq!(Backend::Pipeline.resolve(&info(true, true)), Ok(TraceBackend::Pipeline));
-        assert_eq!(Backend::Query.resolve(&info(false, true)), Ok(TraceBackend::Query));
-        let error = Backend::Query.resolve(&info(true, false)).unwrap_err();
-        assert!(error.contains("VK_KHR_ray_query") && error.contains("test device"), "{error}");
+        assert_eq!(Backend::Auto.resolve(&info(true, true, true)), Ok(TraceBackend::Software));
+        assert_eq!(Backend::Auto.resolve(&info(true, true, false)), Ok(TraceBackend::Query));
+        assert_eq!(Backend::Auto.resolve(&info(true, false, true)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Auto.resolve(&info(false, true, true)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Pipeline.resolve(&info(true, true, true)), Ok(TraceBackend::Pipeline));
+        assert_eq!(Backend::Query.resolve(&info(false, true, false)), Ok(TraceBackend::Query));
+        assert_eq!(Backend::Software.resolve(&info(false, true, true)), Ok(TraceBackend::Software));
+        for (backend, device) in [
+            (Backend::Query, info(true, false, true)),
+            (Backend::Software, info(true, false, true)),
+            (Backend::Software, info(true, true, false)),
+        ] {
+            let error = backend.resolve(&device).unwrap_err();
+            assert!(error.contains("VK_KHR_ray_query") && error.contains("test device"), "{error}");
+        }
     }
 
     #[test]

@@ -114,8 +114,13 @@ pub(crate) fn compile_variant(
     key: &VariantKey,
 ) -> Result<Kernel, RenderError> {
     let defines = &key.defines;
-    if key.backend == TraceBackend::Query {
-        let compute = sources.compile(key.entry, Stage::Compute, defines)?;
+    if key.backend != TraceBackend::Pipeline {
+        // The compute kernels trace through ray queries, or through neelab's own BVH.
+        let mut defines = defines.clone();
+        if key.backend == TraceBackend::Software {
+            defines.push(("SOFTWARE_TRAVERSAL".into(), "1".into()));
+        }
+        let compute = sources.compile(key.entry, Stage::Compute, &defines)?;
         return Ok(Kernel::Query(ComputePipeline::new(layout, &compute)?));
     }
     let raygen = sources.compile(key.entry, Stage::RayGen, defines)?;

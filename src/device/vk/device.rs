@@ -85,6 +85,9 @@ pub struct DeviceInfo {
     /// VK_KHR_ray_query is enabled (optional; `--backend query` and the bench's ray-query
     /// ceiling need it).
     pub ray_query: bool,
+    /// shaderFloat64 is enabled (optional; `--backend software` decides the hits its f32
+    /// triangle test cannot in f64).
+    pub float64: bool,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
     /// Valid bits of timestamps on the queue (0: the queue cannot time work).
@@ -500,6 +503,9 @@ impl Device {
             }
             has && f.ray_query == vk::TRUE
         };
+        // Optional: f64 arithmetic in shaders, for the software traversal.
+        // SAFETY: as above.
+        let float64 = unsafe { instance.get_physical_device_features(physical).shader_float64 == vk::TRUE };
         let priorities = [1.0f32];
         let queue_info =
             [vk::DeviceQueueCreateInfo::default().queue_family_index(queue_family).queue_priorities(&priorities)];
@@ -517,7 +523,7 @@ impl Device {
         let mut frq = vk::PhysicalDeviceRayQueryFeaturesKHR::default().ray_query(true);
         let mut fatomic = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default()
             .shader_buffer_float32_atomic_add(float_atomic_add);
-        let features = vk::PhysicalDeviceFeatures::default().shader_int64(true);
+        let features = vk::PhysicalDeviceFeatures::default().shader_int64(true).shader_float64(float64);
         let mut f12 = vk::PhysicalDeviceVulkan12Features::default()
             .buffer_device_address(true)
             .scalar_block_layout(true)
@@ -594,6 +600,7 @@ impl Device {
             min_scratch_offset_alignment: as_props.min_acceleration_structure_scratch_offset_alignment,
             float_atomic_add,
             ray_query,
+            float64,
             timestamp_period_ns: props.limits.timestamp_period,
             timestamp_valid_bits,
         };

@@ -93,15 +93,23 @@ pub fn sustained_rays_per_second(
 /// through ray queries, and the full `mis` integrator through each backend measured the same
 /// way (same launch sizing, best of three), so their ratios compare like with like.
 pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_seconds: f64) -> Result<Value> {
-    let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query]
+    let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query, TraceBackend::Software]
         .into_iter()
-        .filter(|b| *b == TraceBackend::Pipeline || device.info.ray_query)
+        .filter(|b| match b {
+            TraceBackend::Pipeline => true,
+            TraceBackend::Query => device.info.ray_query,
+            TraceBackend::Software => device.info.ray_query && device.info.float64,
+        })
         .collect();
     let mut kernels = serde_json::Map::new();
     let mut integrator = serde_json::Map::new();
     let mut ratios = serde_json::Map::new();
     for &backend in &backends {
-        let choice = if backend == TraceBackend::Query { Backend::Query } else { Backend::Pipeline };
+        let choice = match backend {
+            TraceBackend::Pipeline => Backend::Pipeline,
+            TraceBackend::Query => Backend::Query,
+            TraceBackend::Software => Backend::Software,
+        };
         let settings = RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, backend: choice, ..base.clone() };
         let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
         let height = r.settings().height;

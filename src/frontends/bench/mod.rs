@@ -282,22 +282,17 @@ fn ceiling_markdown(c: &Value) -> String {
         c["mis"][backend]["rays_per_second"].as_f64().map_or("—".to_string(), |r| format!("{:.2}", r / 1e6))
     };
     let q = |backend: &str| c["mis_over_bare_trace"][backend].as_f64().map_or("—".to_string(), |r| format!("{r:.2}"));
+    let all = |f: &dyn Fn(&str) -> String| ["pipeline", "query", "software"].map(f).join(" / ");
     format!(
-        "\nCeiling (M rays/s, pipeline / ray query): primary {} / {}, incoherent {} / {}, shadow {} / {}, mis ray mix {} / {}. \
-         The full `mis` integrator: {} / {} M rays/s = **{} / {}** of the bare trace with its ray mix \
+        "\nCeiling (M rays/s, pipeline / ray query / software BVH): primary {}, incoherent {}, shadow {}, mis ray mix {}. \
+         The full `mis` integrator: {} M rays/s = **{}** of the bare trace with its ray mix \
          (device default backend: {}).\n\n",
-        k("primary", "pipeline"),
-        k("primary", "query"),
-        k("incoherent", "pipeline"),
-        k("incoherent", "query"),
-        k("shadow", "pipeline"),
-        k("shadow", "query"),
-        k("mis-mix", "pipeline"),
-        k("mis-mix", "query"),
-        m("pipeline"),
-        m("query"),
-        q("pipeline"),
-        q("query"),
+        all(&|b| k("primary", b)),
+        all(&|b| k("incoherent", b)),
+        all(&|b| k("shadow", b)),
+        all(&|b| k("mis-mix", b)),
+        all(&m),
+        all(&q),
         c["default_backend"].as_str().unwrap_or("?"),
     )
 }

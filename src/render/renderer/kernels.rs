@@ -93,10 +93,15 @@ impl Renderer {
         defines.push((kernel.define().to_string(), "1".to_string()));
         let (w, h) = (self.settings.width, self.settings.height);
         let push = GpuPassConstants { first_sample: 0, sample_count: samples.max(1), ..Default::default() };
-        if backend == TraceBackend::Query && !self.device.info.ray_query {
+        if backend != TraceBackend::Pipeline && !self.device.info.ray_query {
             return Err(RenderError::Settings("this device has no VK_KHR_ray_query".into()));
         }
-        let entry = if backend == TraceBackend::Query { "trace_bench.comp.glsl" } else { "trace_bench.rgen.glsl" };
+        if backend == TraceBackend::Software && !self.device.info.float64 {
+            return Err(RenderError::Settings(
+                "the software traversal needs shaderFloat64, which this device lacks".into(),
+            ));
+        }
+        let entry = if backend == TraceBackend::Pipeline { "trace_bench.rgen.glsl" } else { "trace_bench.comp.glsl" };
         let key = VariantKey { entry, backend, defines };
         self.ensure_pipeline(&key)?;
         self.counters.write(&[GpuCounters::default()])?;

@@ -280,6 +280,9 @@ impl Renderer {
         d.write_buffer(binding::PROBE_VERTICES, &self.probe_vertices)?;
         d.write_buffer(binding::PROBE_LIGHT_STATS, &self.probe_light_stats)?;
         d.write_textures(binding::TEXTURES, &scene.textures.bindings())?;
+        d.write_buffer(binding::BVH_NODES, &scene.bvh_nodes)?;
+        d.write_buffer(binding::BVH_TRIANGLES, &scene.bvh_triangles)?;
+        d.write_buffer(binding::INSTANCE_TRANSFORMS, &scene.instance_transforms)?;
         Ok(())
     }
 

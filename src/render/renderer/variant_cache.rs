@@ -23,7 +23,7 @@ impl Renderer {
             defines.push(("RESTIR".into(), "1".into()));
         }
         let backend = self.trace_backend(settings);
-        let entry = if backend == TraceBackend::Query { QUERY_ENTRY } else { RAYGEN };
+        let entry = if backend == TraceBackend::Pipeline { RAYGEN } else { QUERY_ENTRY };
         VariantKey { entry, backend, defines }
     }
 

@@ -2,6 +2,7 @@
 //! scene file that composes them (conventions in docs/scenes.md). No Vulkan here.
 #![forbid(unsafe_code)]
 
+pub mod bvh;
 mod camera;
 mod environment;
 mod error;
