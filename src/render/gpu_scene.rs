@@ -1,5 +1,6 @@
-//! A scene uploaded to the device: mesh buffers, one BLAS per mesh, the TLAS, materials and
-//! environment texels. Built once per scene; settings changes never rebuild it.
+//! A scene uploaded to the device: mesh buffers, one BLAS per mesh, the TLAS, the software
+//! backend's BVH, materials and environment texels. Built once per scene; settings changes
+//! (the backend too) never rebuild it.
 use crate::gpu_types::{GpuInstance, GpuInstanceTransform, GpuLight, GpuMaterial};
 use crate::lights::{EnvironmentDistribution, LightList};
 use crate::materials::AlphaMode;

@@ -107,13 +107,14 @@ impl RestirSettings {
 }
 
 setting_enum! {
-    /// Which trace path the integrator's rays take (`--backend`). Both run the same integrator
-    /// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs).
+    /// Which trace path the integrator's rays take (`--backend`). All run the same integrator
+    /// source (shaders/lib/integrator.glsl) and give the same images (tests/backend.rs: bit for
+    /// bit between `pipeline` and `query` on a CPU device, to rounding with `software`).
     pub enum Backend {
         /// The faster one measured on this kind of device (`cargo xtask bench`, "The platform's
         /// ceiling", and docs/benchmarks.md, "A software traversal"): `software` on a CPU
-        /// device such as lavapipe where ray queries are supported (0.95–1.94× the speed of
-        /// `query` on six suite scenes, 1.27× on geometric mean), `pipeline` on GPUs (not yet
+        /// device such as lavapipe where ray queries and f64 are supported (0.93–1.78× the speed
+        /// of `query` on six suite scenes, 1.22× on geometric mean), `pipeline` on GPUs (not yet
         /// measured there: the pipeline is the path GPU drivers optimise first, and their
         /// traversal is hardware). The default.
         Auto = "auto",

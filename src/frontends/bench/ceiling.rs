@@ -89,9 +89,10 @@ pub fn sustained_rays_per_second(
     Ok((best.0, samples, best.1))
 }
 
-/// The platform's ceiling on this scene: each trace-only kernel through the pipeline and
-/// through ray queries, and the full `mis` integrator through each backend measured the same
-/// way (same launch sizing, best of three), so their ratios compare like with like.
+/// The platform's ceiling on this scene: each trace-only kernel through the pipeline, ray
+/// queries and the software traversal (where the device runs them), and the full `mis`
+/// integrator through each backend measured the same way (same launch sizing, best of three),
+/// so their ratios compare like with like.
 pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_seconds: f64) -> Result<Value> {
     let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query, TraceBackend::Software]
         .into_iter()
