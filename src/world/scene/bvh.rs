@@ -107,7 +107,10 @@ impl TriangleBvh {
             if inst.transform.determinant() < 0.0 {
                 flags |= BVH_TRIANGLE_MIRRORED;
             }
-            let world: Vec<Vec3> = mesh.positions.iter().map(|&p| inst.transform.transform_point3(p)).collect();
+            // Through the transform in f64, rounded once (as `numeric::world_triangles`): the
+            // world triangle is then within half an ulp of the exact one.
+            let m = inst.transform.as_dmat4();
+            let world: Vec<Vec3> = mesh.positions.iter().map(|&p| m.transform_point3(p.as_dvec3()).as_vec3()).collect();
             for (primitive, (tri, &material)) in mesh.indices.iter().zip(&mesh.material_ids).enumerate() {
                 let alpha = scene.materials[material as usize].alpha_mode != AlphaMode::Opaque;
                 triangles.push(GpuBvhTriangle {
