@@ -51,9 +51,10 @@ double gamma_bound_f64(double n) {
     return n * u / (1.0lf - n * u);
 }
 
-// The watertight test in f64 for the hits the f32 test cannot decide (twin:
-// `intersect_triangle_f64`): the same vertices and ray, the arithmetic 2^29 times finer, so t's
-// rounding bound is 2^29 times smaller. Rare: only hits within the f32 bound of the origin.
+// The watertight test in f64 for the hits the f32 test cannot decide (twin: `watertight_f64`
+// in src/world/scene/bvh.rs): the same vertices and ray, the arithmetic 2^29 times finer, so
+// t's rounding bound is 2^29 times smaller. Entered only for hits within the f32 bound of the
+// origin (how often was not counted).
 bool bvh_intersect_triangle_f64(WatertightRay r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t, out vec2 bary) {
     dvec3 o = dvec3(r.origin);
     dvec3 q0 = dvec3(v0) - o, q1 = dvec3(v1) - o, q2 = dvec3(v2) - o;
@@ -116,7 +117,7 @@ bool bvh_intersect_triangle(WatertightRay r, vec3 v0, vec3 v1, vec3 v2, float tm
     if (det > 0.0 && (t_scaled <= 0.0 || t_scaled > tmax * det)) return false;
     float inv_det = 1.0 / det;
     t = t_scaled * inv_det;
-    // pbrt-v4's bound on t's rounding (twin: `intersect_triangle`).
+    // pbrt-v4's bound on t's rounding (twin: `watertight_f32`, through `intersect_triangle`).
     float max_z = max(abs(z.x), max(abs(z.y), abs(z.z)));
     float max_x = max(abs(p0.x), max(abs(p1.x), abs(p2.x)));
     float max_y = max(abs(p0.y), max(abs(p1.y), abs(p2.y)));
