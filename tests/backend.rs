@@ -47,6 +47,21 @@ fn render(scene: &Scene, settings: &RenderSettings, backend: Backend, band_rows:
     Result { image, variance, aovs, spp: r.totals().spp, rays: r.totals().rays_traced }
 }
 
+/// The whole-image sums of `a` and `b` (`names`: "first − second") within 4 standard errors
+/// of each other, per channel.
+fn assert_sums_within_standard_errors(a: &Result, b: &Result, what: &str, names: &str) {
+    assert_eq!(a.spp, b.spp);
+    for c in 0..3 {
+        let (mut diff, mut var) = (0.0f64, 0.0f64);
+        for i in 0..a.image.pixels.len() {
+            diff += a.image.pixels[i][c] as f64 - b.image.pixels[i][c] as f64;
+            var += (a.variance.pixels[i][c] as f64 + b.variance.pixels[i][c] as f64) / a.spp as f64;
+        }
+        let z = if var > 0.0 { diff / var.sqrt() } else { diff / 1e-30 };
+        assert!(z.abs() < 4.0, "{what}: channel {c}: {names} = {diff} ({z:.2} standard errors)");
+    }
+}
+
 /// Both backends on one scene and settings: bit-identical on a CPU device, and within
 /// 4 standard errors of each other (whole-image sums, per channel) everywhere.
 fn assert_backends_agree(scene: &Scene, settings: &RenderSettings, band_rows: Option<u32>, what: &str) {
@@ -57,16 +72,7 @@ fn assert_backends_agree(scene: &Scene, settings: &RenderSettings, band_rows: Op
     }
     let a = render(scene, settings, Backend::Pipeline, band_rows);
     let b = render(scene, settings, Backend::Query, band_rows);
-    assert_eq!(a.spp, b.spp);
-    for c in 0..3 {
-        let (mut diff, mut var) = (0.0f64, 0.0f64);
-        for i in 0..a.image.pixels.len() {
-            diff += a.image.pixels[i][c] as f64 - b.image.pixels[i][c] as f64;
-            var += (a.variance.pixels[i][c] as f64 + b.variance.pixels[i][c] as f64) / a.spp as f64;
-        }
-        let z = if var > 0.0 { diff / var.sqrt() } else { diff / 1e-30 };
-        assert!(z.abs() < 4.0, "{what}: channel {c}: pipeline − query = {diff} ({z:.2} standard errors)");
-    }
+    assert_sums_within_standard_errors(&a, &b, what, "pipeline − query");
     if device.info.is_cpu {
         assert_eq!(a.rays, b.rays, "{what}: rays traced");
         let first_difference = a.image.pixels.iter().zip(&b.image.pixels).position(|(p, q)| p != q);
@@ -145,19 +151,13 @@ fn assert_software_traversal_agrees(scene: &Scene, settings: &RenderSettings, wh
     }
     let a = render(scene, settings, Backend::Query, None);
     let b = render(scene, settings, Backend::Software, None);
-    assert_eq!(a.spp, b.spp);
+    assert_sums_within_standard_errors(&a, &b, what, "query − software");
     let (mut abs_diff, mut total) = (0.0f64, 0.0f64);
-    for c in 0..3 {
-        let (mut diff, mut var) = (0.0f64, 0.0f64);
-        for i in 0..a.image.pixels.len() {
-            let d = a.image.pixels[i][c] as f64 - b.image.pixels[i][c] as f64;
-            diff += d;
-            abs_diff += d.abs();
-            total += (a.image.pixels[i][c] as f64).abs();
-            var += (a.variance.pixels[i][c] as f64 + b.variance.pixels[i][c] as f64) / a.spp as f64;
+    for (p, q) in a.image.pixels.iter().zip(&b.image.pixels) {
+        for c in 0..3 {
+            abs_diff += (p[c] as f64 - q[c] as f64).abs();
+            total += (p[c] as f64).abs();
         }
-        let z = if var > 0.0 { diff / var.sqrt() } else { diff / 1e-30 };
-        assert!(z.abs() < 4.0, "{what}: channel {c}: query − software = {diff} ({z:.2} standard errors)");
     }
     assert!(total > 0.0, "{what}: a black image tests nothing");
     let relative = abs_diff / total;
