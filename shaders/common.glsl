@@ -18,18 +18,7 @@
 
 layout(set = 0, binding = BINDING_TLAS) uniform accelerationStructureEXT tlas;
 layout(set = 0, binding = BINDING_FRAME_PARAMS, scalar) readonly buffer FrameParamsBlock { GpuFrameParams frame; };
-layout(set = 0, binding = BINDING_INSTANCES, scalar) readonly buffer InstancesBlock { GpuInstance instances[]; };
-layout(set = 0, binding = BINDING_MATERIALS, scalar) readonly buffer MaterialsBlock { GpuMaterial materials[]; };
-layout(set = 0, binding = BINDING_ENVIRONMENT, scalar) readonly buffer EnvironmentBlock { vec3 environment_texels[]; };
 layout(set = 0, binding = BINDING_COUNTERS, scalar) buffer CountersBlock { GpuCounters counters; };
-layout(set = 0, binding = BINDING_LIGHTS, scalar) readonly buffer LightsBlock { GpuLight lights[]; };
-layout(set = 0, binding = BINDING_LIGHT_ALIAS, scalar) readonly buffer LightAliasBlock { GpuAliasEntry light_alias[]; };
-// The light tree (lib/lights.glsl, --light-sampler tree): nodes depth-first, and per light the
-// bit trail to its leaf (all ones: not in the tree).
-layout(set = 0, binding = BINDING_LIGHT_TREE_NODES, scalar) readonly buffer LightTreeNodesBlock { GpuLightTreeNode light_tree_nodes[]; };
-layout(set = 0, binding = BINDING_LIGHT_TREE_TRAILS, scalar) readonly buffer LightTreeTrailsBlock { uint64_t light_tree_trails[]; };
-// Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
-layout(set = 0, binding = BINDING_ENVIRONMENT_CDF, scalar) readonly buffer EnvironmentCdfBlock { float environment_cdf[]; };
 layout(set = 0, binding = BINDING_LIGHT_STATS, scalar) buffer LightStatsBlock { GpuLightStats light_stats[]; };
 // The scene's textures (lib/textures.glsl), as many as it has (one white texel if none).
 layout(set = 0, binding = BINDING_TEXTURES) uniform sampler2D textures[];
@@ -46,6 +35,29 @@ layout(buffer_reference, scalar, buffer_reference_align = 16) buffer Vec4Buffer 
 #define accumulation Vec4Buffer(frame.accumulation).v
 #define aov_accumulation Vec4Buffer(frame.aov_accumulation).v
 #define half_accumulation Vec4Buffer(frame.half_accumulation).v
+
+// The scene's read-only tables, by address (GpuFrameParams), not by descriptor: lanes index
+// them apart, and lavapipe (Mesa 25.0) loads a storage buffer at per-lane offsets one lane and
+// one word at a time, each behind its own bounds check, where an address becomes one gather.
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer InstanceTable { GpuInstance v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer MaterialTable { GpuMaterial v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer EnvironmentTexelTable { vec3 v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTable { GpuLight v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightAliasTable { GpuAliasEntry v[]; };
+// The light tree (lib/lights.glsl, --light-sampler tree): nodes depth-first, and per light the
+// bit trail to its leaf (all ones: not in the tree).
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTreeNodeTable { GpuLightTreeNode v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTreeTrailTable { uint64_t v[]; };
+// Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer FloatTable { float v[]; };
+#define instances InstanceTable(frame.instances).v
+#define materials MaterialTable(frame.materials).v
+#define environment_texels EnvironmentTexelTable(frame.environment_texels).v
+#define lights LightTable(frame.lights).v
+#define light_alias LightAliasTable(frame.light_alias).v
+#define light_tree_nodes LightTreeNodeTable(frame.light_tree_nodes).v
+#define light_tree_trails LightTreeTrailTable(frame.light_tree_trails).v
+#define environment_cdf FloatTable(frame.environment_cdf).v
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer IndexBuffer { uvec3 v[]; };

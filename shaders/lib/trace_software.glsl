@@ -5,43 +5,42 @@
 // acceleration structure; the hit rebuilt by lib/hit.glsl as on the other backends. Needs
 // lib/hit.glsl and lib/environment.glsl.
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
-layout(set = 0, binding = BINDING_BVH_NODES, scalar) readonly buffer BvhNodesBlock { GpuBvhNode bvh_nodes[]; };
-layout(set = 0, binding = BINDING_BVH_TRIANGLES, scalar) readonly buffer BvhTrianglesBlock { GpuBvhTriangle bvh_triangles[]; };
-layout(set = 0, binding = BINDING_INSTANCE_TRANSFORMS, scalar) readonly buffer InstanceTransformsBlock { GpuInstanceTransform instance_transforms[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer BvhNodeBuffer { GpuBvhNode v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer BvhTriangleBuffer { GpuBvhTriangle v[]; };
+#define bvh_nodes BvhNodeBuffer(frame.bvh_nodes).v
+#define bvh_triangles BvhTriangleBuffer(frame.bvh_triangles).v
+layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer InstanceTransformBuffer { GpuInstanceTransform v[]; };
+#define instance_transforms InstanceTransformBuffer(frame.instance_transforms).v
 
 // A ray prepared for the watertight test (Woop, Benthin and Wald 2013): the permutation
 // that makes the dominant axis z, and the shear onto +z.
 struct WatertightRay {
     vec3 origin;
-    // The rows of the permutation that makes the dominant axis z, the shear onto +z folded
-    // into the first two (x' = q[kx] + Sx q[kz]: one-hot rows, so the products by 0 and 1
-    // are exact and the sums are those of the permuted form), and Sz.
-    vec3 row_x, row_y, row_z;
-    float shear_z;
     vec3 direction;
+    // (kx, ky, kz) = (kz + 1, kz + 2, kz) mod 3, so the permutation is a rotation of the
+    // axes, picked by kz alone: `watertight_permute`.
     uvec3 axes;
+    // (Sx, Sy, Sz) as in pbrt: −d_x/d_z, −d_y/d_z, 1/d_z in the permuted axes.
+    vec3 shear;
 };
+
+// q in the permuted axes (q[kx], q[ky], q[kz]): two selects instead of indexing, which a
+// SIMD lane would turn into the same selects three times over.
+vec3 watertight_permute(vec3 q, uint kz) {
+    return kz == 0u ? q.yzx : (kz == 1u ? q.zxy : q);
+}
 
 WatertightRay watertight_ray(vec3 origin, vec3 direction) {
     vec3 a = abs(direction);
     uint kz = a.x > a.y ? (a.x > a.z ? 0u : 2u) : (a.y > a.z ? 1u : 2u);
     uint kx = kz == 2u ? 0u : kz + 1u;
     uint ky = kx == 2u ? 0u : kx + 1u;
-    vec3 ez = vec3(equal(uvec3(0u, 1u, 2u), uvec3(kz)));
-    vec3 ex = vec3(equal(uvec3(0u, 1u, 2u), uvec3(kx)));
-    vec3 ey = vec3(equal(uvec3(0u, 1u, 2u), uvec3(ky)));
-    float dz = dot(direction, ez);
+    vec3 d = watertight_permute(direction, kz);
     WatertightRay r;
     r.origin = origin;
-    r.row_x = ex;
-    r.row_y = ey;
-    r.row_z = ez;
-    r.shear_z = 1.0 / dz;
     r.direction = direction;
     r.axes = uvec3(kx, ky, kz);
-    // Sx, Sy as in pbrt: −d_x/d_z, −d_y/d_z.
-    r.row_x += ez * (-dot(direction, ex) / dz);
-    r.row_y += ez * (-dot(direction, ey) / dz);
+    r.shear = vec3(-d.x / d.z, -d.y / d.z, 1.0 / d.z);
     return r;
 }
 
@@ -101,17 +100,20 @@ bool bvh_intersect_triangle_f64(WatertightRay r, vec3 v0, vec3 v1, vec3 v2, floa
 // the triangle's extent from the origin (for a camera 3e-4 above a ground of ±150 it was 6e-4,
 // tests/extremes.rs found it), so such hits are decided in f64 instead of dropped.
 bool bvh_intersect_triangle(WatertightRay r, vec3 v0, vec3 v1, vec3 v2, float tmax, out float t, out vec2 bary) {
-    vec3 q0 = v0 - r.origin, q1 = v1 - r.origin, q2 = v2 - r.origin;
-    vec3 p0 = vec3(dot(r.row_x, q0), dot(r.row_y, q0), dot(r.row_z, q0));
-    vec3 p1 = vec3(dot(r.row_x, q1), dot(r.row_y, q1), dot(r.row_z, q1));
-    vec3 p2 = vec3(dot(r.row_x, q2), dot(r.row_y, q2), dot(r.row_z, q2));
+    uint kz = r.axes.z;
+    vec3 p0 = watertight_permute(v0 - r.origin, kz);
+    vec3 p1 = watertight_permute(v1 - r.origin, kz);
+    vec3 p2 = watertight_permute(v2 - r.origin, kz);
+    p0.xy += r.shear.xy * p0.z;
+    p1.xy += r.shear.xy * p1.z;
+    p2.xy += r.shear.xy * p2.z;
     float e0 = p1.x * p2.y - p1.y * p2.x;
     float e1 = p2.x * p0.y - p2.y * p0.x;
     float e2 = p0.x * p1.y - p0.y * p1.x;
     if ((e0 < 0.0 || e1 < 0.0 || e2 < 0.0) && (e0 > 0.0 || e1 > 0.0 || e2 > 0.0)) return false;
     float det = e0 + e1 + e2;
     if (det == 0.0) return false;
-    vec3 z = r.shear_z * vec3(p0.z, p1.z, p2.z);
+    vec3 z = r.shear.z * vec3(p0.z, p1.z, p2.z);
     float t_scaled = e0 * z.x + e1 * z.y + e2 * z.z;
     if (det < 0.0 && (t_scaled >= 0.0 || t_scaled < tmax * det)) return false;
     if (det > 0.0 && (t_scaled <= 0.0 || t_scaled > tmax * det)) return false;

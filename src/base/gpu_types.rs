@@ -106,6 +106,19 @@ gpu_struct! {
         /// and many GPUs). Two vec4 per pixel, and `AOV_COUNT` vec4 per pixel.
         pub accumulation: u64,
         pub aov_accumulation: u64,
+        /// Device addresses of the scene's read-only tables (`GpuScene`), which the shaders
+        /// index per lane.
+        pub instances: u64,
+        pub materials: u64,
+        pub environment_texels: u64,
+        pub lights: u64,
+        pub light_alias: u64,
+        pub light_tree_nodes: u64,
+        pub light_tree_trails: u64,
+        pub environment_cdf: u64,
+        pub bvh_nodes: u64,
+        pub bvh_triangles: u64,
+        pub instance_transforms: u64,
         pub camera_origin: [f32; 3],
         /// tan(vfov / 2)
         pub tan_half_vfov: f32,
@@ -852,27 +865,18 @@ pub const CONSTANTS: &[(&str, u32)] = &[
     ("DISPLAY_COMPARE_DIFFERENCE", DISPLAY_COMPARE_DIFFERENCE),
 ];
 
-/// Descriptor binding indices of the one descriptor set (set 0).
+/// Descriptor binding indices of the one descriptor set (set 0): what a shader writes, the
+/// acceleration structure and the textures. The scene's read-only tables are reached by
+/// device address instead (`GpuFrameParams::instances` …).
 pub mod binding {
     pub const TLAS: u32 = 0;
     pub const FRAME_PARAMS: u32 = 1;
-    pub const INSTANCES: u32 = 3;
-    pub const MATERIALS: u32 = 4;
-    pub const ENVIRONMENT: u32 = 5;
-    pub const COUNTERS: u32 = 6;
-    pub const LIGHTS: u32 = 7;
-    pub const LIGHT_ALIAS: u32 = 8;
-    pub const ENVIRONMENT_CDF: u32 = 9;
-    pub const LIGHT_STATS: u32 = 11;
-    pub const PROBE_SAMPLES: u32 = 12;
-    pub const PROBE_VERTICES: u32 = 13;
-    pub const PROBE_LIGHT_STATS: u32 = 14;
-    pub const LIGHT_TREE_NODES: u32 = 15;
-    pub const LIGHT_TREE_TRAILS: u32 = 16;
-    pub const TEXTURES: u32 = 17;
-    pub const BVH_NODES: u32 = 18;
-    pub const BVH_TRIANGLES: u32 = 19;
-    pub const INSTANCE_TRANSFORMS: u32 = 20;
+    pub const COUNTERS: u32 = 2;
+    pub const LIGHT_STATS: u32 = 3;
+    pub const PROBE_SAMPLES: u32 = 4;
+    pub const PROBE_VERTICES: u32 = 5;
+    pub const PROBE_LIGHT_STATS: u32 = 6;
+    pub const TEXTURES: u32 = 7;
 }
 
 /// What kind of descriptor a binding is.
@@ -889,23 +893,12 @@ pub enum BindingKind {
 pub const BINDINGS: &[(&str, u32, BindingKind)] = &[
     ("BINDING_TLAS", binding::TLAS, BindingKind::AccelerationStructure),
     ("BINDING_FRAME_PARAMS", binding::FRAME_PARAMS, BindingKind::StorageBuffer),
-    ("BINDING_INSTANCES", binding::INSTANCES, BindingKind::StorageBuffer),
-    ("BINDING_MATERIALS", binding::MATERIALS, BindingKind::StorageBuffer),
-    ("BINDING_ENVIRONMENT", binding::ENVIRONMENT, BindingKind::StorageBuffer),
     ("BINDING_COUNTERS", binding::COUNTERS, BindingKind::StorageBuffer),
-    ("BINDING_LIGHTS", binding::LIGHTS, BindingKind::StorageBuffer),
-    ("BINDING_LIGHT_ALIAS", binding::LIGHT_ALIAS, BindingKind::StorageBuffer),
-    ("BINDING_ENVIRONMENT_CDF", binding::ENVIRONMENT_CDF, BindingKind::StorageBuffer),
     ("BINDING_LIGHT_STATS", binding::LIGHT_STATS, BindingKind::StorageBuffer),
     ("BINDING_PROBE_SAMPLES", binding::PROBE_SAMPLES, BindingKind::StorageBuffer),
     ("BINDING_PROBE_VERTICES", binding::PROBE_VERTICES, BindingKind::StorageBuffer),
     ("BINDING_PROBE_LIGHT_STATS", binding::PROBE_LIGHT_STATS, BindingKind::StorageBuffer),
-    ("BINDING_LIGHT_TREE_NODES", binding::LIGHT_TREE_NODES, BindingKind::StorageBuffer),
-    ("BINDING_LIGHT_TREE_TRAILS", binding::LIGHT_TREE_TRAILS, BindingKind::StorageBuffer),
     ("BINDING_TEXTURES", binding::TEXTURES, BindingKind::Textures),
-    ("BINDING_BVH_NODES", binding::BVH_NODES, BindingKind::StorageBuffer),
-    ("BINDING_BVH_TRIANGLES", binding::BVH_TRIANGLES, BindingKind::StorageBuffer),
-    ("BINDING_INSTANCE_TRANSFORMS", binding::INSTANCE_TRANSFORMS, BindingKind::StorageBuffer),
 ];
 
 /// The GLSL of every shared struct, constant and binding index (`shared_layout.glsl`).

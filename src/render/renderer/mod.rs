@@ -266,23 +266,12 @@ impl Renderer {
         let scene = &self.shared.gpu;
         d.write_acceleration_structure(binding::TLAS, &scene.tlas)?;
         d.write_buffer(binding::FRAME_PARAMS, &self.frame_params)?;
-        d.write_buffer(binding::INSTANCES, &scene.instances)?;
-        d.write_buffer(binding::MATERIALS, &scene.materials)?;
-        d.write_buffer(binding::ENVIRONMENT, &scene.environment)?;
         d.write_buffer(binding::COUNTERS, &self.counters)?;
-        d.write_buffer(binding::LIGHTS, &scene.lights)?;
-        d.write_buffer(binding::LIGHT_ALIAS, &scene.light_alias)?;
-        d.write_buffer(binding::LIGHT_TREE_NODES, &scene.light_tree_nodes)?;
-        d.write_buffer(binding::LIGHT_TREE_TRAILS, &scene.light_tree_trails)?;
-        d.write_buffer(binding::ENVIRONMENT_CDF, &scene.environment_cdf)?;
         d.write_buffer(binding::LIGHT_STATS, &self.light_stats)?;
         d.write_buffer(binding::PROBE_SAMPLES, &self.probe_samples)?;
         d.write_buffer(binding::PROBE_VERTICES, &self.probe_vertices)?;
         d.write_buffer(binding::PROBE_LIGHT_STATS, &self.probe_light_stats)?;
         d.write_textures(binding::TEXTURES, &scene.textures.bindings())?;
-        d.write_buffer(binding::BVH_NODES, &scene.bvh_nodes)?;
-        d.write_buffer(binding::BVH_TRIANGLES, &scene.bvh_triangles)?;
-        d.write_buffer(binding::INSTANCE_TRANSFORMS, &scene.instance_transforms)?;
         Ok(())
     }
 
