@@ -18,7 +18,9 @@
 //! come from the runs' `--stats-json`.
 //!
 //! What the count does not see: cache misses and memory stalls (small for the suite's scenes,
-//! whose BVHs fit in L2), the second core (valgrind runs the driver's threads one at a time,
+//! whose BVHs fit in L2), what an instruction costs (a gather of eight lanes is one, and moving
+//! the scene's tables from descriptors to addresses counted 0.964× the instructions on cornell
+//! where the clock said 1.30×), the second core (valgrind runs the driver's threads one at a time,
 //! so the idle tail at the end of a launch is not counted), and anything a real GPU does. It
 //! is a cost model for lavapipe's JIT code, a check on a timing, not a replacement for one: a
 //! change that should land on speed is still timed (interleaved pairs) before it does.
