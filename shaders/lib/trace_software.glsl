@@ -24,8 +24,8 @@ struct WatertightRay {
     vec3 shear;
 };
 
-// q in the permuted axes (q[kx], q[ky], q[kz]): two selects instead of indexing, which a
-// SIMD lane would turn into the same selects three times over.
+// q in the permuted axes, (q[kx], q[ky], q[kz]): a rotation of q's components picked by kz,
+// two vector selects (each lane has its own kz).
 vec3 watertight_permute(vec3 q, uint kz) {
     return kz == 0u ? q.yzx : (kz == 1u ? q.zxy : q);
 }
