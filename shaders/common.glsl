@@ -14,6 +14,9 @@
 #extension GL_EXT_shader_atomic_float : require
 #endif
 
+// The generated loaders of shared structs as 64-bit words (`GlslStruct::glsl_word_loader`):
+// this file enables the buffer references and 64-bit integers they need.
+#define SHARED_WORD_LOADERS 1
 #include "shared_layout.glsl"
 
 layout(set = 0, binding = BINDING_TLAS) uniform accelerationStructureEXT tlas;
@@ -38,25 +41,23 @@ layout(buffer_reference, scalar, buffer_reference_align = 16) buffer Vec4Buffer 
 
 // The scene's read-only tables, by address (GpuFrameParams), not by descriptor: lanes index
 // them apart, and lavapipe (Mesa 25.0) loads a storage buffer at per-lane offsets one lane and
-// one word at a time, each behind its own bounds check, where an address becomes one gather.
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer InstanceTable { GpuInstance v[]; };
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer MaterialTable { GpuMaterial v[]; };
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer EnvironmentTexelTable { vec3 v[]; };
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTable { GpuLight v[]; };
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightAliasTable { GpuAliasEntry v[]; };
+// one word at a time, each behind its own bounds check, where an address becomes one gather
+// per component. The tables of structs are read by the generated loaders
+// (`GlslStruct::glsl_word_loader`, shared_layout.glsl) as 64-bit words, two components per
+// gather; `light_at(i)` is element i of the lights, as `lights[i]` would be.
+#define instance_at(i) load_GpuInstance(frame.instances, i)
+#define material_at(i) load_GpuMaterial(frame.materials, i)
+#define light_at(i) load_GpuLight(frame.lights, i)
+#define light_alias_at(i) load_GpuAliasEntry(frame.light_alias, i)
 // The light tree (lib/lights.glsl, --light-sampler tree): nodes depth-first, and per light the
 // bit trail to its leaf (all ones: not in the tree).
-layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTreeNodeTable { GpuLightTreeNode v[]; };
+#define light_tree_node_at(i) load_GpuLightTreeNode(frame.light_tree_nodes, i)
 layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer LightTreeTrailTable { uint64_t v[]; };
+#define light_tree_trails LightTreeTrailTable(frame.light_tree_trails).v
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer EnvironmentTexelTable { vec3 v[]; };
+#define environment_texels EnvironmentTexelTable(frame.environment_texels).v
 // Marginal CDF over rows (H + 1 entries), then H conditional CDFs of W + 1 entries.
 layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer FloatTable { float v[]; };
-#define instances InstanceTable(frame.instances).v
-#define materials MaterialTable(frame.materials).v
-#define environment_texels EnvironmentTexelTable(frame.environment_texels).v
-#define lights LightTable(frame.lights).v
-#define light_alias LightAliasTable(frame.light_alias).v
-#define light_tree_nodes LightTreeNodeTable(frame.light_tree_nodes).v
-#define light_tree_trails LightTreeTrailTable(frame.light_tree_trails).v
 #define environment_cdf FloatTable(frame.environment_cdf).v
 
 layout(buffer_reference, scalar, buffer_reference_align = 4) readonly buffer PositionBuffer { vec3 v[]; };

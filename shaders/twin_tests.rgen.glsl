@@ -18,6 +18,18 @@ layout(location = PAYLOAD_PATH) rayPayloadEXT GpuPathPayload payload;
 layout(location = PAYLOAD_SHADOW) rayPayloadEXT uint shadow_visible;
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
 
+#ifdef TWIN_WORD_LOADERS
+// The tables as arrays of their structs, against which the word loaders are checked.
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinBvhNodes { GpuBvhNode v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinBvhTriangles { GpuBvhTriangle v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinInstances { GpuInstance v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinMaterials { GpuMaterial v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinLights { GpuLight v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinAlias { GpuAliasEntry v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinLightTree { GpuLightTreeNode v[]; };
+layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer TwinTransforms { GpuInstanceTransform v[]; };
+#endif
+
 // Fixed inputs shared with tests/shader_twins.rs.
 const vec3 TWIN_POINT = vec3(0.1, 0.2, 0.3);
 const vec3 TWIN_WO = vec3(0.4, -0.2, 0.8) * inversesqrt(0.84);
@@ -34,21 +46,21 @@ void main() {
     a = vec4(w, pdf);
     b = vec4(pdf_cosine_hemisphere_solid_angle(w), 0.0, 0.0, 0.0);
 #elif defined(TWIN_TRIANGLE_AREA)
-    GpuLight l = lights[0];
+    GpuLight l = light_at(0);
     vec2 bary;
     float pdf;
     vec3 y = sample_triangle_area(u, l.p0, l.p1, l.p2, bary, pdf);
     a = vec4(y, pdf);
     b = vec4(bary, pdf_triangle_area(l.p0, l.p1, l.p2), 0.0);
 #elif defined(TWIN_SPHERICAL_TRIANGLE)
-    GpuLight l = lights[0];
+    GpuLight l = light_at(0);
     vec3 w;
     float pdf;
     bool ok = sample_spherical_triangle(u, TWIN_POINT, l.p0, l.p1, l.p2, w, pdf);
     a = vec4(w, pdf);
     b = vec4(ok ? 1.0 : 0.0, spherical_triangle_solid_angle(TWIN_POINT, l.p0, l.p1, l.p2), 0.0, 0.0);
 #elif defined(TWIN_BSDF)
-    GpuMaterial m = materials[pass.first_sample & 0x7fffffffu];
+    GpuMaterial m = material_at(pass.first_sample & 0x7fffffffu);
     BsdfSample s;
     bool ok = bsdf_sample(m, TWIN_WO, (pass.first_sample >> 31u) == 0u, vec3(u, u3), s);
     a = vec4(s.wi, ok ? s.pdf_solid_angle : -1.0);
@@ -92,6 +104,22 @@ void main() {
     vec2 uv = 3.0 * u - 1.0;
     a = textureLod(textures[nonuniformEXT(pass.first_sample)], uv, 0.0);
     b = vec4(uv, 0.0, 0.0);
+#elif defined(TWIN_WORD_LOADERS)
+    // Element i of table `pass.first_sample`, read by its generated word loader
+    // (`GlslStruct::glsl_word_loader`) and as the struct itself: a.x is 1 where every member
+    // is equal.
+    bool same = false;
+    switch (pass.first_sample) {
+    case 0u: same = load_GpuBvhNode(frame.bvh_nodes, i) == TwinBvhNodes(frame.bvh_nodes).v[i]; break;
+    case 1u: same = load_GpuBvhTriangle(frame.bvh_triangles, i) == TwinBvhTriangles(frame.bvh_triangles).v[i]; break;
+    case 2u: same = load_GpuInstance(frame.instances, i) == TwinInstances(frame.instances).v[i]; break;
+    case 3u: same = load_GpuMaterial(frame.materials, i) == TwinMaterials(frame.materials).v[i]; break;
+    case 4u: same = load_GpuLight(frame.lights, i) == TwinLights(frame.lights).v[i]; break;
+    case 5u: same = load_GpuAliasEntry(frame.light_alias, i) == TwinAlias(frame.light_alias).v[i]; break;
+    case 6u: same = load_GpuLightTreeNode(frame.light_tree_nodes, i) == TwinLightTree(frame.light_tree_nodes).v[i]; break;
+    case 7u: same = load_GpuInstanceTransform(frame.instance_transforms, i) == TwinTransforms(frame.instance_transforms).v[i]; break;
+    }
+    a = vec4(same ? 1.0 : 0.0, 0.0, 0.0, 0.0);
 #elif defined(TWIN_MIS)
     // Weights of the two strategies for a light-sampled direction: must sum to 1.
     float p_light = 0.1 + 10.0 * u.x, p_bsdf = 0.1 + 10.0 * u.y;

@@ -10,7 +10,7 @@ use neelab::sampling::mis::MisHeuristic;
 use neelab::sampling::rng::Rng;
 use neelab::sampling::spherical_triangle::{sample_spherical_triangle, spherical_triangle_solid_angle};
 use neelab::sampling::warp::{pdf_cosine_hemisphere_solid_angle, sample_cosine_hemisphere, sample_triangle_area};
-use neelab::scene::{EnvironmentMap, Scene};
+use neelab::scene::{bvh::TriangleBvh, EnvironmentMap, Scene};
 use neelab::shaders::ShaderSources;
 use std::path::Path;
 
@@ -377,6 +377,34 @@ fn the_light_tree_on_the_device_walks_as_the_cpu_over_many_oriented_lights() {
     let mismatched = check_light_selection(&mut renderer, &lights.selection(), LightSamplerKind::Tree);
     eprintln!("{mismatched} of {COUNT} walks turned another way than the CPU's");
     assert_eq!(device.validation_error_count(), 0, "validation messages");
+}
+
+/// Every table of structs the shaders read through a generated word loader
+/// (`GlslStruct::glsl_word_loader`) holds, element by element, what the same table read as
+/// an array of the struct holds: the loaders' word arithmetic against glslang's own layout.
+#[test]
+fn word_loaders_read_what_the_tables_hold() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut f = fixture(dir.path());
+    let bvh = TriangleBvh::build(&f.scene);
+    let selection = f.lights.selection();
+    let tree_nodes = selection.tree.as_ref().expect("the selection builds the tree").nodes.len();
+    let tables = [
+        ("software BVH nodes", 0, bvh.nodes.len()),
+        ("software BVH triangles", 1, bvh.triangles.len()),
+        ("instances", 2, f.scene.instances.len()),
+        ("materials", 3, f.scene.materials.len()),
+        ("lights", 4, f.lights.lights.len()),
+        ("light alias table", 5, selection.table.len()),
+        ("light tree nodes", 6, tree_nodes),
+        ("instance transforms", 7, f.scene.instances.len()),
+    ];
+    for (name, table, len) in tables {
+        assert!(len > 1, "{name}: {len} elements, too few to test");
+        let out = f.renderer.run_shader_twin("WORD_LOADERS", table, len as u32).unwrap();
+        let differ: Vec<usize> = (0..len).filter(|&i| out[i][0] != 1.0).collect();
+        assert!(differ.is_empty(), "{name}: the word loader differs from the struct at elements {differ:?} of {len}");
+    }
 }
 
 #[test]

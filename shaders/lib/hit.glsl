@@ -14,7 +14,7 @@ GpuPathPayload surface_hit(uint custom_index, uint primitive, vec2 barycentrics,
                         mat4x3 world_to_object) {
     GpuPathPayload payload;
     payload.env_radiance = vec3(0.0);
-    GpuInstance inst = instances[custom_index];
+    GpuInstance inst = instance_at(custom_index);
     uvec3 tri = IndexBuffer(inst.indices).v[primitive];
     PositionBuffer positions = PositionBuffer(inst.positions);
     vec3 p0 = positions.v[tri.x];

@@ -46,7 +46,7 @@ float camera_cone_spread() { return 2.0 * frame.tan_half_vfov / float(frame.heig
 // cone's width at the hit) and, with a normal map, the mapped shading normal written into
 // hit.shading_normal.
 GpuMaterial surface_material(inout GpuPathPayload hit, vec3 direction, float cone_width) {
-    GpuMaterial m = materials[hit.material];
+    GpuMaterial m = material_at(hit.material);
 #ifdef FEATURE_TEXTURES
     float lod_base = texture_lod_base(cone_width, direction, hit.geo_normal, hit.uv_area_ratio);
     m = resolve_material(m, hit.uv, lod_base);
@@ -191,7 +191,7 @@ vec3 nee_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPaylo
     vec3 shadow_dir;
     float tmax;
     e.status = PROBE_NEE_SAMPLE_FAILED;
-    if (!shadow_ray_to_light(lights[e.light], origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax))
+    if (!shadow_ray_to_light(light_at(e.light), origin, ls.point, ls.point_error, ls.wi, ls.distance, shadow_dir, tmax))
         return vec3(0.0);
     e.status = PROBE_NEE_TRACED;
     rays += 1u;
@@ -199,7 +199,7 @@ vec3 nee_sample(GpuMaterial material, Frame shading, vec3 wo_local, GpuPathPaylo
     if (!e.visible) {
 #if defined(AOV_SHADOW_CLASS) || defined(PROBE)
         rays += 1u;
-        e.blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, lights[e.light],
+        e.blocker = classify_shadow_occluder(origin, shadow_dir, tmax, hit.instance, hit.primitive, light_at(e.light),
                                              hit.position + ls.wi * ls.distance, ls.distance);
 #endif
         return vec3(0.0);

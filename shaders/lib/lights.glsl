@@ -96,7 +96,7 @@ uint light_tree_walk(uint64_t trail, inout Rng rng, vec3 p, vec3 n, out float pm
     pmf = 0.0;
     uint at = 0u;
     // Each node is read once: the children read for the split, the chosen one kept.
-    GpuLightTreeNode node = light_tree_nodes[0];
+    GpuLightTreeNode node = light_tree_node_at(0);
     for (uint depth = 0u;; ++depth) {
         if ((node.flags & LIGHT_TREE_LEAF) != 0u) {
             if (at == 0u && !(light_tree_importance(node, p, n) > 0.0)) return NO_LIGHT;
@@ -104,7 +104,7 @@ uint light_tree_walk(uint64_t trail, inout Rng rng, vec3 p, vec3 n, out float pm
             return node.child_or_light;
         }
         uint c0 = at + 1u, c1 = node.child_or_light;
-        GpuLightTreeNode child0 = light_tree_nodes[c0], child1 = light_tree_nodes[c1];
+        GpuLightTreeNode child0 = light_tree_node_at(c0), child1 = light_tree_node_at(c1);
         uint total;
         uint t0 = light_tree_split(child0, child1, p, n, total);
         if (total == 0u) return NO_LIGHT;
@@ -159,7 +159,7 @@ float light_pmf(uint index, vec3 p, vec3 n) {
     if (index >= frame.light_count) return 0.0;
     if (frame.light_sampler == LIGHT_SAMPLER_UNIFORM) return light_pmf_uniform(index);
     if (frame.light_sampler == LIGHT_SAMPLER_TREE) return light_tree_pmf(index, p, n);
-    return light_alias[index].pmf;
+    return light_alias_at(index).pmf;
 }
 
 // One 32-bit word x picks bucket ⌊x·n/2³²⌋; uniform takes it, power keeps it for the first
@@ -170,7 +170,7 @@ uint light_select_bucket(uint x, bool alias) {
     uint count = frame.light_count;
     uint b = uint((uint64_t(x) * uint64_t(count)) >> 32);
     if (!alias) return b;
-    GpuAliasEntry e = light_alias[b];
+    GpuAliasEntry e = light_alias_at(b);
     return uint64_t(x) - bucket_start(b, count) < uint64_t(e.keep) ? b : e.alias;
 }
 
@@ -179,7 +179,7 @@ uint light_select_bucket(uint x, bool alias) {
 uint light_select_with(uint kind, uint x, inout Rng rng, vec3 p, vec3 n, out float pmf) {
     if (kind == LIGHT_SAMPLER_TREE) return light_tree_select(x, rng, p, n, pmf);
     uint i = light_select_bucket(x, kind != LIGHT_SAMPLER_UNIFORM);
-    pmf = kind == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(i) : light_alias[i].pmf;
+    pmf = kind == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(i) : light_alias_at(i).pmf;
     return i;
 }
 
@@ -314,7 +314,7 @@ float triangle_light_pdf_solid_angle(GpuLight l, vec3 x, vec3 y) {
 // wi (the environment). Selection is not included (the caller multiplies its pmf); 0 for delta
 // lights, which no BSDF ray can find.
 float light_sample_pdf_solid_angle(uint light, vec3 x, vec3 y, vec3 wi) {
-    GpuLight l = lights[light];
+    GpuLight l = light_at(light);
     if (l.kind == LIGHT_TRIANGLE) return triangle_light_pdf_solid_angle(l, x, y);
     if (l.kind == LIGHT_ENVIRONMENT) return environment_pdf_solid_angle(wi);
     return 0.0;
@@ -341,7 +341,7 @@ vec3 triangle_point_error_at(GpuLight l, vec2 b) {
 // A hole of an alpha-masked light emits nothing (BSDF rays pass through it).
 vec3 triangle_light_radiance(GpuLight l, vec3 y) {
 #if defined(FEATURE_EMISSIVE_TEXTURES) || defined(FEATURE_ALPHA_MASK)
-    GpuMaterial m = materials[MaterialIdBuffer(instances[l.instance].material_ids).v[l.primitive]];
+    GpuMaterial m = material_at(MaterialIdBuffer(instance_at(l.instance).material_ids).v[l.primitive]);
     if (m.emissive_texture != NO_TEXTURE || m.alpha_cutoff >= 0.0) {
         vec2 uv = triangle_uv_at(l.instance, l.primitive, l.p0, l.p1, l.p2, y);
 #ifdef FEATURE_ALPHA_MASK
@@ -394,7 +394,7 @@ bool sample_triangle_light(GpuLight l, vec3 x, vec2 u, out LightSample s) {
 }
 
 bool sample_light(uint index, vec3 x, vec2 u, out LightSample s) {
-    GpuLight l = lights[index];
+    GpuLight l = light_at(index);
     s.wi = vec3(0.0, 0.0, 1.0);
     s.distance = RAY_TMAX;
     s.radiance = vec3(0.0);

@@ -83,7 +83,7 @@ RestirSurface restir_surface(GpuReservoir r) {
     s.shading = frame_from_normal(r.shading_normal);
     s.wo_local = frame_to_local(s.shading, r.wo);
     if (s.valid) {
-        s.material = materials[r.material];
+        s.material = material_at(r.material);
         s.material.base_color = r.base_color;
         s.material.alpha = r.alpha;
         s.material.metallic = r.metallic;
@@ -144,7 +144,7 @@ vec3 restir_integrand(GpuReservoir r, uint light, vec3 y, out vec3 wi, out float
     wi = vec3(0.0, 0.0, 1.0);
     dist = RAY_TMAX;
     if (light == NO_LIGHT || r.material == NO_MATERIAL) return vec3(0.0);
-    return restir_integrand_at(restir_surface(r), lights[light], y, wi, dist);
+    return restir_integrand_at(restir_surface(r), light_at(light), y, wi, dist);
 }
 
 // The target p̂: luminance of the unshadowed integrand, for light l already read.
@@ -155,14 +155,14 @@ float restir_target_of(RestirSurface surf, GpuLight l, vec3 y) {
 }
 
 float restir_target_at(RestirSurface surf, uint light, vec3 y) {
-    return light == NO_LIGHT ? 0.0 : restir_target_of(surf, lights[light], y);
+    return light == NO_LIGHT ? 0.0 : restir_target_of(surf, light_at(light), y);
 }
 
 float restir_target(GpuReservoir r, uint light, vec3 y) { return restir_target_at(restir_surface(r), light, y); }
 
 // Whether light sample y is unoccluded from r's surface (the shadow ray NEE would trace).
 bool restir_visible(GpuReservoir r, uint light, vec3 y, inout uint rays) {
-    GpuLight l = lights[light];
+    GpuLight l = light_at(light);
     vec3 wi;
     float dist, dist2;
     restir_light_direction(l, r.position, y, wi, dist, dist2);
@@ -373,7 +373,7 @@ GpuReservoir restir_initial(uvec2 pixel) {
             vec3 y = vec3(0.0);
             float p_source = 1.0;
             float target = 0.0;
-            GpuLight l = lights[light];
+            GpuLight l = light_at(light);
             if (pmf > 0.0 && restir_sample_candidate(l, pmf, u, y, p_source)) {
                 target = restir_target_of(surf, l, y);
             } else {
@@ -476,7 +476,7 @@ float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
     if (light >= frame.light_count) return 0.0;
     float tree = light_tree_pmf(light, p, n);
     if (frame.restir_source == LIGHT_SAMPLER_TREE) return tree;
-    float source = frame.restir_source == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(light) : light_alias[light].pmf;
+    float source = frame.restir_source == LIGHT_SAMPLER_UNIFORM ? light_pmf_uniform(light) : light_alias_at(light).pmf;
     return min(tree, float(frame.restir_candidates * (frame.restir_neighbours + 1u)) * source);
 }
 
@@ -488,7 +488,7 @@ float restir_proxy_pmf(uint light, vec3 p, vec3 n) {
 // every g the reservoir's target covers (Lin et al. 2022, GRIS), here g = weight × F.
 float restir_mis_weight(GpuReservoir r, GpuMaterial material, Frame shading, vec3 wo_local, vec3 wi) {
 #ifdef INTEGRATOR_MIS
-    GpuLight l = lights[r.light];
+    GpuLight l = light_at(r.light);
     if (l.kind != LIGHT_TRIANGLE && l.kind != LIGHT_ENVIRONMENT) return 1.0; // BSDF sampling cannot hit a delta light
     // The emitter-hit side's density without its debug scale: a planted error belongs to that side.
     float light_pdf = restir_proxy_pmf(r.light, r.position, r.normal) * light_sample_pdf_solid_angle(r.light, r.position, r.y, wi);

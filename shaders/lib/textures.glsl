@@ -84,8 +84,8 @@ bool alpha_solid_at(GpuMaterial m, vec2 uv) {
 // alpha_solid_at for a candidate hit (instance custom index, primitive, barycentrics): what
 // the any-hit shader and the ray-query loops ask before accepting a hit.
 bool alpha_solid(uint custom_index, uint primitive, vec2 barycentrics) {
-    GpuInstance inst = instances[custom_index];
-    GpuMaterial m = materials[MaterialIdBuffer(inst.material_ids).v[primitive]];
+    GpuInstance inst = instance_at(custom_index);
+    GpuMaterial m = material_at(MaterialIdBuffer(inst.material_ids).v[primitive]);
     if (m.alpha_cutoff < 0.0) return true;
     vec2 uv = vec2(0.0);
     if (inst.uvs != 0ul) {
@@ -100,7 +100,7 @@ bool alpha_solid(uint custom_index, uint primitive, vec2 barycentrics) {
 // Texture coordinates of the point `p` on triangle `primitive` of instance `instance`, whose
 // world vertices are p0, p1, p2 (a triangle light: its sampled point).
 vec2 triangle_uv_at(uint instance, uint primitive, vec3 p0, vec3 p1, vec3 p2, vec3 p) {
-    GpuInstance inst = instances[instance];
+    GpuInstance inst = instance_at(instance);
     if (inst.uvs == 0ul) return vec2(0.0);
     vec3 e1 = p1 - p0, e2 = p2 - p0, d = p - p0;
     float d11 = dot(e1, e1), d12 = dot(e1, e2), d22 = dot(e2, e2);

@@ -65,7 +65,7 @@ uint trace_kernel_sample(uvec2 pixel, uint sample_index) {
         origin = offset_ray_origin(hit.position, hit.position_error, ng);
 #if defined(TRACE_MIS_MIX)
         // The integrator's path lengths: throughput by albedo, its roulette rule.
-        GpuMaterial m = materials[hit.material];
+        GpuMaterial m = material_at(hit.material);
         throughput *= material_albedo(m);
         if (bounce + 1u >= frame.rr_start_bounce) {
             float u_rr = rng_next(rng);

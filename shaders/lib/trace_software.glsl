@@ -5,12 +5,12 @@
 // acceleration structure; the hit rebuilt by lib/hit.glsl as on the other backends. Needs
 // lib/hit.glsl and lib/environment.glsl.
 layout(push_constant, scalar) uniform PassBlock { GpuPassConstants pass; };
-layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer BvhNodeBuffer { GpuBvhNode v[]; };
-layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer BvhTriangleBuffer { GpuBvhTriangle v[]; };
-#define bvh_nodes BvhNodeBuffer(frame.bvh_nodes).v
-#define bvh_triangles BvhTriangleBuffer(frame.bvh_triangles).v
-layout(buffer_reference, scalar, buffer_reference_align = 16) readonly buffer InstanceTransformBuffer { GpuInstanceTransform v[]; };
-#define instance_transforms InstanceTransformBuffer(frame.instance_transforms).v
+// The tree's nodes and triangles, read as 64-bit words by the generated loaders
+// (`GlslStruct::glsl_word_loader`): each lane reads its own node, and lavapipe gathers such a
+// load one component at a time, so two 32-bit fields per gather halve the gathers of a visit.
+#define bvh_node(i) load_GpuBvhNode(frame.bvh_nodes, i)
+#define bvh_triangle(i) load_GpuBvhTriangle(frame.bvh_triangles, i)
+#define instance_transform_at(i) load_GpuInstanceTransform(frame.instance_transforms, i)
 
 // A ray prepared for the watertight test (Woop, Benthin and Wald 2013): the permutation
 // that makes the dominant axis z, and the shear onto +z.
@@ -163,7 +163,7 @@ bool bvh_candidate_counts(GpuBvhTriangle tri, vec3 direction, vec2 bary) {
 }
 
 // The closest counted hit within (0, tmax) — or, with `any_hit`, the first one found:
-// the index into bvh_triangles (or -1) and its barycentrics. Both children of a node are
+// the index into the tree's triangles (or -1) and its barycentrics. Both children of a node are
 // tested at one visit; leaves are tested at once, the nearer interior child entered, the
 // farther pushed.
 int bvh_trace(vec3 origin, vec3 direction, float tmax, bool any_hit, out vec2 hit_bary) {
@@ -178,7 +178,7 @@ int bvh_trace(vec3 origin, vec3 direction, float tmax, bool any_hit, out vec2 hi
     float t_best = tmax;
     hit_bary = vec2(0.0);
     while (true) {
-        GpuBvhNode n = bvh_nodes[node_index];
+        GpuBvhNode n = bvh_node(node_index);
         float near_left = bvh_slab(origin, inv_direction, n.left_min, n.left_max, t_best);
         float near_right = bvh_slab(origin, inv_direction, n.right_min, n.right_max, t_best);
         bool enter_left = near_left >= 0.0 && n.left_count == 0u;
@@ -190,7 +190,7 @@ int bvh_trace(vec3 origin, vec3 direction, float tmax, bool any_hit, out vec2 hi
         uint second_count = near_right >= 0.0 ? n.right_count : 0u;
         for (uint k = 0u; k < count + second_count; ++k) {
             uint i = k < count ? first + k : second_first + (k - count);
-            GpuBvhTriangle tri = bvh_triangles[i];
+            GpuBvhTriangle tri = bvh_triangle(i);
             float t;
             vec2 bary;
             if (bvh_intersect_triangle(ray, tri.v0, tri.v1, tri.v2, t_best, t, bary)
@@ -224,8 +224,8 @@ bool trace_closest(vec3 origin, vec3 direction, float tmax, out GpuPathPayload h
         hit.env_radiance = environment_radiance(direction);
         return false;
     }
-    GpuBvhTriangle tri = bvh_triangles[index];
-    GpuInstanceTransform x = instance_transforms[tri.instance];
+    GpuBvhTriangle tri = bvh_triangle(uint(index));
+    GpuInstanceTransform x = instance_transform_at(tri.instance);
     hit = surface_hit(tri.instance, tri.primitive, bary,
                       mat4x3(x.object_to_world_0, x.object_to_world_1, x.object_to_world_2, x.object_to_world_3),
                       mat4x3(x.world_to_object_0, x.world_to_object_1, x.world_to_object_2, x.world_to_object_3));

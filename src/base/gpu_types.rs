@@ -47,6 +47,53 @@ pub trait GlslStruct: Pod {
         s.push_str("};\n");
         s
     }
+
+    /// `NAME load_NAME(uint64_t table, uint index)`: element `index` of a table of this struct
+    /// at device address `table`, read as 64-bit words (`SharedWords`, declared beside it) and
+    /// taken apart into the members by their offsets. The same value as
+    /// `Table(table).v[index]`, in half the loads where lanes read different elements: lavapipe
+    /// (Mesa 25.0) gathers a per-lane load one 32-bit component at a time, and a 64-bit word
+    /// is one gather as well (docs/benchmarks.md, "Tables read as 64-bit words"). Only for
+    /// structs of whole 64-bit words whose members are 32-bit scalars, vectors of them or
+    /// `uint64_t`; the shader compiles away the words of members it does not use.
+    fn glsl_word_loader() -> String {
+        let size = std::mem::size_of::<Self>();
+        assert!(size.is_multiple_of(8), "{}: {size} bytes is not a whole number of 64-bit words", Self::NAME);
+        let name = Self::NAME;
+        let mut s = format!("{name} load_{name}(uint64_t table, uint index) {{\n");
+        s.push_str(&format!("    SharedWords t = SharedWords(table + uint64_t(index) * {size}ul);\n"));
+        for w in 0..size / 8 {
+            s.push_str(&format!("    uvec2 w{w} = unpackUint2x32(t.v[{w}]);\n"));
+        }
+        s.push_str(&format!("    {name} s;\n"));
+        for f in Self::fields() {
+            let (components, rebuild) = match f.glsl_type {
+                "float" => (1, "uintBitsToFloat"),
+                "vec2" => (2, "uintBitsToFloat"),
+                "vec3" => (3, "uintBitsToFloat"),
+                "vec4" => (4, "uintBitsToFloat"),
+                "uint" => (1, ""),
+                "uvec2" => (2, ""),
+                "uvec3" => (3, ""),
+                "uvec4" => (4, ""),
+                "int" => (1, "int"),
+                "uint64_t" => (2, "packUint2x32"),
+                other => panic!("{name}.{}: no word loader for a {other}", f.name),
+            };
+            let words: Vec<String> = (0..components)
+                .map(|c| {
+                    let word = f.offset / 4 + c;
+                    format!("w{}.{}", word / 2, if word % 2 == 0 { "x" } else { "y" })
+                })
+                .collect();
+            let value =
+                if components == 1 { words[0].clone() } else { format!("uvec{components}({})", words.join(", ")) };
+            let value = if rebuild.is_empty() { value } else { format!("{rebuild}({value})") };
+            s.push_str(&format!("    s.{} = {value};\n", f.name));
+        }
+        s.push_str("    return s;\n}\n");
+        s
+    }
 }
 
 /// Writes settings into the fields of `target` they name (`SettingsTable::shader_values`: the
@@ -288,17 +335,19 @@ gpu_struct! {
 gpu_struct! {
     /// A triangle of the software BVH in world space (the instance transform applied), with
     /// where it came from: the hit is rebuilt from the instance's own vertices (`surface_hit`)
-    /// as on the hardware paths.
+    /// as on the hardware paths. What the triangle test reads comes first: read as 64-bit
+    /// words (`glsl_word_loader`), the last word — instance and primitive — is loaded only for
+    /// the hit, not for every test.
     pub struct GpuBvhTriangle {
         pub v0: [f32; 3],
-        /// Index of the instance (`GpuInstance`, the TLAS's custom index).
-        pub instance: u32,
         pub v1: [f32; 3],
-        /// The triangle's index in its mesh.
-        pub primitive: u32,
         pub v2: [f32; 3],
         /// `BVH_TRIANGLE_*`.
         pub flags: u32,
+        /// Index of the instance (`GpuInstance`, the TLAS's custom index).
+        pub instance: u32,
+        /// The triangle's index in its mesh.
+        pub primitive: u32,
     }
 }
 
@@ -941,6 +990,25 @@ pub fn glsl_header() -> String {
     ] {
         s.push_str(&def);
     }
+    // The word loaders need buffer references and 64-bit integers: only shaders that enable
+    // both (common.glsl) define SHARED_WORD_LOADERS before including this header.
+    s.push_str("#ifdef SHARED_WORD_LOADERS\n");
+    s.push_str(
+        "layout(buffer_reference, scalar, buffer_reference_align = 8) readonly buffer SharedWords { uint64_t v[]; };\n",
+    );
+    for loader in [
+        GpuBvhNode::glsl_word_loader(),
+        GpuBvhTriangle::glsl_word_loader(),
+        GpuInstance::glsl_word_loader(),
+        GpuMaterial::glsl_word_loader(),
+        GpuLight::glsl_word_loader(),
+        GpuAliasEntry::glsl_word_loader(),
+        GpuLightTreeNode::glsl_word_loader(),
+        GpuInstanceTransform::glsl_word_loader(),
+    ] {
+        s.push_str(&loader);
+    }
+    s.push_str("#endif\n");
     s.push_str("#endif\n");
     s
 }
@@ -987,6 +1055,30 @@ mod tests {
         for (name, index, _) in BINDINGS {
             assert!(h.contains(&format!("#define {name} {index}\n")));
         }
+    }
+
+    /// The loader takes each member from the words its offset names: 32-bit members from one
+    /// half of a word, 64-bit members from a whole one.
+    #[test]
+    fn word_loaders_take_members_from_their_words() {
+        let node = GpuBvhNode::glsl_word_loader();
+        assert!(node.starts_with("GpuBvhNode load_GpuBvhNode(uint64_t table, uint index) {\n"));
+        assert!(node.contains("SharedWords(table + uint64_t(index) * 64ul)"), "{node}");
+        for line in [
+            "uvec2 w7 = unpackUint2x32(t.v[7]);",
+            "s.left_min = uintBitsToFloat(uvec3(w0.x, w0.y, w1.x));",
+            "s.left_index = w1.y;",
+            "s.right_max = uintBitsToFloat(uvec3(w6.x, w6.y, w7.x));",
+            "s.right_count = w7.y;",
+        ] {
+            assert!(node.contains(line), "{line} not in\n{node}");
+        }
+        assert!(!node.contains("w8"), "{node}");
+        let instance = GpuInstance::glsl_word_loader();
+        assert!(instance.contains("s.positions = packUint2x32(uvec2(w0.x, w0.y));"), "{instance}");
+        assert!(instance.contains("s.triangle_count = w7.x;"), "{instance}");
+        let header = glsl_header();
+        assert!(header.contains(&node) && header.contains(&instance));
     }
 
     #[test]

@@ -115,11 +115,11 @@ impl TriangleBvh {
                 let alpha = scene.materials[material as usize].alpha_mode != AlphaMode::Opaque;
                 triangles.push(GpuBvhTriangle {
                     v0: world[tri[0] as usize].into(),
-                    instance: instance as u32,
                     v1: world[tri[1] as usize].into(),
-                    primitive: primitive as u32,
                     v2: world[tri[2] as usize].into(),
                     flags: flags | if alpha { BVH_TRIANGLE_ALPHA } else { 0 },
+                    instance: instance as u32,
+                    primitive: primitive as u32,
                 });
             }
         }
@@ -442,11 +442,11 @@ mod tests {
         fn push(out: &mut Vec<GpuBvhTriangle>, a: Vec3, b: Vec3, c: Vec3, i: usize) {
             out.push(GpuBvhTriangle {
                 v0: a.into(),
-                instance: 0,
                 v1: b.into(),
-                primitive: i as u32,
                 v2: c.into(),
                 flags: 0,
+                instance: 0,
+                primitive: i as u32,
             })
         }
         for i in 0..n {
