@@ -13,6 +13,10 @@
 #ifdef LIGHT_STATS
 #extension GL_EXT_shader_atomic_float : require
 #endif
+#ifdef SHADER_EXECUTION_REORDER
+// `--invocation-reorder` (lib/trace_pipeline.glsl): NVIDIA's shader execution reordering.
+#extension GL_NV_shader_invocation_reorder : require
+#endif
 
 // The generated loaders of shared structs as 64-bit words (`GlslStruct::glsl_word_loader`):
 // this file enables the buffer references and 64-bit integers they need.

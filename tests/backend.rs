@@ -212,6 +212,34 @@ fn the_path_probe_reads_the_same_through_both_backends() {
     assert_eq!(device.validation_error_count(), 0);
 }
 
+/// `--invocation-reorder` regroups the pipeline's path rays before their hit shaders run and
+/// changes no arithmetic of the integrator: where the device offers it, every integrator's image
+/// with it agrees with the image without it within their standard errors (not bit for bit: the
+/// compiler may schedule the two raygens' arithmetic apart). Where the device does not offer
+/// it, the renderer refuses the setting, naming the extension; that is all lavapipe can check.
+#[test]
+fn invocation_reorder_agrees_with_the_pipeline_where_the_device_offers_it() {
+    let device = common::device();
+    let scene = common::suite_scene("cornell");
+    let reordered =
+        |integrator| RenderSettings { invocation_reorder: true, backend: Backend::Pipeline, ..small(integrator) };
+    if !device.info.invocation_reorder {
+        let refused = Renderer::new(&device, &scene, reordered(Integrator::Mis), ShaderSources::default());
+        let error = refused.err().expect("the setting is refused").to_string();
+        assert!(error.contains("VK_NV_ray_tracing_invocation_reorder"), "{error}");
+        eprintln!(
+            "{} does not offer VK_NV_ray_tracing_invocation_reorder: only the refusal was checked",
+            device.info.name
+        );
+        return;
+    }
+    for integrator in Integrator::ALL {
+        let plain = render(&scene, &small(integrator), Backend::Pipeline, None);
+        let with = render(&scene, &reordered(integrator), Backend::Pipeline, None);
+        assert_sums_within_standard_errors(&plain, &with, integrator.name(), "plain − reordered");
+    }
+}
+
 #[test]
 fn auto_picks_the_software_traversal_on_a_cpu_device_and_the_pipeline_on_a_gpu() {
     let device = common::device();

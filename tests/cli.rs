@@ -34,6 +34,26 @@ fn expect_failure(dir: &Path, scene: &str, names: &[&str]) {
 
 const TRIANGLE_OBJ: &str = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
 
+/// `--invocation-reorder` runs where the device offers VK_NV_ray_tracing_invocation_reorder;
+/// elsewhere (lavapipe) it is refused before anything renders: exit 1, the extension named, no
+/// output file.
+#[test]
+fn invocation_reorder_runs_or_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/cornell/cornell.toml");
+    let args = ["render", scene.to_str().unwrap(), "-o", "out.exr", "--spp", "1", "--width", "8", "--height", "8"];
+    let o = neelab(dir.path(), &[&args[..], &["-q", "--backend", "pipeline", "--invocation-reorder"]].concat());
+    let err = stderr(&o);
+    assert!(!err.contains("panicked"), "panic: {err}");
+    if o.status.success() {
+        assert!(dir.path().join("out.exr").exists(), "the device offers it: the image is written");
+    } else {
+        assert_eq!(o.status.code(), Some(1), "stderr: {err}");
+        assert!(err.contains("VK_NV_ray_tracing_invocation_reorder"), "the error names the extension: {err}");
+        assert!(!dir.path().join("out.exr").exists(), "no output on failure");
+    }
+}
+
 #[test]
 fn missing_scene_file() {
     let dir = tempfile::tempdir().unwrap();

@@ -584,7 +584,7 @@ gpu_struct! {
         pub position_error: [f32; 3],
         pub _reserved2: u32,
         /// The surface's BSDF parameters with its textures applied (the material's own
-        /// factors where it has none): what `materials[material]` would give untextured.
+        /// factors where it has none): what `material_at(material)` would give untextured.
         pub base_color: [f32; 3],
         pub alpha: f32,
         pub metallic: f32,

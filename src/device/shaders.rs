@@ -287,6 +287,38 @@ mod tests {
         assert!(sources.compile("integrator.comp.glsl", Stage::Compute, &with_aov).unwrap().len() > small.len());
     }
 
+    /// `--invocation-reorder`'s raygen compiles, and only it declares SPV_NV_shader_invocation_reorder's
+    /// capability: no other variant asks a device for it.
+    #[test]
+    fn the_reordering_raygen_compiles_and_only_it_needs_the_capability() {
+        const OP_CAPABILITY: u32 = 17;
+        const SHADER_INVOCATION_REORDER_NV: u32 = 5383;
+        let capabilities = |spirv: &[u32]| -> Vec<u32> {
+            let mut out = Vec::new();
+            let mut i = 5;
+            while i < spirv.len() {
+                let (count, op) = ((spirv[i] >> 16) as usize, spirv[i] & 0xFFFF);
+                if op == OP_CAPABILITY {
+                    out.push(spirv[i + 1]);
+                }
+                i += count.max(1);
+            }
+            out
+        };
+        let sources = ShaderSources::default();
+        let mut defines: Vec<(String, String)> =
+            ["FEATURE_EMISSIVE_TRIANGLES", "INTEGRATOR_MIS"].iter().map(|n| (n.to_string(), "1".to_string())).collect();
+        let plain = sources.compile("raygen.rgen.glsl", Stage::RayGen, &defines).unwrap();
+        assert!(!capabilities(&plain).contains(&SHADER_INVOCATION_REORDER_NV));
+        defines.push(("SHADER_EXECUTION_REORDER".into(), "1".into()));
+        let reordering = sources.compile("raygen.rgen.glsl", Stage::RayGen, &defines).unwrap();
+        assert!(
+            capabilities(&reordering).contains(&SHADER_INVOCATION_REORDER_NV),
+            "capabilities {:?}",
+            capabilities(&reordering)
+        );
+    }
+
     #[test]
     fn a_syntax_error_names_the_file() {
         let e = compile_glsl("broken.glsl", "#version 460\nvoid main() { nope }\n", Stage::Compute, &[]).unwrap_err();

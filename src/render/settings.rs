@@ -357,6 +357,18 @@ settings_struct! {
         /// The trace path (`Backend`).
         pub backend: Backend = Backend::Auto
             => key "backend", help "trace path: pipeline (traceRayEXT, closest-hit and miss shaders), query (ray queries in a compute shader, the same integrator source) or software (neelab's own BVH walked by that compute shader); auto picks the faster measured on the device's kind: software on lavapipe, pipeline on GPUs";
+        /// Reorder the path rays' shading by their hits (`--invocation-reorder`): NVIDIA's shader
+        /// execution reordering (VK_NV_ray_tracing_invocation_reorder, GLSL
+        /// GL_NV_shader_invocation_reorder: `hitObjectTraceRayNV`, `reorderThreadNV`, then the
+        /// hit or miss shader), the hardware form of the ray reordering measured in
+        /// docs/benchmarks.md ("Ray reordering"). Only the pipeline backend, only where the device
+        /// offers it; shadow rays are not reordered (they run no hit shader). It moves work between
+        /// threads and changes no arithmetic of the integrator, so the image is the same estimate
+        /// (tests/backend.rs: within standard errors of the plain pipeline's, where a device
+        /// offers it). Off by default: it is built and compiled, but no device that offers it
+        /// was available, so neither that test nor its speed has run.
+        pub invocation_reorder: bool = false
+            => key "invocation_reorder", help "pipeline backend: reorder path rays by their hits before shading (NVIDIA shader execution reordering, VK_NV_ray_tracing_invocation_reorder); needs a device that offers it; not yet measured";
         /// The path's random numbers (`--sampler`; docs/next-event-estimation.md "Samplers").
         pub sampler: SamplerKind = SamplerKind::Sobol
             => key "sampler", shader sampler_kind, help "the path's random numbers: independent (PCG32) or sobol (Owen-scrambled, index-shuffled Sobol, padded per dimension)";
@@ -400,6 +412,29 @@ pub const MAX_LIGHT_SAMPLES: u32 = 64;
 pub use crate::gpu_types::RESTIR_MAX_NEIGHBOURS;
 
 impl RenderSettings {
+    /// The trace path these settings take on `device` (`backend` resolved), or why they cannot
+    /// run there: `invocation_reorder` also needs the pipeline backend and a device that offers
+    /// VK_NV_ray_tracing_invocation_reorder.
+    pub fn trace_backend_on(&self, device: &crate::vk::DeviceInfo) -> Result<TraceBackend, String> {
+        let backend = self.backend.resolve(device)?;
+        if self.invocation_reorder && backend != TraceBackend::Pipeline {
+            return Err(format!(
+                "--invocation-reorder reorders the ray-tracing pipeline's hit shading, so it needs --backend \
+                 pipeline (this render's backend is {} on {})",
+                backend.name(),
+                device.name
+            ));
+        }
+        if self.invocation_reorder && !device.invocation_reorder {
+            return Err(format!(
+                "--invocation-reorder needs VK_NV_ray_tracing_invocation_reorder (rayTracingInvocationReorder), \
+                 which {} does not offer",
+                device.name
+            ));
+        }
+        Ok(backend)
+    }
+
     /// Paths one launch should hold at least under `samples_per_pass = auto`: a launch has a
     /// fixed cost (submission, synchronisation, the counters' readback, the idle tail of the
     /// last workgroups; about 4 ms on lavapipe, measured at 64² where one sample takes 12 ms),
@@ -564,9 +599,8 @@ mod tests {
         }
     }
 
-    #[test]
-    fn auto_backend_takes_the_software_traversal_only_on_a_cpu_device_that_can_run_it() {
-        let info = |is_cpu: bool, ray_query: bool, float64: bool| crate::vk::DeviceInfo {
+    fn test_device(is_cpu: bool, ray_query: bool, float64: bool, invocation_reorder: bool) -> crate::vk::DeviceInfo {
+        crate::vk::DeviceInfo {
             name: "test device".into(),
             kind: String::new(),
             is_cpu,
@@ -580,9 +614,33 @@ mod tests {
             float_atomic_add: false,
             ray_query,
             float64,
+            invocation_reorder,
             timestamp_period_ns: 1.0,
             timestamp_valid_bits: 64,
-        };
+        }
+    }
+
+    /// Reordering runs only through the pipeline, only where the device offers it, and says
+    /// which of the two is missing.
+    #[test]
+    fn invocation_reorder_needs_the_pipeline_and_a_device_that_offers_it() {
+        let reorder = |backend| RenderSettings { invocation_reorder: true, backend, ..RenderSettings::default() };
+        let nvidia = test_device(false, true, true, true);
+        assert_eq!(reorder(Backend::Auto).trace_backend_on(&nvidia), Ok(TraceBackend::Pipeline));
+        assert_eq!(reorder(Backend::Pipeline).trace_backend_on(&nvidia), Ok(TraceBackend::Pipeline));
+        let error = reorder(Backend::Query).trace_backend_on(&nvidia).unwrap_err();
+        assert!(error.contains("--backend pipeline") && error.contains("query"), "{error}");
+        let lavapipe = test_device(true, true, true, false);
+        let error = reorder(Backend::Pipeline).trace_backend_on(&lavapipe).unwrap_err();
+        assert!(error.contains("VK_NV_ray_tracing_invocation_reorder") && error.contains("test device"), "{error}");
+        let error = reorder(Backend::Auto).trace_backend_on(&lavapipe).unwrap_err();
+        assert!(error.contains("software"), "auto is software on a CPU device: {error}");
+        assert_eq!(RenderSettings::default().trace_backend_on(&lavapipe), Ok(TraceBackend::Software));
+    }
+
+    #[test]
+    fn auto_backend_takes_the_software_traversal_only_on_a_cpu_device_that_can_run_it() {
+        let info = |is_cpu: bool, ray_query: bool, float64: bool| test_device(is_cpu, ray_query, float64, false);
         assert_eq!(Backend::Auto.resolve(&info(true, true, true)), Ok(TraceBackend::Software));
         assert_eq!(Backend::Auto.resolve(&info(true, true, false)), Ok(TraceBackend::Query));
         assert_eq!(Backend::Auto.resolve(&info(true, false, true)), Ok(TraceBackend::Pipeline));

@@ -88,6 +88,9 @@ pub struct DeviceInfo {
     /// shaderFloat64 is enabled (optional; `--backend software` decides the hits its f32
     /// triangle test cannot in f64).
     pub float64: bool,
+    /// VK_NV_ray_tracing_invocation_reorder's rayTracingInvocationReorder is enabled
+    /// (optional; `--invocation-reorder` needs it).
+    pub invocation_reorder: bool,
     /// Nanoseconds per timestamp tick.
     pub timestamp_period_ns: f32,
     /// Valid bits of timestamps on the queue (0: the queue cannot time work).
@@ -503,6 +506,20 @@ impl Device {
             }
             has && f.ray_query == vk::TRUE
         };
+        // Optional: NVIDIA's shader execution reordering, for `--invocation-reorder`.
+        // SAFETY: as above.
+        let invocation_reorder = unsafe {
+            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
+            let has = exts
+                .iter()
+                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::nv::ray_tracing_invocation_reorder::NAME));
+            let mut f = vk::PhysicalDeviceRayTracingInvocationReorderFeaturesNV::default();
+            let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
+            if has {
+                instance.get_physical_device_features2(physical, &mut f2);
+            }
+            has && f.ray_tracing_invocation_reorder == vk::TRUE
+        };
         // Optional: f64 arithmetic in shaders, for the software traversal.
         // SAFETY: as above.
         let float64 = unsafe { instance.get_physical_device_features(physical).shader_float64 == vk::TRUE };
@@ -520,6 +537,11 @@ impl Device {
         if ray_query {
             ext_ptrs.push(ash::khr::ray_query::NAME.as_ptr());
         }
+        if invocation_reorder {
+            ext_ptrs.push(ash::nv::ray_tracing_invocation_reorder::NAME.as_ptr());
+        }
+        let mut freorder =
+            vk::PhysicalDeviceRayTracingInvocationReorderFeaturesNV::default().ray_tracing_invocation_reorder(true);
         let mut frq = vk::PhysicalDeviceRayQueryFeaturesKHR::default().ray_query(true);
         let mut fatomic = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default()
             .shader_buffer_float32_atomic_add(float_atomic_add);
@@ -543,6 +565,7 @@ impl Device {
         let device_info = if float_atomic_add { device_info.push_next(&mut fatomic) } else { device_info };
         let device_info = if present { device_info.push_next(&mut fdr) } else { device_info };
         let device_info = if ray_query { device_info.push_next(&mut frq) } else { device_info };
+        let device_info = if invocation_reorder { device_info.push_next(&mut freorder) } else { device_info };
         // SAFETY: every requested extension and feature was checked as supported; pointers
         // in `device_info` point into locals alive for the call.
         let raw = unsafe { instance.create_device(physical, &device_info, None) }?;
@@ -601,6 +624,7 @@ impl Device {
             float_atomic_add,
             ray_query,
             float64,
+            invocation_reorder,
             timestamp_period_ns: props.limits.timestamp_period,
             timestamp_valid_bits,
         };

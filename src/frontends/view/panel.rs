@@ -50,9 +50,24 @@ fn basic_light_sampler_radio(ui: &mut egui::Ui, value: &mut LightSamplerKind) {
     });
 }
 
+/// What the device offers beyond what neelab needs, and so which controls the panel shows.
+#[derive(Clone, Copy)]
+struct DeviceOffers {
+    /// Ray queries: the trace backend can be chosen.
+    ray_query: bool,
+    /// VK_NV_ray_tracing_invocation_reorder: `invocation_reorder` can be switched on.
+    invocation_reorder: bool,
+}
+
+impl DeviceOffers {
+    fn of(info: &crate::vk::DeviceInfo) -> DeviceOffers {
+        DeviceOffers { ray_query: info.ray_query, invocation_reorder: info.invocation_reorder }
+    }
+}
+
 /// The controls of one configuration (A or B); the trace backend is offered only where the
-/// device has ray queries.
-fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query: bool) {
+/// device has ray queries, invocation reordering only where the device offers it.
+fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, offers: DeviceOffers) {
     egui::Grid::new(format!("settings-{salt}")).num_columns(2).striped(true).show(ui, |ui| {
         ui.label("integrator");
         egui::ComboBox::from_id_salt(format!("integrator-{salt}")).selected_text(s.integrator.name()).show_ui(
@@ -139,9 +154,15 @@ fn settings_ui(ui: &mut egui::Ui, s: &mut RenderSettings, salt: &str, ray_query:
         ui.label("sampler");
         radio_enum::<crate::sampling::sobol::SamplerKind>(ui, &mut s.sampler);
         ui.end_row();
-        if ray_query {
+        if offers.ray_query {
             ui.label("trace backend");
             radio_enum::<Backend>(ui, &mut s.backend);
+            ui.end_row();
+        }
+        if offers.invocation_reorder {
+            // Needs the pipeline backend: set_settings refuses it with another, and says so.
+            ui.label("invocation reorder");
+            ui.checkbox(&mut s.invocation_reorder, "regroup path rays by their hits (pipeline backend)");
             ui.end_row();
         }
         ui.label("ray offset");
@@ -255,8 +276,8 @@ fn compare_ui(ui: &mut egui::Ui, insp: &mut Inspector) {
         }
     });
     ui.label(RichText::new("Settings B (its own seed, so A and B are independent):").strong());
-    let ray_query = insp.a.device().info.ray_query;
-    settings_ui(ui, &mut insp.wanted_b, "b", ray_query);
+    let offers = DeviceOffers::of(&insp.a.device().info);
+    settings_ui(ui, &mut insp.wanted_b, "b", offers);
 }
 
 fn rate(count: u64, time: Duration) -> String {
@@ -656,8 +677,8 @@ fn controls(ui: &mut egui::Ui, insp: &mut Inspector, actions: &mut Actions) {
     egui::CollapsingHeader::new(if insp.comparing() { "Settings A" } else { "Settings" })
         .default_open(insp.race.racers.is_empty())
         .show(ui, |ui| {
-            let ray_query = insp.a.device().info.ray_query;
-            settings_ui(ui, &mut insp.wanted_a, "a", ray_query);
+            let offers = DeviceOffers::of(&insp.a.device().info);
+            settings_ui(ui, &mut insp.wanted_a, "a", offers);
         });
     egui::CollapsingHeader::new("View").default_open(true).show(ui, |ui| view_ui(ui, insp));
     egui::CollapsingHeader::new("Compare (double-counting debugger)")

@@ -283,7 +283,7 @@ impl Renderer {
         if s.light_stats && !device.info.float_atomic_add {
             return Err(RenderError::Settings(Self::NO_FLOAT_ATOMICS.into()));
         }
-        s.backend.resolve(&device.info).map_err(RenderError::Settings)?;
+        s.trace_backend_on(&device.info).map_err(RenderError::Settings)?;
         Ok(())
     }
 

@@ -23,6 +23,9 @@ impl Renderer {
             defines.push(("RESTIR".into(), "1".into()));
         }
         let backend = self.trace_backend(settings);
+        if settings.invocation_reorder && backend == TraceBackend::Pipeline {
+            defines.push(("SHADER_EXECUTION_REORDER".into(), "1".into()));
+        }
         let entry = if backend == TraceBackend::Pipeline { RAYGEN } else { QUERY_ENTRY };
         VariantKey { entry, backend, defines }
     }
