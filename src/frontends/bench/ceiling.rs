@@ -60,39 +60,49 @@ pub fn feature_cost(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, 
     }))
 }
 
-/// Rays per second of one launch kind, measured fairly: the sample count doubles until one
-/// launch takes at least `min_seconds` of device time (so launch overhead, ~1 ms on
-/// lavapipe, stays under a few per cent), then the best of three launches of that size.
-pub fn sustained_rays_per_second(
-    min_seconds: f64,
-    mut launch: impl FnMut(u32) -> Result<(u64, f64)>,
-) -> Result<(f64, u32, u64)> {
-    launch(1)?; // warm up: the first launch may pay for code the driver compiles lazily
-    let mut samples = 1u32;
-    loop {
-        let (_, seconds) = launch(samples)?;
-        if seconds >= min_seconds || samples >= 1 << 14 {
-            break;
+/// One launch kind of the ceiling: `samples` per pixel of it, then (rays traced, seconds).
+pub type Launch<'a> = Box<dyn FnMut(u32) -> Result<(u64, f64)> + 'a>;
+
+/// Rays per second of each launch kind, measured fairly and side by side: each kind's sample
+/// count grows until one launch takes at least `min_seconds` of device time (so launch
+/// overhead, ~1 ms on lavapipe, stays under a few per cent); then three rounds launch every
+/// kind once in turn, and each kind's best launch counts. Interleaved because a machine's speed
+/// drifts (this project's VM by up to 1.6× within minutes): measured one after the other, the
+/// kinds would be compared across different speeds of the machine. Per kind: (rays/s, samples
+/// per pixel of the timed launches, rays of the best one).
+pub fn sustained_rays_per_second(min_seconds: f64, launches: &mut [Launch<'_>]) -> Result<Vec<(f64, u32, u64)>> {
+    let mut sizes = Vec::with_capacity(launches.len());
+    for launch in launches.iter_mut() {
+        launch(1)?; // warm up: the first launch may pay for code the driver compiles lazily
+        let mut samples = 1u32;
+        loop {
+            let (_, seconds) = launch(samples)?;
+            if seconds >= min_seconds || samples >= 1 << 14 {
+                break;
+            }
+            // Jump most of the way at once, then settle by doubling.
+            let factor = (min_seconds / seconds.max(1e-6)).clamp(2.0, 64.0);
+            samples = (samples as f64 * factor).ceil().min((1u32 << 14) as f64) as u32;
         }
-        // Jump most of the way at once, then settle by doubling.
-        let factor = (min_seconds / seconds.max(1e-6)).clamp(2.0, 64.0);
-        samples = (samples as f64 * factor).ceil().min((1u32 << 14) as f64) as u32;
+        sizes.push(samples);
     }
-    let mut best = (0.0f64, 0u64);
+    let mut best = vec![(0.0f64, 0u64); launches.len()];
     for _ in 0..3 {
-        let (rays, seconds) = launch(samples)?;
-        let rate = rays as f64 / seconds.max(1e-12);
-        if rate > best.0 {
-            best = (rate, rays);
+        for (k, launch) in launches.iter_mut().enumerate() {
+            let (rays, seconds) = launch(sizes[k])?;
+            let rate = rays as f64 / seconds.max(1e-12);
+            if rate > best[k].0 {
+                best[k] = (rate, rays);
+            }
         }
     }
-    Ok((best.0, samples, best.1))
+    Ok(best.into_iter().zip(sizes).map(|((rate, rays), samples)| (rate, samples, rays)).collect())
 }
 
 /// The platform's ceiling on this scene: each trace-only kernel through the pipeline, ray
 /// queries and the software traversal (where the device runs them), and the full `mis`
-/// integrator through each backend measured the same way (same launch sizing, best of three),
-/// so their ratios compare like with like.
+/// integrator through each backend measured the same way (same launch sizing, best of three,
+/// the backends launched in turn), so their ratios compare like with like.
 pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_seconds: f64) -> Result<Value> {
     let backends: Vec<TraceBackend> = [TraceBackend::Pipeline, TraceBackend::Query, TraceBackend::Software]
         .into_iter()
@@ -102,9 +112,8 @@ pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_s
             TraceBackend::Software => device.info.ray_query && device.info.float64,
         })
         .collect();
-    let mut kernels = serde_json::Map::new();
-    let mut integrator = serde_json::Map::new();
-    let mut ratios = serde_json::Map::new();
+    // One renderer per backend, all sharing one upload of the scene (`Renderer::sharing`).
+    let mut renderers: Vec<(TraceBackend, Renderer)> = Vec::with_capacity(backends.len());
     for &backend in &backends {
         let choice = match backend {
             TraceBackend::Pipeline => Backend::Pipeline,
@@ -112,26 +121,54 @@ pub fn ceiling(device: &Arc<Device>, scene: &Scene, base: &RenderSettings, min_s
             TraceBackend::Software => Backend::Software,
         };
         let settings = RenderSettings { integrator: Integrator::Mis, spp: 1 << 20, backend: choice, ..base.clone() };
-        let mut r = Renderer::new(device, scene, settings, ShaderSources::default())?;
-        let height = r.settings().height;
-        let (rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
-            let report = r.render_rows(height, samples)?.context("the bench render has no samples left")?;
-            Ok((report.rays, report.gpu.unwrap_or(report.wall).as_secs_f64()))
-        })?;
+        let renderer = match renderers.first() {
+            Some((_, first)) => first.sharing(settings)?,
+            None => Renderer::new(device, scene, settings, ShaderSources::default())?,
+        };
+        renderers.push((backend, renderer));
+    }
+    // The full integrator through every backend, interleaved.
+    let mut launches: Vec<Launch<'_>> = renderers
+        .iter_mut()
+        .map(|(_, r)| {
+            let height = r.settings().height;
+            Box::new(move |samples| {
+                let report = r.render_rows(height, samples)?.context("the bench render has no samples left")?;
+                Ok((report.rays, report.gpu.unwrap_or(report.wall).as_secs_f64()))
+            }) as Launch<'_>
+        })
+        .collect();
+    let integrator_rates = sustained_rays_per_second(min_seconds, &mut launches)?;
+    drop(launches);
+    let mut integrator = serde_json::Map::new();
+    for (&backend, &(rate, samples, rays)) in backends.iter().zip(&integrator_rates) {
         integrator.insert(
             backend.name().into(),
             json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": rate }),
         );
-        for kernel in TraceKernel::ALL {
-            let (kernel_rate, samples, rays) = sustained_rays_per_second(min_seconds, |samples| {
-                let m = r.trace_benchmark(kernel, backend, samples)?;
-                Ok((m.rays, m.gpu.unwrap_or(m.wall).as_secs_f64()))
-            })?;
-            let entry = kernels.entry(kernel.name()).or_insert_with(|| json!({}));
+    }
+    // Each trace-only kernel through every backend, interleaved.
+    let mut kernels = serde_json::Map::new();
+    let mut ratios = serde_json::Map::new();
+    for kernel in TraceKernel::ALL {
+        let mut launches: Vec<Launch<'_>> = renderers
+            .iter_mut()
+            .map(|(backend, r)| {
+                let backend = *backend;
+                Box::new(move |samples| {
+                    let m = r.trace_benchmark(kernel, backend, samples)?;
+                    Ok((m.rays, m.gpu.unwrap_or(m.wall).as_secs_f64()))
+                }) as Launch<'_>
+            })
+            .collect();
+        let rates = sustained_rays_per_second(min_seconds, &mut launches)?;
+        drop(launches);
+        let entry = kernels.entry(kernel.name()).or_insert_with(|| json!({}));
+        for (k, (&backend, &(kernel_rate, samples, rays))) in backends.iter().zip(&rates).enumerate() {
             entry[backend.name()] =
                 json!({ "rays": rays, "samples_per_pixel": samples, "rays_per_second": kernel_rate });
             if kernel == TraceKernel::MisMix && kernel_rate > 0.0 {
-                ratios.insert(backend.name().into(), json!(rate / kernel_rate));
+                ratios.insert(backend.name().into(), json!(integrator_rates[k].0 / kernel_rate));
             }
         }
     }
