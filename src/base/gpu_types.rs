@@ -337,7 +337,7 @@ gpu_struct! {
     /// where it came from: the hit is rebuilt from the instance's own vertices (`surface_hit`)
     /// as on the hardware paths. What the triangle test reads comes first: read as 64-bit
     /// words (`glsl_word_loader`), the last word — instance and primitive — is loaded only for
-    /// the hit, not for every test.
+    /// the hit (and for alpha-masked candidates), not for every test.
     pub struct GpuBvhTriangle {
         pub v0: [f32; 3],
         pub v1: [f32; 3],

@@ -480,45 +480,33 @@ impl Device {
         let queue_family = usable_family(physical).expect("candidates have a usable queue family");
         let timestamp_valid_bits = families[queue_family as usize].timestamp_valid_bits;
 
+        // The optional extensions the device offers (each still needs its feature bit below).
+        // SAFETY: a query on a live physical device of this instance.
+        let offered = unsafe { instance.enumerate_device_extension_properties(physical).unwrap_or_default() };
+        let offers = |name: &CStr| offered.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == name));
         // Optional: float atomics for per-light statistics.
-        // SAFETY: queries on a live physical device with a correctly chained p_next.
-        let float_atomic_add = unsafe {
-            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
-            let has = exts
-                .iter()
-                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::ext::shader_atomic_float::NAME));
+        let float_atomic_add = offers(ash::ext::shader_atomic_float::NAME) && {
             let mut f = vk::PhysicalDeviceShaderAtomicFloatFeaturesEXT::default();
             let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
-            if has {
-                instance.get_physical_device_features2(physical, &mut f2);
-            }
-            has && f.shader_buffer_float32_atomic_add == vk::TRUE
+            // SAFETY: a query on a live physical device with a correctly chained p_next.
+            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+            f.shader_buffer_float32_atomic_add == vk::TRUE
         };
         // Optional: ray queries (compute shaders that trace), for the bench's ceiling.
-        // SAFETY: as above.
-        let ray_query = unsafe {
-            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
-            let has = exts.iter().any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::khr::ray_query::NAME));
+        let ray_query = offers(ash::khr::ray_query::NAME) && {
             let mut f = vk::PhysicalDeviceRayQueryFeaturesKHR::default();
             let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
-            if has {
-                instance.get_physical_device_features2(physical, &mut f2);
-            }
-            has && f.ray_query == vk::TRUE
+            // SAFETY: as above.
+            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+            f.ray_query == vk::TRUE
         };
         // Optional: NVIDIA's shader execution reordering, for `--invocation-reorder`.
-        // SAFETY: as above.
-        let invocation_reorder = unsafe {
-            let exts = instance.enumerate_device_extension_properties(physical).unwrap_or_default();
-            let has = exts
-                .iter()
-                .any(|e| e.extension_name_as_c_str().is_ok_and(|n| n == ash::nv::ray_tracing_invocation_reorder::NAME));
+        let invocation_reorder = offers(ash::nv::ray_tracing_invocation_reorder::NAME) && {
             let mut f = vk::PhysicalDeviceRayTracingInvocationReorderFeaturesNV::default();
             let mut f2 = vk::PhysicalDeviceFeatures2::default().push_next(&mut f);
-            if has {
-                instance.get_physical_device_features2(physical, &mut f2);
-            }
-            has && f.ray_tracing_invocation_reorder == vk::TRUE
+            // SAFETY: as above.
+            unsafe { instance.get_physical_device_features2(physical, &mut f2) };
+            f.ray_tracing_invocation_reorder == vk::TRUE
         };
         // Optional: f64 arithmetic in shaders, for the software traversal.
         // SAFETY: as above.
