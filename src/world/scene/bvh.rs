@@ -162,7 +162,12 @@ impl TriangleBvh {
         if n == 1 || depth >= MAX_DEPTH {
             return leaf;
         }
-        let split = best_split(primitives, &bounds, &centroids);
+        // Halves by count once the SAH's splits could run out of depth (a split may peel off
+        // a triangle at a time): from here the tree still ends in leaves of at most MAX_LEAF
+        // triangles by MAX_DEPTH (ceil(log2 n) halvings), where the depth cap would otherwise
+        // leave one long leaf that every lane of a subgroup reaching it waits through.
+        let by_count = depth + (usize::BITS - n.leading_zeros()) >= MAX_DEPTH;
+        let split = if by_count { None } else { best_split(primitives, &bounds, &centroids) };
         let mid = match split {
             Some((axis, position, cost)) if n > MAX_LEAF || cost < n as f32 => {
                 let mid = partition(primitives, |p| p.centroid[axis] < position);
@@ -495,7 +500,7 @@ mod tests {
                 (n.left_min, n.left_max, n.left_index, n.left_count),
                 (n.right_min, n.right_max, n.right_index, n.right_count),
             ] {
-                assert!(count as usize <= MAX_LEAF || bvh.depth >= MAX_DEPTH, "leaf of {count}");
+                assert!(count as usize <= MAX_LEAF, "leaf of {count}");
                 for i in index..index + count {
                     seen[i as usize] += 1;
                     let t = &bvh.triangles[i as usize];
@@ -660,5 +665,44 @@ mod tests {
         let none = TriangleBvh::from_triangles(Vec::new());
         assert_eq!(none.nodes.len(), 1);
         assert!(none.closest_hit(Vec3::ZERO, Vec3::X, 1e30).is_none());
+    }
+
+    /// A tree whose SAH splits run out of depth (here: a subtree begun 12 levels above the
+    /// stack's end, where 2 012 triangles need 9 halvings to reach leaves of 4) still ends
+    /// in leaves of at most MAX_LEAF triangles within the stack's depth, and still finds the
+    /// brute-force hits.
+    #[test]
+    fn a_tree_out_of_depth_still_ends_in_small_leaves() {
+        let tris = soup(2000, 23);
+        let mut primitives: Vec<Primitive> = tris
+            .iter()
+            .map(|&t| {
+                let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
+                let (min, max) = (a.min(b).min(c), a.max(b).max(c));
+                Primitive { min, max, centroid: 0.5 * (min + max), triangle: t }
+            })
+            .collect();
+        let mut bvh = TriangleBvh::default();
+        let root = bvh.subtree(&mut primitives, 0, MAX_DEPTH - 12);
+        assert_eq!((root.index, root.count), (0, 0), "the root is node 0");
+        bvh.triangles = primitives.into_iter().map(|p| p.triangle).collect();
+        assert!(bvh.depth <= MAX_DEPTH, "depth {}", bvh.depth);
+        for n in &bvh.nodes {
+            for count in [n.left_count, n.right_count] {
+                assert!(count as usize <= MAX_LEAF, "leaf of {count}");
+            }
+        }
+        let mut state = 7u64;
+        let mut next = move || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 40) as f32) / (1u64 << 24) as f32
+        };
+        for i in 0..500 {
+            let o = Vec3::new(next(), next(), next()) * 10.0 - 5.0;
+            let d = (Vec3::new(next(), next(), next()) * 2.0 - 1.0).normalize();
+            let expected = brute_force(&tris, o, d, 1e30);
+            let got = bvh.closest_hit(o, d, 1e30).map(|(k, t, _)| (bvh.triangles[k].primitive, t));
+            assert_eq!(got, expected, "ray {i}");
+        }
     }
 }
