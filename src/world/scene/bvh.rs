@@ -75,6 +75,18 @@ struct Primitive {
     triangle: GpuBvhTriangle,
 }
 
+/// Each triangle with its box and the box's centre (what the SAH bins).
+fn primitives_of(triangles: Vec<GpuBvhTriangle>) -> Vec<Primitive> {
+    triangles
+        .into_iter()
+        .map(|t| {
+            let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
+            let (min, max) = (a.min(b).min(c), a.max(b).max(c));
+            Primitive { min, max, centroid: 0.5 * (min + max), triangle: t }
+        })
+        .collect()
+}
+
 #[derive(Clone, Copy)]
 struct Bounds {
     min: Vec3,
@@ -129,14 +141,7 @@ impl TriangleBvh {
     /// The tree over `triangles` (their order is not kept: `triangles` of the result is
     /// the leaves' order).
     pub fn from_triangles(triangles: Vec<GpuBvhTriangle>) -> TriangleBvh {
-        let mut primitives: Vec<Primitive> = triangles
-            .into_iter()
-            .map(|t| {
-                let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
-                let (min, max) = (a.min(b).min(c), a.max(b).max(c));
-                Primitive { min, max, centroid: 0.5 * (min + max), triangle: t }
-            })
-            .collect();
+        let mut primitives = primitives_of(triangles);
         let mut bvh = TriangleBvh::default();
         let root = if primitives.is_empty() { Child::EMPTY } else { bvh.subtree(&mut primitives, 0, 0) };
         if root.count != 0 || primitives.is_empty() {
@@ -674,14 +679,7 @@ mod tests {
     #[test]
     fn a_tree_out_of_depth_still_ends_in_small_leaves() {
         let tris = soup(2000, 23);
-        let mut primitives: Vec<Primitive> = tris
-            .iter()
-            .map(|&t| {
-                let (a, b, c) = (Vec3::from(t.v0), Vec3::from(t.v1), Vec3::from(t.v2));
-                let (min, max) = (a.min(b).min(c), a.max(b).max(c));
-                Primitive { min, max, centroid: 0.5 * (min + max), triangle: t }
-            })
-            .collect();
+        let mut primitives = primitives_of(tris.clone());
         let mut bvh = TriangleBvh::default();
         let root = bvh.subtree(&mut primitives, 0, MAX_DEPTH - 12);
         assert_eq!((root.index, root.count), (0, 0), "the root is node 0");
